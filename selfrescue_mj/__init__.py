@@ -1,0 +1,19 @@
+"""selfrescue_mj: a robot stuck in a pit learns to rock itself out (Wang et al. 2009), on equation (1) and on MuJoCo."""
+
+import gymnasium
+
+__version__ = "0.1.0"
+
+MAX_EPISODE_STEPS = 1000
+"""The paper's step cap for one trial; ``gymnasium.make(..., max_episode_steps=N)`` overrides it."""
+
+gymnasium.register(
+    id="selfrescue_mj/PaperMountainCar-v0",
+    entry_point="selfrescue_mj.envs.paper_mountain_car:PaperMountainCarEnv",
+    max_episode_steps=MAX_EPISODE_STEPS,
+)
+gymnasium.register(
+    id="selfrescue_mj/PitEscape-v0",
+    entry_point="selfrescue_mj.envs.pit_escape:PitEscapeEnv",
+    max_episode_steps=MAX_EPISODE_STEPS,
+)

@@ -1,0 +1,84 @@
+"""The pit's profile and the paper's units: the one source that models, envs, wrappers and views read.
+
+Everything here is in *paper units* (position units and decisions, as in equation (1) of the
+paper) unless a name says metres or seconds. The rover's calibration maps paper units to SI with
+two numbers: the scale S (metres per paper unit) and the decision period dt (seconds per paper
+step). Deriving them:
+
+* Equation (1) changes v by ``-GRAVITY * cos(3x)`` per step. That is the along-track
+  acceleration of a body on the terrain ``height(x) = sin(3x) / 3`` under gravity ``GRAVITY``
+  (paper units per step squared), since ``d height / dx = cos(3x)``. Scaling lengths by S keeps
+  every slope, so in metres the terrain is ``S * height(X / S)``.
+* One paper step is one decision of dt seconds when the paper's gravity, converted to SI, equals
+  g: ``S * GRAVITY / dt**2 = g``, hence ``dt = sqrt(S * GRAVITY / g)`` (0.0319 s for S = 4 m).
+  Then a paper velocity v (units per step) is ``v * S / dt`` metres per second.
+* The motor changes v by at most ``FORCE`` per step, so its tractive force is
+  ``FORCE / GRAVITY = 0.4`` of the weight: it stalls where the slope is 0.4 and cannot climb the
+  steeper middle of the wall, whose slope reaches 1 (45 degrees) at x = 0.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+# --- Equation (1), paper units -------------------------------------------------------------
+X_MIN = -1.2
+"""Left bound: an inelastic wall (velocity set to 0 there)."""
+X_GOAL = 0.5
+"""Right bound and goal G: reaching x >= X_GOAL is a rescue."""
+V_MAX = 0.07
+"""Velocity bound, |v| <= V_MAX."""
+FORCE = 0.001
+"""Velocity change per step at full throttle (u = +-1)."""
+GRAVITY = 0.0025
+"""Velocity change per step per unit of slope: v += -GRAVITY * slope(x)."""
+X_BOTTOM = -math.pi / 6
+"""Valley bottom: the start S, where the slope is 0 and the height is lowest."""
+X_CREST = math.pi / 6
+"""Right crest: beyond it the rover's pit has a flat plateau."""
+START_RANGE = (-0.6, -0.4)
+"""Gymnasium's MountainCar-v0 start range, used for evaluation from spread starts."""
+THRUST_TO_WEIGHT = FORCE / GRAVITY
+"""Maximum tractive force over weight: 0.4."""
+
+
+def height(x):
+    """Height implied by equation (1), sin(3x)/3 (paper units; a float stays a float)."""
+    if isinstance(x, float):  # the paper env's hot path: math is ~10x faster than numpy on scalars
+        return math.sin(3.0 * x) / 3.0
+    return np.sin(3.0 * np.asarray(x, dtype=float)) / 3.0
+
+
+def slope(x):
+    """d height / dx = cos(3x), the term equation (1) multiplies by GRAVITY."""
+    if isinstance(x, float):
+        return math.cos(3.0 * x)
+    return np.cos(3.0 * np.asarray(x, dtype=float))
+
+
+# --- The rover's pit -----------------------------------------------------------------------
+DEFAULT_SCALE = 4.0
+"""S, metres per paper unit."""
+STANDARD_GRAVITY = 9.81
+"""g in m/s^2, MuJoCo's default gravity."""
+TERRAIN_X_MIN = -1.3
+"""Paper x where the heightfield starts: a little left of the wall so the wall stands on ground."""
+TERRAIN_X_MAX = 1.0
+"""Paper x where the plateau beyond the crest ends."""
+
+
+def pit_height(x):
+    """The rover's terrain in paper units: the paper's valley, then a flat plateau past the crest.
+
+    Continuous with a continuous slope at the crest (slope 0 there), so the rover drives onto the
+    plateau without a kink.
+    """
+    x = np.asarray(x, dtype=float)
+    return np.where(x < X_CREST, height(x), height(X_CREST))
+
+
+def decision_period(scale: float = DEFAULT_SCALE, gravity: float = STANDARD_GRAVITY) -> float:
+    """dt in seconds such that one decision is one paper step: sqrt(S * GRAVITY / g)."""
+    return math.sqrt(scale * GRAVITY / gravity)
