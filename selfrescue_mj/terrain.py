@@ -82,3 +82,45 @@ def pit_height(x):
 def decision_period(scale: float = DEFAULT_SCALE, gravity: float = STANDARD_GRAVITY) -> float:
     """dt in seconds such that one decision is one paper step: sqrt(S * GRAVITY / g)."""
     return math.sqrt(scale * GRAVITY / gravity)
+
+
+# --- The pit's heightfield, walls and goal (paper units: the loader multiplies them by S) -----
+PIT_NCOL = 461
+"""Heightfield samples along x over [TERRAIN_X_MIN, TERRAIN_X_MAX]: 0.005 units (2 cm at S = 4) apart.
+
+The triangles' slope changes by 0.015 rad from one column to the next at the bottom and crest
+(curvature 3 per unit), far below what a 7.5 cm sphere wheel feels as a bump.
+"""
+PIT_NROW = 2
+"""Heightfield samples across the track: the profile is extruded, so two rows suffice."""
+PIT_HALF_WIDTH = 0.25
+"""Half the pit's width across the track (1 m at S = 4): the rover's 0.47 m track cannot fall off."""
+PIT_BASE_DEPTH = 0.1
+"""Depth of the solid base MuJoCo adds below the heightfield's lowest point (0.4 m at S = 4)."""
+WALL_THICKNESS = 0.05
+"""Thickness of the left wall, whose right face stands at x = X_MIN."""
+WALL_TOP = 0.4
+"""Height of the wall's top, above the rim of the valley there (height(X_MIN) = 0.148)."""
+OFF_TERRAIN_DROP = 0.25
+"""A rover this far below the heightfield's base, or beyond its edges, has fallen off the terrain."""
+
+
+def pit_columns() -> np.ndarray:
+    """The paper x of each heightfield column, PIT_NCOL of them from TERRAIN_X_MIN to TERRAIN_X_MAX."""
+    return np.linspace(TERRAIN_X_MIN, TERRAIN_X_MAX, PIT_NCOL)
+
+
+def pit_elevation_range() -> tuple[float, float]:
+    """The lowest and highest sampled pit_height: the heightfield spans exactly this range.
+
+    MuJoCo normalises the elevation data to [0, 1] by its own min and max, so the scene places
+    the heightfield's zero at the sampled minimum, not at the analytic -1/3 between two columns.
+    """
+    heights = pit_height(pit_columns())
+    return float(heights.min()), float(heights.max())
+
+
+def pit_elevation() -> np.ndarray:
+    """pit_height at each column, normalised to [0, 1] as the MJCF ``elevation`` attribute holds it."""
+    low, high = pit_elevation_range()
+    return (pit_height(pit_columns()) - low) / (high - low)

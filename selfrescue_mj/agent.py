@@ -1,0 +1,142 @@
+"""The paper's learner: tabular Q-learning with an epsilon-greedy policy (equation 2)."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+FORMAT_VERSION = 1
+"""Bumped when the layout of a saved table changes."""
+
+_BIT_GENERATORS = {cls.__name__: cls for cls in (np.random.PCG64, np.random.PCG64DXSM, np.random.Philox, np.random.SFC64, np.random.MT19937)}
+"""The generators a saved state may name: looked up here, never by a name read from a file."""
+
+
+@dataclass(frozen=True)
+class QLearningConfig:
+    """Hyperparameters of equation (2) and of the behaviour policy."""
+
+    alpha: float = 0.5
+    """Learning rate, in (0, 1]; the paper's 0.5."""
+    gamma: float = 0.95
+    """Discount, in [0, 1]; the paper's 0.95."""
+    epsilon: float = 0.1
+    """Probability of a uniformly random action, in [0, 1]. Lost from the paper's copy; 0.1 is one
+    of the values its Fig. 4 sweeps."""
+    q_init: float = 0.0
+    """Initial value of every Q(s, a). Lost from the copy; 0 is the usual choice (optimistic for
+    the standard reward, whose returns are all negative)."""
+
+    def __post_init__(self):
+        if not 0.0 < self.alpha <= 1.0:
+            raise ValueError(f"alpha must be in (0, 1], got {self.alpha}")
+        if not 0.0 <= self.gamma <= 1.0:
+            raise ValueError(f"gamma must be in [0, 1], got {self.gamma}")
+        if not 0.0 <= self.epsilon <= 1.0:
+            raise ValueError(f"epsilon must be in [0, 1], got {self.epsilon}")
+        if not np.isfinite(self.q_init):
+            raise ValueError(f"q_init must be finite, got {self.q_init}")
+
+
+class QLearner:
+    """A Q-table over ``n_states`` discrete states and ``n_actions`` actions.
+
+    Knows nothing of envs: states are ints (the cells of ``wrappers.GridObservation``). All
+    randomness (exploration and tie-breaking) comes from the ``rng`` passed in, so a seed fixes a
+    run and the generator's state can be checkpointed.
+    """
+
+    def __init__(self, n_states: int, n_actions: int, config: QLearningConfig, rng: np.random.Generator):
+        self.config = config
+        self.rng = rng
+        self.q = np.full((n_states, n_actions), config.q_init, dtype=np.float64)
+
+    @property
+    def n_actions(self) -> int:
+        return self.q.shape[1]
+
+    def greedy(self, state: int) -> int:
+        """An action of highest value in ``state``, ties broken uniformly at random."""
+        row = self.q[state]
+        best = np.flatnonzero(row == row.max())
+        # Only draw from the generator on a real tie, so a tie-free table uses no randomness.
+        return int(best[0]) if best.size == 1 else int(self.rng.choice(best))
+
+    def act(self, state: int) -> int:
+        """Epsilon-greedy: greedy with probability 1 - epsilon, else uniform over all actions."""
+        if self.config.epsilon > 0.0 and self.rng.random() < self.config.epsilon:
+            return int(self.rng.integers(self.n_actions))
+        return self.greedy(state)
+
+    def update(self, state: int, action: int, reward: float, next_state: int, terminated: bool) -> None:
+        """Equation (2): Q(s,a) <- (1 - alpha) Q(s,a) + alpha (r + gamma max_a' Q(s',a')).
+
+        No bootstrap on termination (the goal ends the task: its future value is 0). A truncated
+        step is bootstrapped: the time limit is not part of the task.
+        """
+        alpha, gamma = self.config.alpha, self.config.gamma
+        target = reward if terminated else reward + gamma * self.q[next_state].max()
+        self.q[state, action] = (1.0 - alpha) * self.q[state, action] + alpha * target
+
+    # --- persistence ----------------------------------------------------------------------
+    def save(self, path: str | os.PathLike, metadata: dict[str, Any]) -> None:
+        """Write the table, hyperparameters, generator state and ``metadata`` to ``path`` (.npz).
+
+        Written to a temporary file and renamed, so a crash leaves the old file or the new one,
+        never a truncated one. Everything is plain arrays and JSON text: loading needs no pickle.
+        """
+        path = Path(path)
+        header = {
+            "format_version": FORMAT_VERSION,
+            "hyperparameters": asdict(self.config),
+            "metadata": metadata,
+        }
+        tmp = path.with_name(path.name + ".tmp")
+        with open(tmp, "wb") as f:
+            np.savez(
+                f,
+                q=self.q,
+                header=np.array(json.dumps(header, sort_keys=True)),
+                rng_state=np.array(json.dumps(self.rng.bit_generator.state, sort_keys=True)),
+            )
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> tuple["QLearner", dict[str, Any]]:
+        """The learner saved at ``path`` (generator state included) and its metadata.
+
+        Raises ValueError with a one-line reason when the file is not a saved table.
+        """
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                q = data["q"]
+                header = json.loads(str(data["header"]))
+                rng_state = json.loads(str(data["rng_state"]))
+        except (OSError, KeyError, ValueError, EOFError) as err:
+            raise ValueError(f"{path} is not a saved Q-table: {err}") from None
+        if header.get("format_version") != FORMAT_VERSION:
+            raise ValueError(f"{path} has format version {header.get('format_version')}, expected {FORMAT_VERSION}")
+        name = rng_state.get("bit_generator") if isinstance(rng_state, dict) else None
+        if name not in _BIT_GENERATORS:
+            raise ValueError(f"{path} has an unknown random generator {name!r}")
+        bit_generator = _BIT_GENERATORS[name]()
+        bit_generator.state = rng_state
+        learner = cls(q.shape[0], q.shape[1], QLearningConfig(**header["hyperparameters"]), np.random.Generator(bit_generator))
+        learner.q[:] = q
+        return learner, header["metadata"]
+
+
+def metadata_mismatch(saved: dict[str, Any], expected: dict[str, Any]) -> list[str]:
+    """What differs between a saved table's metadata and what an env needs, one phrase a key."""
+    return [
+        f"{key} is {saved.get(key)!r} in the table but {value!r} here"
+        for key, value in expected.items()
+        if saved.get(key) != value
+    ]

@@ -1,0 +1,125 @@
+"""The paper's abstract robot: Sutton & Barto's mountain car, equation (1) of Wang et al. (2009)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from selfrescue_mj.envs.starts import start_state
+from selfrescue_mj.rewards import get_reward
+from selfrescue_mj.terrain import FORCE, GRAVITY, V_MAX, X_GOAL, X_MIN, decision_period, slope
+
+
+class PaperMountainCarEnv(gym.Env):
+    """
+    ## Description
+
+    The robot of Wang et al. (2009), "Reactive self-rescue control for autonomous mobile robot
+    based on reinforcement learning": a car at the bottom of a cosine valley whose motor is too
+    weak to drive straight out. It is Sutton & Barto's mountain car with their boundary
+    semantics, which the paper uses: equation (1), per decision,
+
+        v[t+1] = clip(v[t] + 0.001 * u[t] - 0.0025 * cos(3 x[t]), -0.07, 0.07)
+        x[t+1] = clip(x[t] + v[t+1], -1.2, 0.5)
+        v[t+1] = 0 if x[t+1] == -1.2                       (an inelastic wall)
+
+    with u = action - 1. The terrain implied is height(x) = sin(3x)/3 (``terrain.height``): the
+    bottom at x = -pi/6, the right crest at pi/6. The motor supplies 0.4 of the gravity term, so
+    the car must rock back and forth to escape.
+
+    Gymnasium's ``MountainCar-v0`` has the same update but a right bound of 0.6, a goal test
+    ``x >= 0.5 and v >= 0`` and resets v at the left bound only when negative; the two agree
+    wherever x stays inside (-1.2, 0.5). The constants live in ``selfrescue_mj.terrain``.
+
+    ## Action Space
+
+    ``Discrete(3)``, Gymnasium's MountainCar order:
+
+    | Num | Action     | u  |
+    |-----|------------|----|
+    | 0   | push left  | -1 |
+    | 1   | coast      | 0  |
+    | 2   | push right | +1 |
+
+    ## Observation Space
+
+    ``Box([-1.2, -0.07], [0.5, 0.07], (2,), float32)``: the paper's state. (There is no MJCF
+    model; the names are those of ``paper_state()``.)
+
+    | Num | Observation                        | Min   | Max  | Unit            |
+    |-----|------------------------------------|-------|------|-----------------|
+    | 0   | x, position along the valley       | -1.2  | 0.5  | paper units     |
+    | 1   | v, velocity                        | -0.07 | 0.07 | units per step  |
+
+    ## Rewards
+
+    ``reward="standard"`` (equation 3): -1 per step, 0 on the step that reaches x >= 0.5.
+    ``reward="heuristic"`` (equation 4): +2 when the push goes along the displacement and
+    v >= 0, +1 when it does and v < 0, -1 otherwise (coasting included). Both are computed by
+    ``selfrescue_mj.rewards`` on the transition ``(x, v, u, x_next, v_next)``; ``info`` carries
+    the term under ``"reward_<term>"``.
+
+    ## Starting State
+
+    At rest at the valley bottom, (x, v) = (-pi/6, 0), the paper's S. ``reset(options=...)``
+    takes ``{"x": x0, "v": v0}`` for a given start or ``{"low": lo, "high": hi}`` for x uniform in
+    [lo, hi) at rest (Gymnasium's starts are ``low=-0.6, high=-0.4``); see ``envs.starts``.
+
+    ## Episode End
+
+    Termination: x >= 0.5 (the goal G; ``info["rescued"]`` is True). Truncation: the time limit
+    of the registration, 1000 decisions by default (``gymnasium.make(..., max_episode_steps=N)``).
+
+    ## Arguments
+
+    ``gymnasium.make("selfrescue_mj/PaperMountainCar-v0", reward="standard")``; ``reward`` is a
+    name in ``selfrescue_mj.rewards.REWARDS``, anything else raises ValueError listing them.
+
+    ## Version History
+
+    * v0: first version.
+    """
+
+    metadata = {"render_modes": [], "render_fps": 30}
+
+    def __init__(self, reward: str = "standard", render_mode: str | None = None):
+        if render_mode is not None:
+            raise ValueError(f"PaperMountainCar-v0 has no render modes, got render_mode={render_mode!r}")
+        self.reward_name = reward
+        self._reward = get_reward(reward)
+        self.render_mode = render_mode
+        self.action_space = spaces.Discrete(3)
+        self.observation_space = spaces.Box(
+            np.array([X_MIN, -V_MAX], dtype=np.float32), np.array([X_GOAL, V_MAX], dtype=np.float32), dtype=np.float32
+        )
+        self._x, self._v = 0.0, 0.0
+        # Seconds per step, as for the rover at the default scale, so time axes of both envs compare.
+        self.dt = decision_period()
+
+    def paper_state(self) -> tuple[float, float]:
+        """The current (x, v) in paper units."""
+        return self._x, self._v
+
+    def step(self, action):
+        x, v = self._x, self._v
+        u = int(action) - 1
+        # Same expression and operation order as Gymnasium's MountainCar-v0, so the two agree to
+        # the last bit inside the bounds; plain min/max because np.clip is slow on scalars.
+        v_next = v + (u * FORCE + slope(x) * (-GRAVITY))
+        v_next = min(max(v_next, -V_MAX), V_MAX)
+        x_next = min(max(x + v_next, X_MIN), X_GOAL)
+        if x_next == X_MIN:
+            v_next = 0.0
+        self._x, self._v = x_next, v_next
+        reward, terms = self._reward(x, v, u, x_next, v_next)
+        rescued = x_next >= X_GOAL
+        info = {**terms, "rescued": rescued}
+        return np.array((x_next, v_next), dtype=np.float32), reward, rescued, False, info
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        self._x, self._v = start_state(options, self.np_random)
+        return np.array((self._x, self._v), dtype=np.float32), {}

@@ -1,0 +1,156 @@
+"""scripts/train.py and scripts/evaluate.py as a user runs them: outputs, determinism, resume, errors."""
+
+from __future__ import annotations
+
+import csv
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from conftest import ROOT, SCRIPTS
+
+PAPER = "selfrescue_mj/PaperMountainCar-v0"
+
+
+def paper_run(script, out, *extra):
+    return script("train.py", "--env", PAPER, "--reward", "heuristic", "--bins", 20, "--seed", 0, "--out", out, "--quiet", *extra)
+
+
+def table_arrays(path):
+    with np.load(path, allow_pickle=False) as data:
+        return {key: data[key] for key in data.files}
+
+
+def metrics_without_wall(run_dir):
+    with open(run_dir / "metrics.csv", newline="") as f:
+        return [{k: v for k, v in row.items() if k != "wall_seconds"} for row in csv.DictReader(f)]
+
+
+def test_smoke_run_writes_config_metrics_and_table_and_escapes_quickly(script, tmp_path):
+    out = tmp_path / "run"
+    proc = paper_run(script, out, "--episodes", 50)
+    assert "done: 50 episodes" in proc.stdout
+    config = json.loads((out / "config.json").read_text())["config"]
+    assert config["env_id"] == PAPER and config["bins"] == [20, 20] and config["alpha"] == 0.5
+    rows = list(csv.DictReader(open(out / "metrics.csv")))
+    assert [int(r["episode"]) for r in rows] == list(range(50))
+    assert set(rows[0]) == {"episode", "steps", "escaped", "return", "epsilon", "wall_seconds"}
+    report = json.loads(script("evaluate.py", out, "--starts", 20).stdout)
+    assert report["bottom_escaped"] and report["bottom_steps"] <= 130
+    for key in ("success_rate", "mean_steps", "median_steps"):
+        assert key in report
+    full = tmp_path / "eval.json"
+    script("evaluate.py", out, "--starts", 20, "--json", full)
+    assert len(json.loads(full.read_text())["episodes"]) == 20
+
+
+def test_same_seed_gives_identical_table_and_metrics(script, tmp_path):
+    paper_run(script, tmp_path / "a", "--episodes", 30)
+    paper_run(script, tmp_path / "b", "--episodes", 30)
+    a, b = table_arrays(tmp_path / "a" / "q_table.npz"), table_arrays(tmp_path / "b" / "q_table.npz")
+    assert a.keys() == b.keys() == {"q", "header", "rng_state"}
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key])
+    assert metrics_without_wall(tmp_path / "a") == metrics_without_wall(tmp_path / "b")
+    paper_run(script, tmp_path / "c", "--episodes", 30, "--seed", 1)
+    assert not np.array_equal(table_arrays(tmp_path / "c" / "q_table.npz")["q"], a["q"])
+
+
+def _start_long_run(out, episodes):
+    # The standard reward rarely escapes early, so each of these trials runs ~1000 steps.
+    cmd = [sys.executable, str(SCRIPTS / "train.py"), "--env", PAPER, "--reward", "standard", "--bins", "20",
+           "--seed", "3", "--episodes", str(episodes), "--checkpoint-every", "5", "--out", str(out), "--quiet"]
+    return cmd, subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for_rows(out, rows, proc, timeout=120):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if (out / "q_table.npz").exists() and len(list(csv.DictReader(open(out / "metrics.csv")))) >= rows:
+            return
+        assert proc.poll() is None, "training finished before it could be stopped"
+        time.sleep(0.02)
+    raise AssertionError("no checkpoint appeared")
+
+
+def test_sigkilled_run_resumes_to_the_same_table_as_an_uninterrupted_one(script, tmp_path):
+    episodes = 300
+    killed = tmp_path / "killed"
+    _, proc = _start_long_run(killed, episodes)
+    _wait_for_rows(killed, 10, proc)
+    proc.kill()
+    proc.wait()
+    done_before = len(list(csv.DictReader(open(killed / "metrics.csv"))))
+    assert 0 < done_before < episodes
+    for name in ("config.json", "metrics.csv", "q_table.npz"):  # whole files, whatever the moment of the kill
+        assert (killed / name).stat().st_size > 0
+    script("train.py", "--resume", killed, "--quiet")
+    cmd, whole = _start_long_run(tmp_path / "whole", episodes)
+    assert whole.wait(timeout=300) == 0
+    a, b = table_arrays(killed / "q_table.npz"), table_arrays(tmp_path / "whole" / "q_table.npz")
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key])
+    assert metrics_without_wall(killed) == metrics_without_wall(tmp_path / "whole")
+
+
+def test_ctrl_c_saves_and_exits_cleanly_and_the_run_resumes(script, tmp_path):
+    out = tmp_path / "run"
+    _, proc = _start_long_run(out, 300)
+    _wait_for_rows(out, 5, proc)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr and "interrupted:" in stdout
+    rows = len(list(csv.DictReader(open(out / "metrics.csv"))))
+    with np.load(out / "q_table.npz", allow_pickle=False) as data:
+        assert json.loads(str(data["header"]))["metadata"]["episodes_done"] == rows
+    proc = script("train.py", "--resume", out, "--episodes", rows + 3, "--quiet")
+    assert f"done: {rows + 3} episodes" in proc.stdout
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--bins", "1"], "bins must be at least 2"),
+        (["--alpha", "0"], "alpha must be in (0, 1]"),
+        (["--alpha", "1.5"], "alpha must be in (0, 1]"),
+        (["--gamma", "1.2"], "gamma must be in [0, 1]"),
+        (["--env", "CartPole-v1"], "unknown env 'CartPole-v1'"),
+        (["--reward", "shaped"], "unknown reward 'shaped'"),
+        (["--episodes", "0"], "episodes must be at least 1"),
+        (["--alpha", "fast"], "invalid float value"),
+    ],
+)
+def test_bad_arguments_exit_with_one_clear_line(script, tmp_path, args, message):
+    proc = script("train.py", "--env", PAPER, "--out", tmp_path / "run", *args, check=False)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0] and "Traceback" not in proc.stderr
+    assert not (tmp_path / "run").exists()
+
+
+def test_an_out_folder_holding_another_run_is_refused_and_left_intact(script, tmp_path):
+    out = tmp_path / "run"
+    paper_run(script, out, "--episodes", 5)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    proc = script("train.py", "--env", PAPER, "--out", out, "--episodes", 5, "--quiet", check=False)
+    assert proc.returncode == 2 and "already holds a run" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_evaluate_refuses_a_table_that_does_not_fit(script, tmp_path):
+    out = tmp_path / "run"
+    paper_run(script, out, "--episodes", 3)
+    config = json.loads((out / "config.json").read_text())
+    config["config"]["bins"] = [10, 10]
+    (out / "config.json").write_text(json.dumps(config))
+    proc = script("evaluate.py", out, check=False)
+    assert proc.returncode == 2 and "does not fit this env" in proc.stderr and "bins" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+    proc = script("evaluate.py", tmp_path / "nothing", check=False)
+    assert proc.returncode == 2 and "holds no run" in proc.stderr
