@@ -1,0 +1,47 @@
+"""The paper's claim over many seeds: trials to the first escape under each reward, with a median, its bootstrap interval and a permutation test."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from selfrescue_mj.cli import Parser, run_main
+from selfrescue_mj.experiments import run_seeds, summarise_first_escapes
+from selfrescue_mj.training import ENV_IDS, TrainConfig
+
+
+def main(argv=None) -> int:
+    p = Parser(prog="compare_rewards.py", description=__doc__)
+    p.add_argument("--env", default="selfrescue_mj/PaperMountainCar-v0", help=f"one of {', '.join(ENV_IDS)}")
+    p.add_argument("--rewards", nargs="+", default=["heuristic", "standard"])
+    p.add_argument("--seeds", type=int, default=20)
+    p.add_argument("--episodes", type=int, default=100, help="trials per run (the budget)")
+    p.add_argument("--bins", type=int, default=20)
+    p.add_argument("--alpha", type=float, default=0.5)
+    p.add_argument("--gamma", type=float, default=0.95)
+    p.add_argument("--epsilon", type=float, default=0.1)
+    p.add_argument("--starts", type=int, default=100, help="evaluation starts per run")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    p.add_argument("--out", type=Path, default=Path("logs/compare_rewards"))
+    p.add_argument("--json", type=Path, default=None)
+    args = p.parse_args(argv)
+    if args.out.exists() and any(args.out.iterdir()):
+        raise ValueError(f"{args.out} is not empty; choose another --out")
+    by_reward = {}
+    for reward in args.rewards:
+        config = TrainConfig(env_id=args.env, reward=reward, bins=(args.bins, args.bins), episodes=args.episodes,
+                             alpha=args.alpha, gamma=args.gamma, epsilon=args.epsilon)
+        by_reward[reward] = run_seeds(config, range(args.seeds), args.out, starts=args.starts, jobs=args.jobs)
+        print(f"{reward:>10}: first escape at trial " + " ".join(str(r["first_escape"]) for r in by_reward[reward]))
+    summary = summarise_first_escapes(by_reward, args.episodes, np.random.default_rng(0))
+    print(json.dumps(summary, indent=2))
+    if args.json is not None:
+        args.json.write_text(json.dumps({"runs": by_reward, "summary": summary}, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    run_main(main, "compare_rewards.py")
