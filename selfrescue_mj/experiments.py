@@ -11,6 +11,8 @@ from typing import Any
 import numpy as np
 
 from selfrescue_mj.evaluation import evaluate_run
+from selfrescue_mj.optimal import minimum_time_escape
+from selfrescue_mj.terrain import X_BOTTOM
 from selfrescue_mj.stats import bootstrap_median_ci, permutation_p_value
 from selfrescue_mj.training import TrainConfig, train
 
@@ -41,9 +43,12 @@ def run_seeds(config: TrainConfig, seeds, out_dir: str | os.PathLike, starts: in
 
 
 def summarise_first_escapes(by_reward: dict[str, list[dict[str, Any]]], budget: int, rng: np.random.Generator) -> dict[str, Any]:
-    """Median trials to the first escape per reward, with bootstrap intervals; a seed that never
-    escaped counts as budget + 1 (censored: the median is a lower bound if it is that)."""
-    summary: dict[str, Any] = {}
+    """Median trials to the first escape per reward, with bootstrap intervals, and the greedy
+    policies' escape steps from the bottom against the minimum time (equation (1) only: the
+    reference is the paper model's). A seed that never escaped counts as budget + 1 (censored:
+    the median is a lower bound if it is that)."""
+    fastest = len(minimum_time_escape(X_BOTTOM, 0.0))
+    summary: dict[str, Any] = {"minimum_time_bottom_steps": fastest}
     trials = {}
     for reward, runs in by_reward.items():
         t = np.array([r["first_escape"] if r["first_escape"] is not None else budget + 1 for r in runs], dtype=float)
@@ -55,6 +60,7 @@ def summarise_first_escapes(by_reward: dict[str, list[dict[str, Any]]], budget: 
             "never_escaped": int(np.sum(t > budget)),
             "greedy_escapes_from_bottom": int(sum(r["bottom_escaped"] for r in runs)),
             "median_greedy_bottom_steps": float(np.median([r["bottom_steps"] for r in runs])),
+            "median_slowdown_over_minimum_time": float(np.median([r["bottom_steps"] for r in runs])) / fastest - 1.0,
             "median_success_rate": float(np.median([r["success_rate"] for r in runs])),
         }
     if {"heuristic", "standard"} <= set(trials):

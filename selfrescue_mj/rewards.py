@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from selfrescue_mj.terrain import X_GOAL
+from selfrescue_mj.terrain import GRAVITY, X_BOTTOM, X_GOAL, height
 
 Reward = Callable[[float, float, int, float, float], tuple[float, dict[str, float]]]
 
@@ -36,7 +36,34 @@ def heuristic(x: float, v: float, u: int, x_next: float, v_next: float) -> tuple
     return r, {"reward_heuristic": r}
 
 
-REWARDS: dict[str, Reward] = {"standard": standard, "heuristic": heuristic}
+def mechanical_energy(x: float, v: float) -> float:
+    """The car's energy per unit mass in paper units: v^2/2 + GRAVITY * height(x)."""
+    return 0.5 * v * v + GRAVITY * height(x)
+
+
+ENERGY_SCALE = 300.0
+"""Weight of the energy shaping, in steps of the standard reward per rim-to-bottom energy gap.
+Swept over 10, 30, 100, 300, 1000 and 3000 (10 seeds x 300 trials on PaperMountainCar-v0,
+bins 20): 300 gave the fastest greedy escapes; README "Beyond the paper" has the figures."""
+_ENERGY_GAP = mechanical_energy(X_GOAL, 0.0) - mechanical_energy(X_BOTTOM, 0.0)
+
+
+def energy(x: float, v: float, u: int, x_next: float, v_next: float) -> tuple[float, dict[str, float]]:
+    """Beyond the paper: the standard reward plus the gain in mechanical energy.
+
+    ``ENERGY_SCALE * (E(s') - E(s)) / gap`` with E = v^2/2 + GRAVITY * height(x), the shaping
+    ``Phi(s') - Phi(s)`` of Ng, Harada and Russell (1999) with the potential Phi proportional to
+    E. Over a trial it telescopes to Phi(end) - Phi(start), so it cannot pay for loops; unlike
+    equation (4) it does not favour one action rule, so it leaves room for faster policies. (It
+    is exactly potential-based for gamma = 1; the learner's gamma = 0.95 tilts it slightly
+    toward gaining energy early.)
+    """
+    time_term, _ = standard(x, v, u, x_next, v_next)
+    shaping = ENERGY_SCALE * (mechanical_energy(x_next, v_next) - mechanical_energy(x, v)) / _ENERGY_GAP
+    return time_term + shaping, {"reward_time": time_term, "reward_energy": shaping}
+
+
+REWARDS: dict[str, Reward] = {"standard": standard, "heuristic": heuristic, "energy": energy}
 """Every reward an env accepts as ``reward=``, by name."""
 
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from selfrescue_mj.rewards import REWARDS, get_reward, heuristic, standard
-from selfrescue_mj.terrain import X_MIN
+from selfrescue_mj.rewards import ENERGY_SCALE, REWARDS, energy, get_reward, heuristic, mechanical_energy, standard
+from selfrescue_mj.terrain import X_BOTTOM, X_GOAL, X_MIN
 
 # (x, v, u, x_next, v_next, expected heuristic reward, why)
 HEURISTIC_TABLE = [
@@ -39,7 +39,24 @@ def test_standard_reward_is_minus_one_until_the_goal(x_next, expected):
 
 
 def test_reward_lookup_by_name_and_unknown_names():
-    assert set(REWARDS) == {"standard", "heuristic"}
+    assert set(REWARDS) == {"standard", "heuristic", "energy"}
     assert get_reward("heuristic") is heuristic
-    with pytest.raises(ValueError, match="unknown reward 'potential'; choose one of: standard, heuristic"):
+    with pytest.raises(ValueError, match="unknown reward 'potential'; choose one of: standard, heuristic, energy"):
         get_reward("potential")
+
+
+def test_energy_reward_is_the_standard_reward_plus_the_energy_gain():
+    reward, terms = energy(-0.5, 0.01, 1, -0.49, 0.011)
+    assert terms["reward_time"] == -1.0
+    assert terms["reward_energy"] > 0  # climbing and speeding up gains energy
+    assert reward == pytest.approx(sum(terms.values()))
+    # rising from the bottom at rest to the rim at rest earns exactly ENERGY_SCALE
+    gap = mechanical_energy(X_GOAL, 0.0) - mechanical_energy(X_BOTTOM, 0.0)
+    _, terms = energy(X_BOTTOM, 0.0, 0, X_GOAL, 0.0)
+    assert terms["reward_energy"] == pytest.approx(ENERGY_SCALE) and gap > 0
+
+
+def test_energy_shaping_telescopes_so_a_loop_earns_nothing():
+    states = [(-0.5, 0.0), (-0.45, 0.02), (-0.6, -0.03), (-0.5, 0.0)]
+    total = sum(energy(x, v, 0, xn, vn)[1]["reward_energy"] for (x, v), (xn, vn) in zip(states, states[1:]))
+    assert total == pytest.approx(0.0, abs=1e-9)
