@@ -8,6 +8,7 @@ import json
 import os
 import signal
 import sys
+import threading
 import time
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
@@ -267,6 +268,9 @@ def train(
     env = make_env(config.env_id, config.reward, config.bins, config.max_steps, **config.env_kwargs)
     start, rows = 0, []
     if resume:
+        record = json.loads((out / CONFIG_FILE).read_text())
+        if record["config"] != config.to_json():  # extended with more episodes: the folder says so
+            _write_atomic(out / CONFIG_FILE, json.dumps({**record, "config": config.to_json()}, indent=2) + "\n")
         if (out / TABLE_FILE).is_file():
             learner, meta = load_run_table(out, config)
             start = int(meta["episodes_done"])
@@ -294,7 +298,9 @@ def train(
         stop["requested"] = True
         print("\nstopping after this episode (Ctrl-C again to abandon it)", file=sys.stderr)
 
-    previous_handler = signal.signal(signal.SIGINT, request_stop)
+    # Signal handlers can only be set from the main thread; elsewhere Ctrl-C is the caller's business.
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous_handler = signal.signal(signal.SIGINT, request_stop) if in_main_thread else None
     wall_offset = rows[-1]["wall_seconds"] if rows else 0.0
     t0 = time.perf_counter()
     recent: list[int] = [row["escaped"] for row in rows[-ESCAPE_RATE_WINDOW:]]
@@ -325,7 +331,8 @@ def train(
             if stop["requested"]:
                 break
     finally:
-        signal.signal(signal.SIGINT, previous_handler)
+        if in_main_thread:
+            signal.signal(signal.SIGINT, previous_handler)
         bar.close()
         env.close()
         if observer is not None:
