@@ -64,5 +64,11 @@ def summarise_first_escapes(by_reward: dict[str, list[dict[str, Any]]], budget: 
             "median_success_rate": float(np.median([r["success_rate"] for r in runs])),
         }
     if {"heuristic", "standard"} <= set(trials):
-        summary["p_heuristic_faster"] = permutation_p_value(trials["heuristic"], trials["standard"], rng)
+        summary["p_heuristic_escapes_in_fewer_trials"] = permutation_p_value(trials["heuristic"], trials["standard"], rng)
+    if "heuristic" in by_reward:
+        baseline = [r["bottom_steps"] for r in by_reward["heuristic"]]
+        for reward, runs in by_reward.items():
+            if reward != "heuristic":
+                steps = [r["bottom_steps"] for r in runs]
+                summary[f"p_{reward}_policy_faster_than_heuristic"] = permutation_p_value(steps, baseline, rng)
     return summary

@@ -41,4 +41,4 @@ def test_compare_rewards_script_reports_both_rewards(script, tmp_path):
     assert all(len(runs) == 3 for runs in report["runs"].values())
     summary = report["summary"]
     assert summary["heuristic"]["median_trials_to_first_escape"] == 1.0  # the heuristic escapes in its first trial
-    assert 0.0 < summary["p_heuristic_faster"] <= 1.0
+    assert 0.0 < summary["p_heuristic_escapes_in_fewer_trials"] <= 1.0
