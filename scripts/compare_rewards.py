@@ -35,7 +35,11 @@ def main(argv=None) -> int:
         config = TrainConfig(env_id=args.env, reward=reward, bins=(args.bins, args.bins), episodes=args.episodes,
                              alpha=args.alpha, gamma=args.gamma, epsilon=args.epsilon)
         by_reward[reward] = run_seeds(config, range(args.seeds), args.out, starts=args.starts, jobs=args.jobs)
-        print(f"{reward:>10}: first escape at trial " + " ".join(str(r["first_escape"]) for r in by_reward[reward]))
+        print(f"{reward}: {args.episodes} trials per seed on {args.env}")
+        print(f"{'seed':>6} {'first escape':>12} {'bottom steps':>12} {'success':>8} {'mean steps':>10} {'rocking bottom':>14} {'wall s':>7}")
+        for r in by_reward[reward]:
+            print(f"{r['seed']:>6} {str(r['first_escape']):>12} {r['bottom_steps'] if r['bottom_escaped'] else 'fail':>12} "
+                  f"{r['success_rate']:>8.2f} {r['mean_steps']:>10.1f} {r['rocking_bottom_steps']:>14} {r['wall_seconds']:>7.1f}")
     summary = summarise_first_escapes(by_reward, args.episodes, np.random.default_rng(0))
     print(json.dumps(summary, indent=2))
     if args.json is not None:

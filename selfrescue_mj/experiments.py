@@ -28,6 +28,10 @@ def _one_seed(args: tuple[TrainConfig, Path, int]) -> dict[str, Any]:
         "bottom_escaped": report["bottom_escaped"],
         "bottom_steps": report["bottom_steps"],
         "success_rate": report["success_rate"],
+        "mean_steps": report["mean_steps"],
+        "rocking_bottom_steps": report["rocking"]["bottom_steps"],
+        "rocking_mean_steps": report["rocking"]["mean_steps"],
+        "episodes": result.episodes_done,
         "wall_seconds": result.rows[-1]["wall_seconds"],
     }
 
