@@ -64,9 +64,10 @@ DEFAULT_SCALE = 4.0
 STANDARD_GRAVITY = 9.81
 """g in m/s^2, MuJoCo's default gravity."""
 TERRAIN_X_MIN = -1.3
-"""Paper x where the heightfield starts: a little left of the wall so the wall stands on ground."""
+"""Paper x where the heightfield starts (at its first column, at or left of this): a little left
+of the wall so the wall stands on ground."""
 TERRAIN_X_MAX = 1.0
-"""Paper x where the plateau beyond the crest ends."""
+"""Paper x where the plateau beyond the crest ends (at the last column, at or right of this)."""
 
 
 def pit_height(x):
@@ -85,36 +86,56 @@ def decision_period(scale: float = DEFAULT_SCALE, gravity: float = STANDARD_GRAV
 
 
 # --- The pit's heightfield, walls and goal (paper units: the loader multiplies them by S) -----
-PIT_NCOL = 461
-"""Heightfield samples along x over [TERRAIN_X_MIN, TERRAIN_X_MAX]: 0.005 units (2 cm at S = 4) apart.
+PIT_COLUMN_SPACING = 0.01
+"""Heightfield column spacing along x (4 cm at S = 4).
 
-The triangles' slope changes by 0.015 rad from one column to the next at the bottom and crest
-(curvature 3 per unit), far below what a 7.5 cm sphere wheel feels as a bump.
+MuJoCo collides a wheel with each triangular prism of the heightfield separately, so every edge
+a wheel crosses, even between coplanar triangles, gives a short extra contact that costs energy:
+finer columns mean more edges. Coarser ones make real kinks: the slope changes by 0.03 rad from
+column to column at the bottom and crest (curvature 3 per unit). 2, 3, 4 and 8 cm were tried;
+4 cm lost least (models/README.md). One column lies exactly on X_BOTTOM, so the sampled valley
+is symmetric about it and the rover at rest settles there.
 """
+_COLUMNS_LEFT = math.ceil((X_BOTTOM - TERRAIN_X_MIN) / PIT_COLUMN_SPACING - 1e-9)
+_COLUMNS_RIGHT = math.ceil((TERRAIN_X_MAX - X_BOTTOM) / PIT_COLUMN_SPACING - 1e-9)
+PIT_NCOL = _COLUMNS_LEFT + 1 + _COLUMNS_RIGHT
+"""Heightfield samples along x, covering at least [TERRAIN_X_MIN, TERRAIN_X_MAX]."""
 PIT_NROW = 2
 """Heightfield samples across the track: the profile is extruded, so two rows suffice."""
 PIT_HALF_WIDTH = 0.25
-"""Half the pit's width across the track (1 m at S = 4): the rover's 0.47 m track cannot fall off."""
+"""Half the heightfield's width across the track (1 m at S = 4)."""
+TRENCH_HALF_WIDTH = 0.3
+"""Metres (not scaled by S: it fits the rover) from the centre line to each frictionless side
+wall. The rover is 0.47 m wide; the heightfield's contacts alone yawed it off the terrain
+within about 150 decisions of rocking, the trench keeps it square to the track."""
 PIT_BASE_DEPTH = 0.1
 """Depth of the solid base MuJoCo adds below the heightfield's lowest point (0.4 m at S = 4)."""
 WALL_THICKNESS = 0.05
-"""Thickness of the left wall, whose right face stands at x = X_MIN."""
+"""Thickness of the end wall, whose face stands at x = X_MIN, and of the side walls."""
 WALL_TOP = 0.4
-"""Height of the wall's top, above the rim of the valley there (height(X_MIN) = 0.148)."""
+"""Height of the side walls' tops, above the valley's rims."""
+WALL_HEIGHT = 0.15
+"""How far the end wall stands out of the terrain, along the terrain's normal at X_MIN.
+
+The end wall's face is square to the track at x = X_MIN (the slope there is 42 degrees), not
+vertical: a vertical wall stops only the horizontal part of the rover's motion and launches it
+up the wall, while the paper's wall stops the car.
+"""
 OFF_TERRAIN_DROP = 0.25
 """A rover this far below the heightfield's base, or beyond its edges, has fallen off the terrain."""
 
 
 def pit_columns() -> np.ndarray:
-    """The paper x of each heightfield column, PIT_NCOL of them from TERRAIN_X_MIN to TERRAIN_X_MAX."""
-    return np.linspace(TERRAIN_X_MIN, TERRAIN_X_MAX, PIT_NCOL)
+    """The paper x of each heightfield column: PIT_NCOL of them, PIT_COLUMN_SPACING apart, one on X_BOTTOM."""
+    return X_BOTTOM + PIT_COLUMN_SPACING * np.arange(-_COLUMNS_LEFT, _COLUMNS_RIGHT + 1)
 
 
 def pit_elevation_range() -> tuple[float, float]:
     """The lowest and highest sampled pit_height: the heightfield spans exactly this range.
 
     MuJoCo normalises the elevation data to [0, 1] by its own min and max, so the scene places
-    the heightfield's zero at the sampled minimum, not at the analytic -1/3 between two columns.
+    the heightfield's zero at the sampled minimum (the bottom column: -1/3) and its top at the
+    plateau (+1/3).
     """
     heights = pit_height(pit_columns())
     return float(heights.min()), float(heights.max())

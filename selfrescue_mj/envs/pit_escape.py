@@ -1,0 +1,313 @@
+"""PitEscape-v0: the MuJoCo rover stuck in the paper's cosine pit, as a Gymnasium env."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from selfrescue_mj import assets, rewards, terrain
+from selfrescue_mj.envs.starts import start_state
+
+N_SUBSTEPS = 8
+"""Physics steps per decision: timestep = decision_period(S) / N_SUBSTEPS (3.99 ms at S = 4)."""
+SETTLE_TIME = 0.5
+"""Seconds of physics that reset spends seating the rover on the terrain before time 0."""
+SETTLE_FREQUENCY = 3.0
+"""Hz of the critically damped spring that holds the chassis at the start x while it settles."""
+FLIP_COS = 0.0
+"""Flipped: the chassis' up axis more than 90 degrees from the terrain's normal (cosine below this)."""
+SPEED_BOUND = 15.0
+"""Observation bound on |dX/dt| and |dZ/dt|, m/s: above what the pit's energy allows (~11 m/s)."""
+PITCH_RATE_BOUND = 50.0
+"""Observation bound on the pitch rate, rad/s."""
+RENDER_SIZE = (480, 480)
+"""Default (width, height) of rgb_array frames, Gymnasium's MuJoCo default."""
+_AXLE_JOINTS = ("front_axle", "rear_axle")
+"""The driven axles' hinge joints (and bodies) in rover.xml, in dof order."""
+THROTTLE = (-1, 0, 1)
+"""Throttle u for each action, in Gymnasium's MountainCar order: push left, coast, push right."""
+
+
+# gymnasium.Env with mujoco directly, not gymnasium's MujocoEnv: MujocoEnv needs the
+# gymnasium[mujoco] extra (imageio), loads a model from a path (S needs the MjSpec loader), its
+# reset() does not pass options to reset_model(), and its do_simulation() checks the action and
+# runs mj_rnePostConstraint every step. Overriding those would leave only its renderer, which
+# mujoco.Renderer gives in a few lines.
+class PitEscapeEnv(gymnasium.Env):
+    r"""A wheeled rover in the paper's cosine pit, simulated by MuJoCo.
+
+    ## Description
+    Wang et al. (2009) model a robot stuck in a pit as Sutton & Barto's mountain car (equation 1
+    of the paper). This env puts a physically simulated rover (models/rover.xml: a free-jointed
+    10 kg box chassis on two solid axles of sphere wheels) in a heightfield pit whose profile
+    along world X is the paper's: X = S x, Z = S sin(3x) / 3 (S metres per paper unit, default
+    4), with a flat plateau past the right crest (x >= pi/6), an end wall square to the track at
+    x = -1.2, frictionless side walls 0.3 m either side of the centre line, and the goal line
+    at x = 0.5 (models/scene.xml). The motor can push with only 0.4 of the rover's weight, so it
+    cannot climb out directly: it has to rock.
+
+    Calibration (the paper's units to SI):
+
+    * Lengths: one paper unit is S metres, so every slope of the terrain is the paper's.
+    * Time: equation (1)'s gravity term changes v by 0.0025 * slope per step, which is g along
+      the terrain once ``S * 0.0025 / dt**2 = g``: the decision period is
+      ``dt = terrain.decision_period(S) = sqrt(S * 0.0025 / g)`` (31.93 ms at S = 4). One
+      ``step`` is one paper step.
+    * Force: the throttle's ``gear`` in rover.xml is the total wheel torque at full throttle,
+      ``0.4 * m * g * r = 0.4 * 10 kg * 9.81 m/s^2 * 0.075 m = 2.943 N m``: a tractive force of
+      ``terrain.THRUST_TO_WEIGHT = 0.001 / 0.0025 = 0.4`` of the weight, the paper's ratio of
+      motor to gravity. (Rolling inertia, 1.6 % of the mass, slows both alike.)
+    * Physics: ``timestep = dt / N_SUBSTEPS`` exactly, 8 substeps (3.99 ms). Tried with the
+      final model (rocking escape / coasting loss per swing from x = -0.2 / env steps per s):
+      4 substeps never escaped (the stiff tyres chatter at 7.98 ms, -1.84 J/kg); 6 escaped in
+      138 (-0.95 J/kg, 7900/s) but moved the stall point by 0.011 and let the tyres leave the
+      ground for two substeps on the 45-degree part; 8: 139, -0.94 J/kg, 5200/s; 10: 139,
+      -0.88, 4600/s; 16: 139, -0.93, 1900/s. The stall point agrees within 0.002 from 8 to 16.
+    * Paper state: ``x = X / S`` and ``v = (dX/dt) * dt / S`` of the chassis (its free joint
+      ``root``), unclipped (``paper_state()``).
+
+    The rover is a small-slope model's real counterpart: on a 45-degree slope gravity pulls it
+    along the track with g sin(45) = 0.71 g where equation (1) has 1.0 g, so it climbs further
+    under full throttle, and MuJoCo's heightfield contacts cost it some energy per swing.
+    scripts/fidelity.py measures both against equation (1).
+
+    ## Action Space
+    ``Discrete(3)``, in Gymnasium's MountainCar order:
+
+    | Num | Action                       | throttle u (actuator ``throttle``) |
+    |-----|------------------------------|------------------------------------|
+    | 0   | push left (accelerate to -x) | -1                                 |
+    | 1   | coast                        | 0                                  |
+    | 2   | push right (toward the goal) | +1                                 |
+
+    ## Observation Space
+    ``Box(7,)`` of float64 with finite bounds (values are clipped into them), SI units, read
+    from the free joint ``root`` of body ``chassis`` and the axle joints:
+
+    | Num | Observation                                   | Min               | Max              | XML name                      | Unit  |
+    |-----|-----------------------------------------------|-------------------|------------------|-------------------------------|-------|
+    | 0   | chassis position along the track, X           | heightfield start | heightfield end  | joint ``root`` qpos[0]        | m     |
+    | 1   | chassis height, Z                             | below the base    | above the walls  | joint ``root`` qpos[2]        | m     |
+    | 2   | pitch, nose (+X end) up                       | -pi               | pi               | joint ``root`` quaternion     | rad   |
+    | 3   | velocity along the track, dX/dt               | -15               | 15               | joint ``root`` qvel[0]        | m/s   |
+    | 4   | vertical velocity, dZ/dt                      | -15               | 15               | joint ``root`` qvel[2]        | m/s   |
+    | 5   | pitch rate, nose up                           | -50               | 50               | joint ``root`` qvel[3:6]      | rad/s |
+    | 6   | mean wheel speed (tendon ``throttle``)        | -200              | 200              | joints ``front_axle``, ``rear_axle`` | rad/s |
+
+    The same quantities are MuJoCo sensors ``chassis_pos``, ``chassis_quat``,
+    ``chassis_linvel``, ``chassis_angvel`` and ``wheel_speed``; the env reads the joints, which
+    are current after ``mj_step`` where sensors lag one substep.
+
+    ## Rewards
+    ``reward=`` names one of ``selfrescue_mj.rewards.REWARDS``, computed from the paper-unit
+    state before and after the decision, ``get_reward(name)(x, v, u, x_next, v_next)``:
+    ``"standard"`` (equation 3: -1 per step, 0 on reaching the goal) or ``"heuristic"``
+    (equation 4). ``info`` carries its terms (``reward_<term>``), which sum to the reward.
+
+    ## Starting State
+    At rest at the valley bottom, x = -pi/6, by default. ``reset(options=...)`` takes a
+    paper-unit start as ``selfrescue_mj.envs.starts.start_state`` reads it: ``{"x": x0, "v": v0}``
+    or ``{"low": lo, "high": hi}`` (x uniform, at rest). The rover is placed on the terrain at
+    X = S x0, pitched to the slope, and settled for 0.5 s with gravity along the track
+    cancelled and its X held by a damped spring, so its tyres carry their load; then every
+    velocity is zeroed (a start at rest is at rest) and the chassis and wheels are given the
+    rolling speed whose dX/dt is v0 S / dt.
+
+    ## Episode End
+    Termination: *rescue*, paper x >= 0.5 (``info["rescued"]``); or *failure*
+    (``info["failure"]``): ``"flipped"`` when the chassis' up axis is more than 90 degrees from
+    the terrain's normal, ``"off_terrain"`` when the chassis leaves the heightfield's extent or
+    falls below its base. Neither failure has been seen with the trench's walls in place.
+    Truncation: none here; ``gymnasium.make`` adds TimeLimit (``max_episode_steps=1000``).
+
+    ## Arguments
+    ``gymnasium.make("selfrescue_mj/PitEscape-v0", render_mode=None, reward="standard",
+    scale=4.0, width=480, height=480, camera_name="side")``: ``render_mode`` None or
+    ``"rgb_array"`` (MuJoCo's offscreen renderer; headless machines need ``MUJOCO_GL=egl`` or
+    ``osmesa``); ``reward`` as above (an unknown name raises ValueError); ``scale`` S in metres
+    per paper unit (the rover keeps its size, so keep S >= 2: the pit's bottom and crest have
+    radius S/3); ``camera_name`` ``"side"`` (fixed, whole pit) or ``"track"`` (follows the rover).
+    ``env.unwrapped.paper_state()``, ``.scale`` and ``.dt`` give the calibration.
+
+    ## Version History
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": ["rgb_array"]}
+
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        reward: str = "standard",
+        scale: float = terrain.DEFAULT_SCALE,
+        width: int = RENDER_SIZE[0],
+        height: int = RENDER_SIZE[1],
+        camera_name: str = "side",
+    ):
+        self._reward = rewards.get_reward(reward)  # raises ValueError on an unknown name first
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.reward_name = reward
+        self.render_mode = render_mode
+        self.scale = float(scale)
+        self.n_substeps = N_SUBSTEPS
+        self._dt = terrain.decision_period(self.scale)
+        self.metadata = {**type(self).metadata, "render_fps": int(round(1.0 / self._dt))}  # follows S
+        self.model = m = assets.load_pit(self.scale, N_SUBSTEPS)
+        self.data = mujoco.MjData(m)
+        self._render_size, self._camera = (int(width), int(height)), m.camera(camera_name).id
+        self._renderer: mujoco.Renderer | None = None
+        self.action_space = spaces.Discrete(len(THROTTLE))
+        self._qpos, self._qvel = self.data.qpos, self.data.qvel  # views into mjData, valid for its life
+        root = m.joint("root")
+        self._root_q, self._root_v = int(root.qposadr[0]), int(root.dofadr[0])
+        axles = [m.joint(j) for j in _AXLE_JOINTS]
+        self._wheel_v = slice(int(axles[0].dofadr[0]), int(axles[-1].dofadr[0]) + 1)
+        assert self._wheel_v.stop - self._wheel_v.start == len(axles)
+        self._home = m.key("home").id
+        self._wheel_radius = float(m.geom("front_left_wheel").size[0])
+        self._axle_half_base = float(abs(m.body(_AXLE_JOINTS[0]).pos[0]))
+        self._ride_height = float(m.body("chassis").pos[2])  # chassis origin above flat ground at qpos0
+        self._chassis = chassis = m.body("chassis").id
+        self._rover_bodies = np.array([b for b in range(m.nbody) if m.body_rootid[b] == chassis])
+        self._rover_mass = float(m.body_subtreemass[chassis])
+        low, _ = terrain.pit_elevation_range()
+        columns = terrain.pit_columns()
+        s = self.scale
+        self._x_range = (s * float(columns[0]), s * float(columns[-1]))
+        self._half_width = s * terrain.PIT_HALF_WIDTH
+        self._z_floor = s * (low - terrain.PIT_BASE_DEPTH - terrain.OFF_TERRAIN_DROP)
+        self.observation_space = self._observation_box()
+        self._obs_low, self._obs_high = self.observation_space.low, self.observation_space.high
+        self._place(terrain.X_BOTTOM, 0.0)
+
+    # --- what the physics is -----------------------------------------------------------------
+    @property
+    def dt(self) -> float:
+        """Seconds per decision: terrain.decision_period(S), one paper step."""
+        return self._dt
+
+    def paper_state(self) -> tuple[float, float]:
+        """The rover's (x, v) in paper units, unclipped: x = chassis X / S, v = dX/dt * dt / S."""
+        return (float(self._qpos[self._root_q]) / self.scale, float(self._qvel[self._root_v]) * self._dt / self.scale)
+
+    def chassis_up_cosine(self) -> float:
+        """Cosine of the angle between the chassis' up axis and the terrain normal beneath it."""
+        q = self._qpos
+        i = self._root_q
+        w, qx, qy, qz = q[i + 3], q[i + 4], q[i + 5], q[i + 6]
+        up_x, up_z = 2.0 * (qx * qz + w * qy), 1.0 - 2.0 * (qx * qx + qy * qy)
+        x = float(q[i]) / self.scale
+        grade = terrain.slope(x) if x < terrain.X_CREST else 0.0
+        return (up_z - grade * up_x) / math.sqrt(1.0 + grade * grade)
+
+    def failure(self) -> str | None:
+        """``"flipped"``, ``"off_terrain"`` or None, from the chassis pose."""
+        q, i = self._qpos, self._root_q
+        if not (self._x_range[0] <= q[i] <= self._x_range[1] and abs(q[i + 1]) <= self._half_width
+                and q[i + 2] >= self._z_floor):
+            return "off_terrain"
+        if self.chassis_up_cosine() < FLIP_COS:
+            return "flipped"
+        return None
+
+    # --- what the task is --------------------------------------------------------------------
+    def step(self, action):
+        a = int(action)
+        if not 0 <= a < 3:
+            raise ValueError(f"action must be 0, 1 or 2, got {action!r}")
+        u = THROTTLE[a]
+        x, v = self.paper_state()
+        self.data.ctrl[0] = u
+        mujoco.mj_step(self.model, self.data, nstep=N_SUBSTEPS)
+        x_next, v_next = self.paper_state()
+        reward, terms = self._reward(x, v, u, x_next, v_next)
+        failure = self.failure()
+        rescued = failure is None and x_next >= terrain.X_GOAL  # an upturned rover past the line is not rescued
+        info = {"paper_x": x_next, "paper_v": v_next, "rescued": rescued, "failure": failure, **terms}
+        return self._get_obs(), reward, rescued or failure is not None, False, info
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        x0, v0 = start_state(options, self.np_random)
+        self._place(x0, v0)
+        return self._get_obs(), self._get_reset_info()
+
+    def render(self):
+        """An RGB frame (height x width x 3, uint8) from the env's camera, or None without render_mode."""
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            width, height = self._render_size
+            self._renderer = mujoco.Renderer(self.model, height=height, width=width)
+        self._renderer.update_scene(self.data, camera=self._camera)
+        return self._renderer.render()
+
+    def close(self):
+        """Free the offscreen renderer, if one was made."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def _get_reset_info(self) -> dict:
+        x, v = self.paper_state()
+        return {"paper_x": x, "paper_v": v, "rescued": False, "failure": None}
+
+    def _get_obs(self) -> np.ndarray:
+        q, qd, i, j = self._qpos, self._qvel, self._root_q, self._root_v
+        w, qx, qy, qz = q[i + 3], q[i + 4], q[i + 5], q[i + 6]
+        pitch = math.atan2(2.0 * (qx * qz - w * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+        # Free-joint angular velocity is in the chassis frame; nose-up rate is minus world y.
+        wx, wy, wz = qd[j + 3], qd[j + 4], qd[j + 5]
+        world_wy = 2.0 * (qx * qy + w * qz) * wx + (1.0 - 2.0 * (qx * qx + qz * qz)) * wy + 2.0 * (qy * qz - w * qx) * wz
+        wheel = qd[self._wheel_v].sum() / len(_AXLE_JOINTS)
+        obs = np.array([q[i], q[i + 2], pitch, qd[j], qd[j + 2], -world_wy, wheel])
+        return np.clip(obs, self._obs_low, self._obs_high, out=obs)
+
+    def _observation_box(self) -> spaces.Box:
+        wheel_bound = SPEED_BOUND / self._wheel_radius
+        lo = [self._x_range[0], self._z_floor, -math.pi, -SPEED_BOUND, -SPEED_BOUND, -PITCH_RATE_BOUND, -wheel_bound]
+        hi = [self._x_range[1], self.scale * terrain.WALL_TOP + 1.0, math.pi, SPEED_BOUND, SPEED_BOUND,
+              PITCH_RATE_BOUND, wheel_bound]
+        return spaces.Box(np.array(lo), np.array(hi), dtype=np.float64)
+
+    def _place(self, x0: float, v0: float) -> None:
+        """Put the rover at rest on the terrain at paper x0, settle it, then give it paper speed v0."""
+        m, d, s = self.model, self.data, self.scale
+        mujoco.mj_resetDataKeyframe(m, d, self._home)
+        grade = float(terrain.slope(x0)) if x0 < terrain.X_CREST else 0.0
+        curvature = -3.0 * math.sin(3.0 * x0) / s if x0 < terrain.X_CREST else 0.0  # d2Z/dX2, 1/m
+        theta = math.atan(grade)
+        # Chassis origin a wheel radius off the surface, raised by the sagitta of the wheelbase.
+        kappa = curvature / (1.0 + grade * grade) ** 1.5
+        lift = (self._ride_height + max(kappa, 0.0) * self._axle_half_base**2 / 2.0) / math.cos(theta)
+        q, i = self._qpos, self._root_q
+        q[i:i + 3] = (s * x0, 0.0, s * float(terrain.pit_height(x0)) + lift)
+        q[i + 3:i + 7] = (math.cos(theta / 2.0), 0.0, -math.sin(theta / 2.0), 0.0)
+        # Settle: cancel gravity along the track and hold X with a damped spring, so the tyres
+        # seat under their true load without rolling away.
+        g = -m.opt.gravity[2]
+        tangent = np.array([math.cos(theta), 0.0, math.sin(theta)])
+        omega = 2.0 * math.pi * SETTLE_FREQUENCY
+        stiffness, damping = self._rover_mass * omega**2, 2.0 * self._rover_mass * omega
+        support = np.outer(m.body_mass[self._rover_bodies] * g * math.sin(theta), tangent)  # each body's share
+        for _ in range(int(round(SETTLE_TIME / m.opt.timestep))):
+            d.xfrc_applied[self._rover_bodies, :3] = support
+            d.xfrc_applied[self._chassis, 0] += stiffness * (s * x0 - q[i]) - damping * self._qvel[self._root_v]
+            mujoco.mj_step(m, d)
+        d.xfrc_applied[:] = 0.0
+        d.qvel[:] = 0.0
+        d.time = 0.0
+        if v0:
+            speed = v0 * s / self._dt / math.cos(theta)  # along the track, so that dX/dt maps to v0
+            pitch_rate = curvature * speed * math.cos(theta) / (1.0 + grade * grade)
+            j = self._root_v
+            d.qvel[j:j + 3] = speed * tangent
+            d.qvel[j + 4] = -pitch_rate
+            d.qvel[self._wheel_v] = speed / self._wheel_radius + pitch_rate
+        mujoco.mj_forward(m, d)
+
