@@ -105,8 +105,10 @@ class PitEscapeEnv(gymnasium.Env):
     ## Rewards
     ``reward=`` names one of ``selfrescue_mj.rewards.REWARDS``, computed from the paper-unit
     state before and after the decision, ``get_reward(name)(x, v, u, x_next, v_next)``:
-    ``"standard"`` (equation 3: -1 per step, 0 on reaching the goal) or ``"heuristic"``
-    (equation 4). ``info`` carries its terms (``reward_<term>``), which sum to the reward.
+    ``"standard"`` (equation 3: -1 per step, 0 on reaching the goal), ``"heuristic"``
+    (equation 4) or ``"energy"`` (beyond the paper: the standard reward plus the gain in the
+    paper-unit mechanical energy). ``info`` carries its terms (``reward_<term>``), which sum to
+    the reward.
 
     ## Starting State
     At rest at the valley bottom, x = -pi/6, by default. ``reset(options=...)`` takes a
