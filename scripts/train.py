@@ -23,6 +23,7 @@ def parse_args(argv=None):
     p.add_argument("--seed", type=int, default=DEFAULTS.seed)
     p.add_argument("--max-steps", type=int, default=DEFAULTS.max_steps, help="decisions per trial (default %(default)s)")
     p.add_argument("--checkpoint-every", type=int, default=DEFAULTS.checkpoint_every, help="episodes (default %(default)s)")
+    p.add_argument("--scale", type=float, default=None, help="PitEscape-v0: metres per paper unit (default 4)")
     p.add_argument("--out", type=Path, default=None, help="run folder (default logs/<run-name>/)")
     p.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR", help="continue a stopped run")
     p.add_argument("--rerun", nargs="?", const="", default=None, metavar="PATH", help="log episodes to Rerun (default RUN_DIR/train.rrd)")
@@ -52,6 +53,7 @@ def main(argv=None) -> int:
             seed=args.seed,
             max_steps=args.max_steps,
             checkpoint_every=args.checkpoint_every,
+            env_kwargs={} if args.scale is None else {"scale": args.scale},
         )
         out = args.out or Path("logs") / config.run_name()
     observer = None

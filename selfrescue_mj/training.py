@@ -25,6 +25,8 @@ from selfrescue_mj.wrappers import PAPER_HIGH, PAPER_LOW, GridObservation, Paper
 
 ENV_IDS = ("selfrescue_mj/PitEscape-v0", "selfrescue_mj/PaperMountainCar-v0")
 """The envs the paper's learner runs on: each has ``paper_state()`` and takes ``reward=``."""
+ENV_OPTIONS = {"selfrescue_mj/PitEscape-v0": {"scale"}, "selfrescue_mj/PaperMountainCar-v0": set()}
+"""The ``env_kwargs`` each env accepts through a training config."""
 
 CONFIG_FILE, METRICS_FILE, TABLE_FILE = "config.json", "metrics.csv", "q_table.npz"
 METRICS_COLUMNS = ("episode", "steps", "escaped", "return", "epsilon", "wall_seconds")
@@ -69,6 +71,11 @@ class TrainConfig:
         object.__setattr__(self, "bins", tuple(self.bins))
         if self.env_id not in ENV_IDS:
             raise RunError(f"unknown env {self.env_id!r}; choose one of: {', '.join(ENV_IDS)}")
+        unknown = set(self.env_kwargs) - ENV_OPTIONS[self.env_id]
+        if unknown:
+            raise RunError(f"{self.env_id} takes no option {', '.join(sorted(unknown))}")
+        if "scale" in self.env_kwargs and not float(self.env_kwargs["scale"]) > 0:
+            raise RunError(f"scale must be positive, got {self.env_kwargs['scale']}")
         if self.reward not in REWARDS:
             raise RunError(f"unknown reward {self.reward!r}; choose one of: {', '.join(REWARDS)}")
         if len(self.bins) != 2 or any(int(b) != b or b < 2 for b in self.bins):

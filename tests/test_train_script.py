@@ -123,6 +123,7 @@ def test_ctrl_c_saves_and_exits_cleanly_and_the_run_resumes(script, tmp_path):
         (["--reward", "shaped"], "unknown reward 'shaped'"),
         (["--episodes", "0"], "episodes must be at least 1"),
         (["--alpha", "fast"], "invalid float value"),
+        (["--scale", "3"], "PaperMountainCar-v0 takes no option scale"),
     ],
 )
 def test_bad_arguments_exit_with_one_clear_line(script, tmp_path, args, message):
@@ -154,3 +155,15 @@ def test_evaluate_refuses_a_table_that_does_not_fit(script, tmp_path):
     assert len(proc.stderr.strip().splitlines()) == 1
     proc = script("evaluate.py", tmp_path / "nothing", check=False)
     assert proc.returncode == 2 and "holds no run" in proc.stderr
+
+
+def test_default_run_trains_the_rover_through_the_paper_state_grid(script, tmp_path):
+    out = tmp_path / "rover"
+    proc = script("train.py", "--episodes", 3, "--max-steps", 300, "--scale", 3.5, "--out", out, "--quiet")
+    assert "done: 3 episodes" in proc.stdout
+    config = json.loads((out / "config.json").read_text())["config"]
+    assert config["env_id"] == "selfrescue_mj/PitEscape-v0" and config["env_kwargs"] == {"scale": 3.5}
+    with np.load(out / "q_table.npz", allow_pickle=False) as data:
+        assert data["q"].shape == (400, 3) and np.any(data["q"] != 0)
+    report = json.loads(script("evaluate.py", out, "--starts", 2).stdout)
+    assert report["env_id"] == "selfrescue_mj/PitEscape-v0" and report["rocking"]["bottom_escaped"]
