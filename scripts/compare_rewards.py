@@ -40,7 +40,9 @@ def main(argv=None) -> int:
         for r in by_reward[reward]:
             print(f"{r['seed']:>6} {str(r['first_escape']):>12} {r['bottom_steps'] if r['bottom_escaped'] else 'fail':>12} "
                   f"{r['success_rate']:>8.2f} {r['mean_steps']:>10.1f} {r['rocking_bottom_steps']:>14} {r['wall_seconds']:>7.1f}")
-    summary = summarise_first_escapes(by_reward, args.episodes, np.random.default_rng(0))
+    summary = summarise_first_escapes(
+        by_reward, args.episodes, np.random.default_rng(0), paper_model=args.env == "selfrescue_mj/PaperMountainCar-v0"
+    )
     print(json.dumps(summary, indent=2))
     if args.json is not None:
         args.json.write_text(json.dumps({"runs": by_reward, "summary": summary}, indent=2) + "\n")

@@ -46,13 +46,15 @@ def run_seeds(config: TrainConfig, seeds, out_dir: str | os.PathLike, starts: in
         return list(pool.map(_one_seed, tasks))
 
 
-def summarise_first_escapes(by_reward: dict[str, list[dict[str, Any]]], budget: int, rng: np.random.Generator) -> dict[str, Any]:
+def summarise_first_escapes(
+    by_reward: dict[str, list[dict[str, Any]]], budget: int, rng: np.random.Generator, paper_model: bool = True
+) -> dict[str, Any]:
     """Median trials to the first escape per reward, with bootstrap intervals, and the greedy
-    policies' escape steps from the bottom against the minimum time (equation (1) only: the
-    reference is the paper model's). A seed that never escaped counts as budget + 1 (censored:
-    the median is a lower bound if it is that)."""
-    fastest = len(minimum_time_escape(X_BOTTOM, 0.0))
-    summary: dict[str, Any] = {"minimum_time_bottom_steps": fastest}
+    policies' escape steps from the bottom against the minimum time of equation (1) when
+    ``paper_model`` (the reference exists for the paper's model only). A seed that never
+    escaped counts as budget + 1 (censored: the median is a lower bound if it is that)."""
+    fastest = len(minimum_time_escape(X_BOTTOM, 0.0)) if paper_model else None
+    summary: dict[str, Any] = {"minimum_time_bottom_steps": fastest} if paper_model else {}
     trials = {}
     for reward, runs in by_reward.items():
         t = np.array([r["first_escape"] if r["first_escape"] is not None else budget + 1 for r in runs], dtype=float)
@@ -64,9 +66,10 @@ def summarise_first_escapes(by_reward: dict[str, list[dict[str, Any]]], budget: 
             "never_escaped": int(np.sum(t > budget)),
             "greedy_escapes_from_bottom": int(sum(r["bottom_escaped"] for r in runs)),
             "median_greedy_bottom_steps": float(np.median([r["bottom_steps"] for r in runs])),
-            "median_slowdown_over_minimum_time": float(np.median([r["bottom_steps"] for r in runs])) / fastest - 1.0,
             "median_success_rate": float(np.median([r["success_rate"] for r in runs])),
         }
+        if paper_model:
+            summary[reward]["median_slowdown_over_minimum_time"] = summary[reward]["median_greedy_bottom_steps"] / fastest - 1.0
     if {"heuristic", "standard"} <= set(trials):
         summary["p_heuristic_escapes_in_fewer_trials"] = permutation_p_value(trials["heuristic"], trials["standard"], rng)
     if "heuristic" in by_reward:
