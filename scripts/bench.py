@@ -1,7 +1,8 @@
 """Benchmarks, as ratios measured in one run: env step rates, training throughput, physics bound, logging cost.
 
 Each figure is the median of several interleaved repeats, so a burst of load on this shared
-machine hits both sides of a ratio alike. Nothing here is asserted: tests check behaviour, this
+machine hits both sides of a ratio alike, and is timed in this process's CPU time
+(``time.process_time``), which other processes' load disturbs far less than wall time. Nothing here is asserted: tests check behaviour, this
 script reports speed.
 """
 
@@ -28,12 +29,12 @@ def env_steps_per_second(env_id: str, steps: int, seed: int = 0, **kwargs) -> fl
     env = gym.make(env_id, **kwargs)
     actions = np.random.default_rng(seed).integers(0, 3, size=steps).tolist()
     env.reset(seed=seed)
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for action in actions:
         _, _, terminated, truncated, _ = env.step(action)
         if terminated or truncated:
             env.reset()
-    elapsed = time.perf_counter() - t0
+    elapsed = time.process_time() - t0
     env.close()
     return steps / elapsed
 
@@ -49,13 +50,13 @@ def physics_decisions_per_second(steps: int, seed: int = 0) -> tuple[float, int]
     substeps = env.frame_skip if hasattr(env, "frame_skip") else env.n_substeps
     actuator_ctrl = np.random.default_rng(seed).choice([-1.0, 0.0, 1.0], size=steps)
     qpos0, qvel0 = data.qpos.copy(), data.qvel.copy()
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     for i in range(steps):
         data.ctrl[:] = actuator_ctrl[i]
         mujoco.mj_step(model, data, nstep=substeps)
         if i % 1000 == 999:  # keep the rover in the pit, as episodes do
             data.qpos[:], data.qvel[:] = qpos0, qvel0
-    elapsed = time.perf_counter() - t0
+    elapsed = time.process_time() - t0
     env.close()
     return steps / elapsed, substeps
 
@@ -64,9 +65,9 @@ def training_steps_per_second(config: TrainConfig, observer_factory=None) -> flo
     """Learning steps per second of a whole ``train()`` run (files written to a temporary folder)."""
     with tempfile.TemporaryDirectory() as tmp:
         observer = observer_factory(Path(tmp)) if observer_factory else None
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         result = train(config, Path(tmp) / "run", progress=False, observer=observer)
-        elapsed = time.perf_counter() - t0
+        elapsed = time.process_time() - t0
     return sum(row["steps"] for row in result.rows) / elapsed
 
 

@@ -184,7 +184,8 @@ class PitEscapeEnv(gymnasium.Env):
         self._half_width = s * terrain.PIT_HALF_WIDTH
         self._z_floor = s * (low - terrain.PIT_BASE_DEPTH - terrain.OFF_TERRAIN_DROP)
         self.observation_space = self._observation_box()
-        self._obs_low, self._obs_high = self.observation_space.low, self.observation_space.high
+        self._obs_low_list = self.observation_space.low.tolist()
+        self._obs_high_list = self.observation_space.high.tolist()
         self._place(terrain.X_BOTTOM, 0.0)
 
     # --- what the physics is -----------------------------------------------------------------
@@ -260,15 +261,16 @@ class PitEscapeEnv(gymnasium.Env):
         return {"paper_x": x, "paper_v": v, "rescued": False, "failure": None}
 
     def _get_obs(self) -> np.ndarray:
-        q, qd, i, j = self._qpos, self._qvel, self._root_q, self._root_v
-        w, qx, qy, qz = q[i + 3], q[i + 4], q[i + 5], q[i + 6]
+        # Plain floats (tolist) and a Python clip: numpy on single elements would cost more than
+        # the rest of step, and the benchmark holds step to the physics bound.
+        x, _, z, w, qx, qy, qz = self._qpos[self._root_q:self._root_q + 7].tolist()
+        vx, _, vz, wx, wy, wz = self._qvel[self._root_v:self._root_v + 6].tolist()
         pitch = math.atan2(2.0 * (qx * qz - w * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
         # Free-joint angular velocity is in the chassis frame; nose-up rate is minus world y.
-        wx, wy, wz = qd[j + 3], qd[j + 4], qd[j + 5]
         world_wy = 2.0 * (qx * qy + w * qz) * wx + (1.0 - 2.0 * (qx * qx + qz * qz)) * wy + 2.0 * (qy * qz - w * qx) * wz
-        wheel = qd[self._wheel_v].sum() / len(_AXLE_JOINTS)
-        obs = np.array([q[i], q[i + 2], pitch, qd[j], qd[j + 2], -world_wy, wheel])
-        return np.clip(obs, self._obs_low, self._obs_high, out=obs)
+        wheel = sum(self._qvel[self._wheel_v].tolist()) / len(_AXLE_JOINTS)
+        values = (x, z, pitch, vx, vz, -world_wy, wheel)
+        return np.array([min(max(value, lo), hi) for value, lo, hi in zip(values, self._obs_low_list, self._obs_high_list)])
 
     def _observation_box(self) -> spaces.Box:
         wheel_bound = SPEED_BOUND / self._wheel_radius
