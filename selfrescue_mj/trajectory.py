@@ -4,11 +4,19 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+
+REWARD_TERM_PREFIX = "reward_"
+"""Keys of ``info`` that hold a reward term (Gymnasium's MuJoCo convention, see ``rewards``)."""
+STATE_KEYS = ("time", "x", "v", "qpos", "qvel")
+"""Arrays with one row per state: T + 1 rows, the reset state first."""
+STEP_KEYS = ("action", "u", "reward", "ctrl")
+"""Arrays with one row per decision: T rows (reward terms too)."""
 
 
 class TrajectoryRecorder:
@@ -17,57 +25,92 @@ class TrajectoryRecorder:
 
     States are recorded at reset and after every step (T + 1 rows); actions, rewards and ctrl per
     step (T rows). ``begin`` is called after reset and ``record`` after each step.
+
+    Training records every episode until the first escape, so ``record`` only appends what it is
+    handed (the env builds a fresh ``info`` per step, so keeping it is safe) and copies the MuJoCo
+    buffers, which change in place; all conversion waits for ``arrays``.
     """
 
     def __init__(self):
-        self._rows: dict[str, list] = {}
+        self._env = None
+        self._data = None
+        self._states: list[tuple] = []
+        self._steps: list[tuple] = []
 
     def begin(self, env: gym.Env) -> None:
-        self._rows = {key: [] for key in ("time", "x", "v", "action", "reward", "qpos", "qvel", "ctrl")}
-        self._terms: dict[str, list[float]] = {}
-        self._step = 0
-        self._state(env.unwrapped)
+        self._env = env.unwrapped  # looked up once: ``unwrapped`` walks every wrapper
+        self._data = getattr(self._env, "data", None)
+        self._dt = float(getattr(self._env, "dt", 1.0))
+        self._states = []
+        self._steps = []
+        self._state()
 
-    def _state(self, env: gym.Env) -> None:
-        x, v = env.paper_state()
-        data = getattr(env, "data", None)
-        self._rows["time"].append(float(data.time) if data is not None else self._step * env.dt)
-        self._rows["x"].append(x)
-        self._rows["v"].append(v)
-        if data is not None:
-            self._rows["qpos"].append(data.qpos.copy())
-            self._rows["qvel"].append(data.qvel.copy())
+    def _state(self) -> None:
+        x, v = self._env.paper_state()
+        data = self._data
+        if data is None:
+            self._states.append((x, v))
+        else:
+            self._states.append((x, v, data.time, data.qpos.copy(), data.qvel.copy()))
 
     def record(self, env: gym.Env, action: int, reward: float, info: dict[str, Any]) -> None:
-        self._step += 1
-        self._rows["action"].append(int(action))
-        self._rows["reward"].append(float(reward))
-        for key, value in info.items():
-            if key.startswith("reward_"):
-                self._terms.setdefault(key, []).append(float(value))
-        data = getattr(env.unwrapped, "data", None)
-        if data is not None:
-            self._rows["ctrl"].append(data.ctrl.copy())
-        self._state(env.unwrapped)
+        data = self._data
+        self._steps.append((action, reward, info, None if data is None else data.ctrl.copy()))
+        self._state()
 
     def __len__(self) -> int:
-        return self._step
+        return len(self._steps)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The episode as arrays; empty MuJoCo fields are left out for a non-MuJoCo env."""
+        """The episode as arrays; the MuJoCo fields are left out for a non-MuJoCo env.
+
+        ``time`` is the simulator's clock for a MuJoCo env, else the step index times the env's
+        ``dt``; ``u = action - 1`` is the paper's control; each ``reward_<term>`` of ``info``
+        becomes an array of its own.
+        """
+        states, steps = self._states, self._steps
         out = {
-            "time": np.asarray(self._rows["time"], dtype=np.float64),
-            "x": np.asarray(self._rows["x"], dtype=np.float64),
-            "v": np.asarray(self._rows["v"], dtype=np.float64),
-            "action": np.asarray(self._rows["action"], dtype=np.int64),
-            "u": np.asarray(self._rows["action"], dtype=np.int64) - 1,
-            "reward": np.asarray(self._rows["reward"], dtype=np.float64),
+            "x": np.fromiter((s[0] for s in states), np.float64, len(states)),
+            "v": np.fromiter((s[1] for s in states), np.float64, len(states)),
         }
-        out.update({key: np.asarray(values, dtype=np.float64) for key, values in self._terms.items()})
-        for key in ("qpos", "qvel", "ctrl"):
-            if self._rows[key]:
-                out[key] = np.stack(self._rows[key])
+        if self._data is None:
+            out["time"] = np.arange(len(states), dtype=np.float64) * self._dt
+        else:
+            out["time"] = np.fromiter((s[2] for s in states), np.float64, len(states))
+        action = np.fromiter((s[0] for s in steps), np.int64, len(steps))
+        out["action"] = action
+        out["u"] = action - 1
+        out["reward"] = np.fromiter((s[1] for s in steps), np.float64, len(steps))
+        terms = sorted({key for s in steps for key in s[2] if key.startswith(REWARD_TERM_PREFIX)})
+        for key in terms:
+            out[key] = np.array([float(s[2].get(key, np.nan)) for s in steps], dtype=np.float64)
+        if self._data is not None:
+            out["qpos"] = np.stack([s[3] for s in states])
+            out["qvel"] = np.stack([s[4] for s in states])
+            model = getattr(self._env, "model", None)
+            nu = int(model.nu) if model is not None else (steps[0][3].size if steps else 0)
+            out["ctrl"] = np.stack([s[3] for s in steps]) if steps else np.zeros((0, nu))
         return out
+
+
+def reward_terms(arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The ``reward_<term>`` arrays of a trajectory, by term name (without the prefix)."""
+    return {key[len(REWARD_TERM_PREFIX):]: value for key, value in sorted(arrays.items()) if key.startswith(REWARD_TERM_PREFIX)}
+
+
+def check_trajectory(arrays: dict[str, np.ndarray]) -> None:
+    """Raise ValueError unless ``arrays`` is a consistent episode: T + 1 states, T steps."""
+    for key in ("x", "v", "time", "action", "reward"):
+        if key not in arrays:
+            raise ValueError(f"it has no {key!r} array")
+    states = len(arrays["x"])
+    if states < 1:
+        raise ValueError("it holds no state")
+    for key, value in arrays.items():
+        if key in STATE_KEYS and len(value) != states:
+            raise ValueError(f"{key!r} has {len(value)} rows, 'x' has {states}")
+        if (key in STEP_KEYS or key.startswith(REWARD_TERM_PREFIX)) and len(value) != states - 1:
+            raise ValueError(f"{key!r} has {len(value)} rows for {states - 1} steps")
 
 
 def save_trajectory(path: str | os.PathLike, arrays: dict[str, np.ndarray], metadata: dict[str, Any]) -> None:
@@ -85,6 +128,9 @@ def load_trajectory(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dic
         with np.load(path, allow_pickle=False) as data:
             arrays = {key: data[key] for key in data.files if key != "metadata"}
             metadata = json.loads(str(data["metadata"]))
-    except (OSError, KeyError, ValueError, EOFError) as err:
+        if not isinstance(metadata, dict):
+            raise ValueError("its metadata is not a JSON object")
+        check_trajectory(arrays)
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as err:
         raise ValueError(f"{path} is not a saved trajectory: {err}") from None
     return arrays, metadata
