@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import io
+import json
 import os
-import pickle
 import signal
+import struct
 import subprocess
 import sys
 import threading
@@ -453,9 +455,44 @@ class EpisodeWriter:
         self.rec.disconnect()  # writes the footer: the file is complete from here on
 
 
+_LENGTH = struct.Struct("<Q")
+
+
+def write_message(pipe, kind: str, header: dict[str, Any], arrays: dict[str, np.ndarray] | None = None) -> None:
+    """One message to the writer process: a length-prefixed JSON header, then for an episode its
+    arrays as a length-prefixed .npz. Plain data both ways: nothing is pickled."""
+    head = json.dumps({"kind": kind, **header, "has_arrays": arrays is not None}).encode()
+    pipe.write(_LENGTH.pack(len(head)) + head)
+    if arrays is not None:
+        buffer = io.BytesIO()
+        np.savez(buffer, **arrays)
+        blob = buffer.getvalue()
+        pipe.write(_LENGTH.pack(len(blob)) + blob)
+    pipe.flush()
+
+
+def _read_exactly(stream, n: int) -> bytes:
+    data = stream.read(n)
+    if len(data) < n:
+        raise EOFError
+    return data
+
+
+def read_message(stream) -> tuple[dict[str, Any], dict[str, np.ndarray] | None]:
+    """The next message of ``write_message``; EOFError when the pipe closed (even mid-message)."""
+    (n,) = _LENGTH.unpack(_read_exactly(stream, _LENGTH.size))
+    header = json.loads(_read_exactly(stream, n))
+    arrays = None
+    if header["has_arrays"]:
+        (n,) = _LENGTH.unpack(_read_exactly(stream, _LENGTH.size))
+        with np.load(io.BytesIO(_read_exactly(stream, n)), allow_pickle=False) as data:
+            arrays = {key: data[key] for key in data.files}
+    return header, arrays
+
+
 def _writer_main(argv: list[str]) -> None:
     """The writer process (``python -m selfrescue_mj.rerun_log PATH EPISODES_DIR``): logs the
-    pickled messages training writes to its stdin until the pipe closes, then closes the file.
+    messages training writes to its stdin until the pipe closes, then closes the file.
 
     Training holding the pipe's only write end, end of file means it stopped, normally or killed:
     either way what it sent is written and the file gets its footer.
@@ -464,16 +501,25 @@ def _writer_main(argv: list[str]) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     path, episodes_dir = argv
     stdin = sys.stdin.buffer
-    writer = EpisodeWriter(Path(path), TrainConfig.from_json(pickle.load(stdin)), Path(episodes_dir))
+    header, _ = read_message(stdin)
+    writer = EpisodeWriter(Path(path), TrainConfig.from_json(header["config"]), Path(episodes_dir))
     try:
         while True:
             try:
-                kind, args = pickle.load(stdin)
+                header, arrays = read_message(stdin)
             except EOFError:
                 break
-            getattr(writer, kind)(*args)
+            if header["kind"] == "outcomes":
+                writer.outcomes([tuple(row) for row in header["rows"]])
+            else:
+                q = arrays.pop(_Q_KEY)
+                writer.episode(header["episode"], header["step0"], arrays, q, header["metadata"])
     finally:
         writer.close()
+
+
+_Q_KEY = "__q_table__"
+"""Where an episode message carries the Q-table among the episode's arrays."""
 
 
 class TrainingLogger:
@@ -513,18 +559,17 @@ class TrainingLogger:
             self._outbox: SimpleQueue = SimpleQueue()
             self._feeder = threading.Thread(target=self._feed, name="rerun-log-feeder", daemon=True)
             self._feeder.start()
-            self._outbox.put(config.to_json())
+            self._outbox.put(("config", {"config": config.to_json()}, None))
         else:
             self._writer = EpisodeWriter(self.path, config, self.episodes_dir)
 
     def _feed(self) -> None:
-        """Pickle and write the messages in a thread: a pipe write blocks while the writer is busy
+        """Encode and write the messages in a thread: a pipe write blocks while the writer is busy
         (or still starting), and training must not wait for it."""
         pipe = self._process.stdin
         try:
             while (message := self._outbox.get()) is not None:
-                pickle.dump(message, pipe, protocol=pickle.HIGHEST_PROTOCOL)
-                pipe.flush()
+                write_message(pipe, *message)
         except (BrokenPipeError, OSError):
             pass  # the writer died; it said why on stderr
         finally:
@@ -538,15 +583,19 @@ class TrainingLogger:
         return self._process.pid if self._process is not None else None
 
     def _send_outcomes(self) -> None:
-        if self._outcomes:
-            self._send("outcomes", self._outcomes)
-            self._outcomes = []
-
-    def _send(self, kind: str, *args) -> None:
+        if not self._outcomes:
+            return
         if self._writer is not None:
-            getattr(self._writer, kind)(*args)
+            self._writer.outcomes(self._outcomes)
         else:
-            self._outbox.put((kind, args))
+            self._outbox.put(("outcomes", {"rows": self._outcomes}, None))
+        self._outcomes = []
+
+    def _send_episode(self, episode: int, step0: int, arrays: dict[str, np.ndarray], q: np.ndarray, metadata: dict[str, Any]) -> None:
+        if self._writer is not None:
+            self._writer.episode(episode, step0, arrays, q, metadata)
+        else:
+            self._outbox.put(("episode", {"episode": episode, "step0": step0, "metadata": metadata}, {**arrays, _Q_KEY: q}))
 
     def scheduled(self, episode: int) -> bool:
         """Logged whatever happens: the first, every k-th and the last episode."""
@@ -577,7 +626,7 @@ class TrainingLogger:
             "config": self.config.to_json(),
             "q_note": "q is the table when the episode ended",
         }
-        self._send("episode", episode, step0, trajectory.arrays(), learner.q.copy(), metadata)
+        self._send_episode(episode, step0, trajectory.arrays(), learner.q.copy(), metadata)
         self.logged.append(episode)
 
     def close(self) -> None:
