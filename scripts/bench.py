@@ -39,7 +39,12 @@ def env_steps_per_second(env_id: str, steps: int, seed: int = 0, **kwargs) -> fl
     return steps / elapsed
 
 
-def physics_decisions_per_second(steps: int, seed: int = 0) -> tuple[float, int]:
+def rover_substeps() -> int:
+    """Physics steps per decision of the rover env."""
+    return gym.make(ROVER).unwrapped.n_substeps
+
+
+def physics_decisions_per_second(steps: int, seed: int = 0) -> float:
     """The raw bound: mj_step substeps per second on the rover's own model and data, divided by
     the substeps per decision; random throttle, reset when the episode would end."""
     import mujoco
@@ -47,7 +52,7 @@ def physics_decisions_per_second(steps: int, seed: int = 0) -> tuple[float, int]
     env = gym.make(ROVER).unwrapped
     env.reset(seed=seed)
     model, data = env.model, env.data
-    substeps = env.frame_skip if hasattr(env, "frame_skip") else env.n_substeps
+    substeps = env.n_substeps
     actuator_ctrl = np.random.default_rng(seed).choice([-1.0, 0.0, 1.0], size=steps)
     qpos0, qvel0 = data.qpos.copy(), data.qvel.copy()
     t0 = time.process_time()
@@ -58,17 +63,32 @@ def physics_decisions_per_second(steps: int, seed: int = 0) -> tuple[float, int]
             data.qpos[:], data.qvel[:] = qpos0, qvel0
     elapsed = time.process_time() - t0
     env.close()
-    return steps / elapsed, substeps
+    return steps / elapsed
 
 
-def training_steps_per_second(config: TrainConfig, observer_factory=None) -> float:
+def training_steps_per_second(config: TrainConfig) -> float:
     """Learning steps per second of a whole ``train()`` run (files written to a temporary folder)."""
     with tempfile.TemporaryDirectory() as tmp:
-        observer = observer_factory(Path(tmp)) if observer_factory else None
         t0 = time.process_time()
-        result = train(config, Path(tmp) / "run", progress=False, observer=observer)
+        result = train(config, Path(tmp) / "run", progress=False)
         elapsed = time.process_time() - t0
     return sum(row["steps"] for row in result.rows) / elapsed
+
+
+def training_wall_seconds(config: TrainConfig, rerun_every: int | None) -> float:
+    """Wall time of a whole ``train()`` run, logging to Rerun every k-th episode or not at all.
+
+    Wall time, not CPU time: the logger hands episodes to a writer process, whose work is the
+    cost a user waits for only when it holds training up. The logger is built inside the timing
+    (it starts that process) and ``train`` closes it, which waits for the last episode to land.
+    """
+    from selfrescue_mj.rerun_log import TrainingLogger  # imported outside the timing
+
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        observer = TrainingLogger(Path(tmp) / "train.rrd", config, every=rerun_every) if rerun_every else None
+        train(config, Path(tmp) / "run", progress=False, observer=observer)
+        return time.perf_counter() - t0
 
 
 def median_of(repeats: int, *functions):
@@ -86,6 +106,8 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=50_000, help="paper env steps per repeat")
     p.add_argument("--rover-steps", type=int, default=3_000, help="rover decisions per repeat")
     p.add_argument("--skip-rover", action="store_true")
+    p.add_argument("--skip-rerun", action="store_true", help="skip the Rerun logging cost")
+    p.add_argument("--rerun-every", type=int, default=10, help="k of the logged runs (default %(default)s)")
     p.add_argument("--json", type=Path, default=None)
     args = p.parse_args()
     report = {}
@@ -102,7 +124,8 @@ def main() -> None:
     (report["paper_training_steps_per_s"],) = median_of(args.repeats, lambda: training_steps_per_second(paper_training))
 
     if not args.skip_rover:
-        env_rate, (bound, substeps) = median_of(
+        substeps = rover_substeps()
+        env_rate, bound = median_of(
             args.repeats,
             lambda: env_steps_per_second(ROVER, args.rover_steps),
             lambda: physics_decisions_per_second(args.rover_steps),
@@ -115,6 +138,22 @@ def main() -> None:
         (report["rover_training_steps_per_s"],) = median_of(
             max(1, args.repeats // 2), lambda: training_steps_per_second(rover_training)
         )
+
+    if not args.skip_rerun:
+        import selfrescue_mj.rerun_log  # noqa: F401  (Rerun's import is a one-off, not a per-run cost)
+
+        runs = [("paper", TrainConfig(env_id=PAPER, reward="heuristic", episodes=1000, seed=0))]
+        if not args.skip_rover:
+            runs.append(("rover", TrainConfig(env_id=ROVER, reward="heuristic", episodes=100, seed=0)))
+        for name, config in runs:
+            plain, logged = median_of(
+                max(3, args.repeats // 2),
+                lambda: training_wall_seconds(config, None),
+                lambda: training_wall_seconds(config, args.rerun_every),
+            )
+            report[f"{name}_training_wall_s"] = plain
+            report[f"{name}_training_wall_s_with_rerun_every_{args.rerun_every}"] = logged
+            report[f"{name}_rerun_slowdown"] = logged / plain - 1.0
 
     width = max(map(len, report))
     for key, value in report.items():

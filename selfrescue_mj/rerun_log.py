@@ -10,6 +10,7 @@ import struct
 import subprocess
 import sys
 import threading
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from queue import SimpleQueue
@@ -418,6 +419,10 @@ EPISODES_DIR = "episodes"
 """Folder, beside the .rrd by default, of the logged episodes as .npz: the data each .rrd is made from."""
 
 
+FLUSH_PERIOD = 1.0
+"""Seconds between flushes of the .rrd (and the writes of the .npz that wait for them)."""
+
+
 def episode_file(directory: str | os.PathLike, episode: int) -> Path:
     return Path(directory) / f"episode_{episode:06d}.npz"
 
@@ -436,6 +441,8 @@ class EpisodeWriter:
         self.scene.log_static(self.rec)
         self.rec.flush()
         self.outcome_rows = Outcomes()
+        self._pending: list[tuple[Path, dict[str, np.ndarray], dict[str, Any]]] = []
+        self._last_flush = time.monotonic()
 
     def outcomes(self, rows: list[tuple]) -> None:
         """Episodes' (episode, end step, steps, escaped, return, epsilon, failure)."""
@@ -445,13 +452,22 @@ class EpisodeWriter:
     def episode(self, episode: int, step0: int, arrays: dict[str, np.ndarray], q: np.ndarray, metadata: dict[str, Any]) -> None:
         self.scene.log_episode(self.rec, arrays, episode, step0, q=q)
         self.outcome_rows.send(self.rec)
-        # On disk before its .npz: a saved episode is always in the .rrd, whenever the writer dies.
+        self._pending.append((episode_file(self.episodes_dir, episode), {**arrays, "q": q}, metadata))
+        # A flush costs about as much as logging a short episode: at most one every FLUSH_PERIOD.
+        if time.monotonic() - self._last_flush >= FLUSH_PERIOD:
+            self._flush()
+
+    def _flush(self) -> None:
+        # On disk before their .npz: a saved episode is always in the .rrd, whenever the writer dies.
         self.rec.flush()
-        save_trajectory(episode_file(self.episodes_dir, episode), {**arrays, "q": q}, metadata)
+        for path, arrays, metadata in self._pending:
+            save_trajectory(path, arrays, metadata)
+        self._pending = []
+        self._last_flush = time.monotonic()
 
     def close(self) -> None:
         self.outcome_rows.send(self.rec)
-        self.rec.flush()
+        self._flush()
         self.rec.disconnect()  # writes the footer: the file is complete from here on
 
 
