@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from selfrescue_mj.cli import Parser, run_main
-from selfrescue_mj.training import ENV_IDS, TrainConfig, resume_config, train
+from selfrescue_mj.training import ENV_IDS, TrainConfig, check_new_run_dir, resume_config, train
 
 DEFAULTS = TrainConfig()
 
@@ -32,6 +32,21 @@ def parse_args(argv=None):
     return p.parse_args(argv)
 
 
+def rerun_path(asked: str, out: Path) -> Path:
+    """Where --rerun writes: the path given, never over an existing file, or by default
+    RUN_DIR/train.rrd, then train.1.rrd, train.2.rrd... for each resumption."""
+    if asked:
+        path = Path(asked)
+        if path.exists():
+            raise ValueError(f"{path} exists; choose another --rerun path")
+        return path
+    path, n = out / "train.rrd", 0
+    while path.exists():
+        n += 1
+        path = out / f"train.{n}.rrd"
+    return path
+
+
 def main(argv=None) -> int:
     args = parse_args(argv)
     if len(args.bins) not in (1, 2):
@@ -56,13 +71,14 @@ def main(argv=None) -> int:
             env_kwargs={} if args.scale is None else {"scale": args.scale},
         )
         out = args.out or Path("logs") / config.run_name()
+        check_new_run_dir(out)  # before the Rerun logger makes files in it
     observer = None
     if args.rerun is not None:
         from selfrescue_mj.rerun_log import TrainingLogger  # Rerun is imported only when asked for
 
         if args.rerun_every < 1:
             raise ValueError(f"--rerun-every must be at least 1, got {args.rerun_every}")
-        observer = TrainingLogger(Path(args.rerun) if args.rerun else out / "train.rrd", config, every=args.rerun_every)
+        observer = TrainingLogger(rerun_path(args.rerun, out), config, every=args.rerun_every, episodes_dir=out / "episodes")
     result = train(config, out, resume=args.resume is not None, progress=not args.quiet, observer=observer)
     escaped = sum(row["escaped"] for row in result.rows)
     state = "interrupted" if result.interrupted else "done"

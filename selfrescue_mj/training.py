@@ -214,6 +214,13 @@ def read_metrics(run_dir: str | os.PathLike) -> list[dict[str, Any]]:
         raise RunError(f"{path} is not a metrics file of this project") from None
 
 
+def check_new_run_dir(out: str | os.PathLike) -> None:
+    """RunError unless ``out`` can take a new run: it must not hold one already."""
+    out = Path(out)
+    if out.exists() and any((out / name).exists() for name in (CONFIG_FILE, METRICS_FILE, TABLE_FILE)):
+        raise RunError(f"{out} already holds a run; pass --resume {out} to continue it, or choose another --out")
+
+
 def load_run_config(run_dir: str | os.PathLike) -> TrainConfig:
     """The TrainConfig a run folder was made with."""
     path = Path(run_dir) / CONFIG_FILE
@@ -285,8 +292,7 @@ def train(
             if len(rows) < start:
                 raise RunError(f"{out / METRICS_FILE} has {len(rows)} rows, the checkpoint {start} episodes")
     else:
-        if out.exists() and any((out / name).exists() for name in (CONFIG_FILE, METRICS_FILE, TABLE_FILE)):
-            raise RunError(f"{out} already holds a run; pass --resume {out} to continue it, or choose another --out")
+        check_new_run_dir(out)
         out.mkdir(parents=True, exist_ok=True)
         record = {"config": config.to_json(), "run_name": out.name, "version": selfrescue_mj.__version__}
         _write_atomic(out / CONFIG_FILE, json.dumps(record, indent=2) + "\n")

@@ -167,3 +167,16 @@ def test_default_run_trains_the_rover_through_the_paper_state_grid(script, tmp_p
         assert data["q"].shape == (400, 3) and np.any(data["q"] != 0)
     report = json.loads(script("evaluate.py", out, "--starts", 2).stdout)
     assert report["env_id"] == "selfrescue_mj/PitEscape-v0" and report["rocking"]["bottom_escaped"]
+
+
+def test_rerun_on_resume_writes_a_new_recording_and_never_overwrites(script, tmp_path):
+    out = tmp_path / "run"
+    paper_run(script, out, "--episodes", 12, "--rerun")
+    first = (out / "train.rrd").read_bytes()
+    script("train.py", "--resume", out, "--episodes", 15, "--rerun", "--quiet")
+    assert (out / "train.rrd").read_bytes() == first and (out / "train.1.rrd").stat().st_size > 0
+    proc = script("train.py", "--resume", out, "--episodes", 16, "--rerun", out / "train.rrd", "--quiet", check=False)
+    assert proc.returncode == 2 and "exists" in proc.stderr and (out / "train.rrd").read_bytes() == first
+    proc = script("train.py", "--env", PAPER, "--out", out, "--episodes", 3, "--rerun", "--quiet", check=False)
+    assert proc.returncode == 2 and "already holds a run" in proc.stderr
+    assert not (out / "train.2.rrd").exists()
