@@ -258,8 +258,11 @@ def wait_until_interrupted(server: ViewerServer) -> None:
             time.sleep(0.2)
         print(f"the Rerun server exited with status {server.process.returncode}", file=sys.stderr)
     except KeyboardInterrupt:
-        pass
-    finally:
+        # The server is being stopped now: a second Ctrl-C must not cut that short.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        print("stopping the Rerun server", file=sys.stderr)
+    else:
         signal.signal(signal.SIGTERM, previous)
 
 
