@@ -12,7 +12,7 @@ import urllib.request
 
 import numpy as np
 import pytest
-from conftest import ROOT, SCRIPTS
+from conftest import ROOT, SCRIPTS, run_script
 from test_rerun_log import blueprint_views, scalars
 
 from selfrescue_mj import rerun_log as rl
@@ -27,11 +27,8 @@ URL = re.compile(r"serving the replay at (http://127\.0\.0\.1:(\d+)/\S+) \(serve
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("replay") / "run"
-    subprocess.run(
-        [sys.executable, str(SCRIPTS / "train.py"), "--env", PAPER, "--reward", "heuristic", "--episodes", "30", "--seed", "0",
-         "--out", str(out), "--quiet", "--rerun", "--rerun-every", "10"],
-        cwd=ROOT, check=True, capture_output=True, timeout=120,
-    )
+    run_script("train.py", "--env", PAPER, "--reward", "heuristic", "--episodes", 30, "--seed", 0,
+               "--out", out, "--quiet", "--rerun", "--rerun-every", 10, timeout=120)
     return out
 
 

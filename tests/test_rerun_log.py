@@ -13,7 +13,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
-from conftest import ROOT, SCRIPTS
+from conftest import ROOT, SCRIPTS, run_script
 from rerun.chunk import RrdReader
 
 from selfrescue_mj import rerun_log as rl
@@ -90,11 +90,8 @@ def paper_run(tmp_path_factory):
     """train.py on the paper car, 25 episodes, every 10th logged; the standard reward escapes late,
     so the first escape is an episode of its own."""
     out = tmp_path_factory.mktemp("paper") / "run"
-    subprocess.run(
-        [sys.executable, str(SCRIPTS / "train.py"), "--env", PAPER, "--reward", "standard", "--episodes", "25", "--seed", "0",
-         "--out", str(out), "--quiet", "--rerun", "--rerun-every", "10"],
-        cwd=ROOT, check=True, capture_output=True, timeout=120,
-    )
+    run_script("train.py", "--env", PAPER, "--reward", "standard", "--episodes", 25, "--seed", 0,
+               "--out", out, "--quiet", "--rerun", "--rerun-every", 10, timeout=120)
     return out
 
 
