@@ -29,6 +29,15 @@ def run_script(name: str, *args, timeout: float = 300, check: bool = True, **kwa
     return proc
 
 
+def child_pids(pid: int) -> list[int]:
+    """The process ids of ``pid``'s children, from /proc."""
+    out = []
+    for task in os.listdir(f"/proc/{pid}/task"):
+        with open(f"/proc/{pid}/task/{task}/children") as f:
+            out += [int(c) for c in f.read().split()]
+    return out
+
+
 @pytest.fixture
 def script():
     return run_script

@@ -12,7 +12,7 @@ import urllib.request
 
 import numpy as np
 import pytest
-from conftest import ROOT, SCRIPTS, run_script
+from conftest import ROOT, SCRIPTS, child_pids, run_script
 from test_rerun_log import blueprint_views, scalars
 
 from selfrescue_mj import rerun_log as rl
@@ -100,14 +100,6 @@ def test_bad_input_gives_one_clear_line_and_exit_2(script, run_dir, tmp_path, ar
 
 
 # --- serving -------------------------------------------------------------------------------------
-def _children(pid: int) -> list[int]:
-    out = []
-    for task in os.listdir(f"/proc/{pid}/task"):
-        with open(f"/proc/{pid}/task/{task}/children") as f:
-            out += [int(c) for c in f.read().split()]
-    return out
-
-
 def _socket_inodes(pid: int) -> set[str]:
     inodes = set()
     for fd in os.listdir(f"/proc/{pid}/fd"):
@@ -162,8 +154,8 @@ def test_serve_answers_http_on_loopback_only_and_stops_by_its_own_pid(run_dir):
     try:
         with urllib.request.urlopen(url, timeout=10) as response:
             assert response.status == 200 and b"Rerun" in response.read()
-        assert server_pid in _children(proc.pid)
-        sockets = listening([proc.pid, *_children(proc.pid)])
+        assert server_pid in child_pids(proc.pid)
+        sockets = listening([proc.pid, *child_pids(proc.pid)])
         assert len(sockets) >= 2 and any(port == web_port for _, _, port in sockets)  # the web page and the data
         assert all(table == "tcp" and address == "127.0.0.1" for table, address, _ in sockets), sockets
     finally:

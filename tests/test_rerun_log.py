@@ -13,7 +13,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
-from conftest import ROOT, SCRIPTS, run_script
+from conftest import ROOT, SCRIPTS, child_pids, run_script
 from rerun.chunk import RrdReader
 
 from selfrescue_mj import rerun_log as rl
@@ -178,16 +178,6 @@ def test_wants_trajectory_for_every_episode_until_the_first_escape_then_only_sch
         logger.close()
 
 
-def _children(pid: int) -> list[int]:
-    import os
-
-    out = []
-    for task in os.listdir(f"/proc/{pid}/task"):
-        with open(f"/proc/{pid}/task/{task}/children") as f:
-            out += [int(c) for c in f.read().split()]
-    return out
-
-
 def _gone(pid: int, timeout: float) -> bool:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -209,7 +199,7 @@ def _train_until_logged(out, count):
     while len(list((out / rl.EPISODES_DIR).glob("*.npz"))) < count:
         assert proc.poll() is None and time.monotonic() < deadline, f"training ended before it logged {count} episodes"
         time.sleep(0.02)
-    return proc, _children(proc.pid)
+    return proc, child_pids(proc.pid)
 
 
 def _assert_rrd_holds_the_saved_episodes(out, saved):
