@@ -147,7 +147,7 @@ def main() -> None:
             runs.append(("rover", TrainConfig(env_id=ROVER, reward="heuristic", episodes=100, seed=0)))
         for name, config in runs:
             plain, logged = median_of(
-                max(3, args.repeats // 2),
+                args.repeats,
                 lambda: training_wall_seconds(config, None),
                 lambda: training_wall_seconds(config, args.rerun_every),
             )
