@@ -42,3 +42,12 @@ def test_compare_rewards_script_reports_both_rewards(script, tmp_path):
     summary = report["summary"]
     assert summary["heuristic"]["median_trials_to_first_escape"] == 1.0  # the heuristic escapes in its first trial
     assert 0.0 < summary["p_heuristic_escapes_in_fewer_trials"] <= 1.0
+
+
+def test_sweep_script_reports_a_cell_per_grid_and_value(script, tmp_path):
+    out = tmp_path / "sweep.json"
+    script("sweep.py", "--reward", "heuristic", "--seeds", 2, "--episodes", 3, "--bins", 5, 10, "--values", 0.1, 0.5,
+           "--starts", 2, "--jobs", 1, "--out", tmp_path / "runs", "--json", out)
+    table = json.loads(out.read_text())["table"]
+    assert [(row["bins"], row["epsilon"]) for row in table] == [(5, 0.1), (5, 0.5), (10, 0.1), (10, 0.5)]
+    assert all(len(row["trials"]) == 2 and 1 <= row["median"] <= 4 for row in table)
