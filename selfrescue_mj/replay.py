@@ -17,7 +17,7 @@ from urllib.parse import quote
 import numpy as np
 import rerun as rr
 
-from selfrescue_mj.rerun_log import EPISODES_DIR, Outcomes, Scene, new_recording
+from selfrescue_mj.rerun_log import EPISODES_DIR, LoggedEpisode, Outcomes, Scene, new_recording
 from selfrescue_mj.terrain import START_RANGE, X_BOTTOM
 from selfrescue_mj.trajectory import TrajectoryRecorder, load_trajectory
 from selfrescue_mj.training import TrainConfig, load_run_config, load_run_table, make_env, run_episode
@@ -136,13 +136,15 @@ def record_replay(replay: Replay, path: str | os.PathLike, *extra_sinks) -> Path
     rec = new_recording(path, *extra_sinks, scale=scene.scale)
     scene.log_static(rec)
     outcomes = Outcomes()
+    logged = []
     next_step = 0
     for ep in replay.episodes:
         step0 = next_step if ep.step0 is None else int(ep.step0)
         steps = len(ep.arrays["x"]) - 1
-        scene.log_episode(rec, ep.arrays, ep.episode, step0, q=replay.q if ep.q is None else ep.q)
+        logged.append(LoggedEpisode(ep.arrays, ep.episode, step0, replay.q if ep.q is None else ep.q))
         outcomes.add(ep.episode, step0 + steps, (step0 + steps) * scene.dt, steps, ep.escaped, ep.ret, ep.epsilon, ep.failure)
         next_step = max(next_step, step0 + steps + 1)
+    scene.log_episodes(rec, logged)
     outcomes.send(rec)
     rec.flush()
     rec.disconnect()

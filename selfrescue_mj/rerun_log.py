@@ -2,19 +2,17 @@
 
 from __future__ import annotations
 
-import io
+import fcntl
 import json
 import os
 import signal
 import struct
 import subprocess
 import sys
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from queue import SimpleQueue
-from typing import Any
+from typing import Any, NamedTuple, Sequence
 
 import gymnasium as gym
 import mujoco
@@ -271,7 +269,12 @@ class Scene:
         left, top = phase_point(cx[0] - dx / 2, cv[-1] + dv / 2)
         for image in (PHASE_POLICY, PHASE_VALUE):
             rec.log(image, rr.Transform3D(translation=[left, top, 0.0], scale=[dx, dv * PHASE_V_SCALE, 1.0]), static=True)
+        # Looks that never change, once: the per-step rows then carry positions alone.
         rec.log(PHASE_STATE, rr.Points2D.from_fields(radii=0.012, colors=[TRAIL_COLOR]), static=True)
+        rec.log(PHASE_PATH, rr.LineStrips2D.from_fields(radii=0.004, colors=[PATH_COLOR]), static=True)
+        rec.log(TRAIL, rr.LineStrips3D.from_fields(radii=0.01 * s, colors=[TRAIL_COLOR]), static=True)
+        if not self.is_mujoco:
+            rec.log(CAR, rr.Points3D.from_fields(radii=CAR_RADIUS, colors=[TRAIL_COLOR]), static=True)
         for path, name in ((SERIES_X, "x"), (SERIES_V, "v"), (SERIES_ACTION, "u")):
             rec.log(path, rr.SeriesLines(names=name), static=True)
         for path, name in ((EPISODE_STEPS, "steps"), (EPISODE_ESCAPED, "escaped"), (EPISODE_RETURN, "return"), (EPISODE_EPSILON, "epsilon")):
@@ -320,41 +323,67 @@ class Scene:
         rec.set_time(SIM_TIME, duration=float(time))
         rec.set_time(EPISODE, sequence=int(episode))
 
-    def log_episode(self, rec: rr.RecordingStream, arrays: dict[str, np.ndarray], episode: int, step0: int, q: np.ndarray | None = None) -> None:
-        """One episode in bulk (send_columns): its states at steps step0..step0+T, its decisions
-        and rewards at step0..step0+T-1, its paths once at step0."""
-        x, v = arrays["x"], arrays["v"]
-        n = len(x)
-        time0 = step0 * self.dt
-        steps = step0 + np.arange(n)
-        times = time0 + (arrays["time"] - arrays["time"][0])
-        state_index = [rr.TimeColumn(STEP, sequence=steps), rr.TimeColumn(SIM_TIME, duration=times), rr.TimeColumn(EPISODE, sequence=np.full(n, episode))]
-        decision_index = [rr.TimeColumn(STEP, sequence=steps[:-1]), rr.TimeColumn(SIM_TIME, duration=times[:-1]), rr.TimeColumn(EPISODE, sequence=np.full(n - 1, episode))]
-        if q is not None:
-            self.log_table(rec, q, step0, time0, episode)
+    def log_episodes(self, rec: rr.RecordingStream, episodes: Sequence[LoggedEpisode]) -> None:
+        """Episodes in bulk, one ``send_columns`` per entity for all of them (the Python side of
+        Rerun costs per call, not per row): each episode's states at steps step0..step0+T, its
+        decisions and rewards at step0..step0+T-1, its table and paths once at step0."""
+        if not episodes:
+            return
+        states, decisions, starts = [], [], []
+        terms: dict[str, list[tuple[int, np.ndarray]]] = {}
+        for i, ep in enumerate(episodes):
+            n = len(ep.arrays["x"])
+            time0 = ep.step0 * self.dt
+            states.append((ep.step0 + np.arange(n), time0 + (ep.arrays["time"] - ep.arrays["time"][0]), np.full(n, ep.episode)))
+            decisions.append(tuple(column[:-1] for column in states[-1]))
+            starts.append((ep.step0, time0, ep.episode))
+            if ep.q is not None:
+                self.log_table(rec, ep.q, ep.step0, time0, ep.episode)
+            episode_terms = reward_terms(ep.arrays)
+            if len(episode_terms) != 1:  # a single term is the total: sent once
+                episode_terms["total"] = ep.arrays["reward"]
+            for term, values in episode_terms.items():
+                terms.setdefault(term, []).append((i, values))
+        state_index = _time_columns(*(np.concatenate(c) for c in zip(*states)))
+        decision_index = _time_columns(*(np.concatenate(c) for c in zip(*decisions)))
+        start_index = _time_columns(*(np.array(c) for c in zip(*starts)))
+        x = np.concatenate([ep.arrays["x"] for ep in episodes])
+        v = np.concatenate([ep.arrays["v"] for ep in episodes])
         rec.send_columns(SERIES_X, indexes=state_index, columns=rr.Scalars.columns(scalars=x))
         rec.send_columns(SERIES_V, indexes=state_index, columns=rr.Scalars.columns(scalars=v))
-        if n > 1:
-            rec.send_columns(SERIES_ACTION, indexes=decision_index, columns=rr.Scalars.columns(scalars=arrays["action"] - 1))
-            terms = reward_terms(arrays)
-            if len(terms) != 1:  # a single term is the total: sent once
-                terms["total"] = arrays["reward"]
-            for term, values in terms.items():
-                rec.send_columns(f"{SERIES_REWARD}/{term}", indexes=decision_index, columns=rr.Scalars.columns(scalars=values))
+        rec.send_columns(SERIES_ACTION, indexes=decision_index, columns=rr.Scalars.columns(scalars=np.concatenate([ep.arrays["action"] for ep in episodes]) - 1))
+        for term, pieces in terms.items():
+            index = _time_columns(*(np.concatenate([decisions[i][c] for i, _ in pieces]) for c in range(3)))
+            rec.send_columns(f"{SERIES_REWARD}/{term}", indexes=index, columns=rr.Scalars.columns(scalars=np.concatenate([values for _, values in pieces])))
         plane = phase_point(x, v)
         rec.send_columns(PHASE_STATE, indexes=state_index, columns=rr.Points2D.columns(positions=plane))
-        if self.is_mujoco and "qpos" in arrays:
-            positions, quats = self.body_poses(arrays["qpos"])
+        if self.is_mujoco:
+            positions, quats = self.body_poses(np.concatenate([ep.arrays["qpos"] for ep in episodes]))
             for b, name in enumerate(self.body_names):
                 rec.send_columns(f"{ROVER}/{name}", indexes=state_index, columns=rr.Transform3D.columns(translation=positions[:, b], quaternion=quats[:, b]))
             trail = positions[:, 0]  # body 1, the root: the chassis
         else:
-            trail = np.c_[x, np.zeros(n), height(x)] * self.scale
-            rec.send_columns(CAR, indexes=state_index, columns=rr.Points3D.columns(positions=trail, radii=np.full(n, CAR_RADIUS), colors=np.tile(TRAIL_COLOR, (n, 1))))
-        # Whole paths at the episode's first step: latest-at shows them for all of its steps.
-        self._set_time(rec, step0, time0, episode)
-        rec.log(TRAIL, rr.LineStrips3D([trail], colors=[TRAIL_COLOR], radii=0.01 * self.scale))
-        rec.log(PHASE_PATH, rr.LineStrips2D([plane], colors=[PATH_COLOR], radii=0.004))
+            trail = np.c_[x, np.zeros(len(x)), height(x)] * self.scale
+            rec.send_columns(CAR, indexes=state_index, columns=rr.Points3D.columns(positions=trail))
+        # Whole paths at each episode's first step: latest-at shows them for all of its steps.
+        bounds = np.cumsum([0] + [len(ep.arrays["x"]) for ep in episodes])
+        rec.send_columns(TRAIL, indexes=start_index, columns=rr.LineStrips3D.columns(strips=[trail[a:b] for a, b in zip(bounds[:-1], bounds[1:])]))
+        rec.send_columns(PHASE_PATH, indexes=start_index, columns=rr.LineStrips2D.columns(strips=[plane[a:b] for a, b in zip(bounds[:-1], bounds[1:])]))
+
+
+class LoggedEpisode(NamedTuple):
+    """One episode to log: its arrays (``TrajectoryRecorder.arrays``), index, first step, and the
+    Q-table to draw under its phase path (None: none)."""
+
+    arrays: dict[str, np.ndarray]
+    episode: int
+    step0: int
+    q: np.ndarray | None = None
+
+
+def _time_columns(steps: np.ndarray, times: np.ndarray, episodes: np.ndarray) -> list[rr.TimeColumn]:
+    """The three timelines of a batch of rows."""
+    return [rr.TimeColumn(STEP, sequence=steps), rr.TimeColumn(SIM_TIME, duration=times), rr.TimeColumn(EPISODE, sequence=episodes)]
 
 
 def table_images(q: np.ndarray, nx: int, nv: int) -> tuple[np.ndarray, np.ndarray]:
@@ -399,7 +428,7 @@ class Outcomes:
         if not self.rows:
             return
         episode, end_step, end_time, steps, escaped, ret, epsilon, failure = (np.array(c) for c in zip(*self.rows))
-        index = [rr.TimeColumn(STEP, sequence=end_step), rr.TimeColumn(SIM_TIME, duration=end_time.astype(float)), rr.TimeColumn(EPISODE, sequence=episode)]
+        index = _time_columns(end_step, end_time.astype(float), episode)
         for path, values in ((EPISODE_STEPS, steps), (EPISODE_ESCAPED, escaped), (EPISODE_RETURN, ret), (EPISODE_EPSILON, epsilon)):
             rec.send_columns(path, indexes=index, columns=rr.Scalars.columns(scalars=values.astype(float)))
         text = [outcome_line(*row[:1], *row[3:]) for row in self.rows]
@@ -441,7 +470,7 @@ class EpisodeWriter:
         self.scene.log_static(self.rec)
         self.rec.flush()
         self.outcome_rows = Outcomes()
-        self._pending: list[tuple[Path, dict[str, np.ndarray], dict[str, Any]]] = []
+        self._pending: list[tuple[LoggedEpisode, dict[str, Any]]] = []
         self._last_flush = time.monotonic()
 
     def outcomes(self, rows: list[tuple]) -> None:
@@ -450,41 +479,96 @@ class EpisodeWriter:
             self.outcome_rows.add(episode, end_step, end_step * self.scene.dt, steps, escaped, ret, epsilon, failure)
 
     def episode(self, episode: int, step0: int, arrays: dict[str, np.ndarray], q: np.ndarray, metadata: dict[str, Any]) -> None:
-        self.scene.log_episode(self.rec, arrays, episode, step0, q=q)
-        self.outcome_rows.send(self.rec)
-        self._pending.append((episode_file(self.episodes_dir, episode), {**arrays, "q": q}, metadata))
-        # A flush costs about as much as logging a short episode: at most one every FLUSH_PERIOD.
+        self._pending.append((LoggedEpisode(arrays, episode, step0, q), metadata))
+        # Logging costs per call more than per row: the episodes of a FLUSH_PERIOD go in together.
         if time.monotonic() - self._last_flush >= FLUSH_PERIOD:
             self._flush()
 
     def _flush(self) -> None:
+        self.scene.log_episodes(self.rec, [ep for ep, _ in self._pending])
+        self.outcome_rows.send(self.rec)
         # On disk before their .npz: a saved episode is always in the .rrd, whenever the writer dies.
         self.rec.flush()
-        for path, arrays, metadata in self._pending:
-            save_trajectory(path, arrays, metadata)
+        for ep, metadata in self._pending:
+            save_trajectory(episode_file(self.episodes_dir, ep.episode), {**ep.arrays, "q": ep.q}, metadata)
         self._pending = []
         self._last_flush = time.monotonic()
 
     def close(self) -> None:
-        self.outcome_rows.send(self.rec)
         self._flush()
         self.rec.disconnect()  # writes the footer: the file is complete from here on
 
 
 _LENGTH = struct.Struct("<Q")
+_ARRAY_KINDS = "biuf"
+"""The dtype kinds an episode message carries: booleans and numbers, so no bytes are ever
+interpreted as objects."""
 
 
-def write_message(pipe, kind: str, header: dict[str, Any], arrays: dict[str, np.ndarray] | None = None) -> None:
-    """One message to the writer process: a length-prefixed JSON header, then for an episode its
-    arrays as a length-prefixed .npz. Plain data both ways: nothing is pickled."""
-    head = json.dumps({"kind": kind, **header, "has_arrays": arrays is not None}).encode()
-    pipe.write(_LENGTH.pack(len(head)) + head)
-    if arrays is not None:
-        buffer = io.BytesIO()
-        np.savez(buffer, **arrays)
-        blob = buffer.getvalue()
-        pipe.write(_LENGTH.pack(len(blob)) + blob)
-    pipe.flush()
+def encode_message(kind: str, header: dict[str, Any], arrays: dict[str, np.ndarray] | None = None) -> bytes:
+    """One message to the writer process: a length-prefixed JSON header naming each array's dtype
+    and shape, then the arrays' raw bytes, length-prefixed. Plain data both ways: nothing is
+    pickled, and nothing is compressed (an .npz costs the sender more than the pipe does)."""
+    arrays = {} if arrays is None else {key: np.ascontiguousarray(value) for key, value in arrays.items()}
+    layout = [[key, value.dtype.str, list(value.shape)] for key, value in arrays.items()]
+    head = json.dumps({"kind": kind, **header, "arrays": layout}).encode()
+    blob = b"".join(value.tobytes() for value in arrays.values())
+    return _LENGTH.pack(len(head)) + head + _LENGTH.pack(len(blob)) + blob
+
+
+class Outbox:
+    """The training side of the pipe to the writer process, which never blocks training.
+
+    Whatever the pipe does not take at once (the writer is still starting, or busy) waits here and
+    goes with the next ``send``; ``close`` waits for all of it. No thread: a second Python thread
+    in the training process takes the GIL whenever a numpy call lets it go, and costs training
+    far more than the writes themselves.
+    """
+
+    PIPE_SIZE = 1 << 20
+    """Bytes the pipe itself holds, asked for with F_SETPIPE_SZ (Linux's default is 64 KiB)."""
+
+    def __init__(self, pipe):
+        self._pipe = pipe
+        self._fd = pipe.fileno()
+        self._buffer = bytearray()
+        self._broken = False
+        try:
+            fcntl.fcntl(self._fd, fcntl.F_SETPIPE_SZ, self.PIPE_SIZE)
+        except (AttributeError, OSError):
+            pass  # not Linux, or over the system's limit: the default pipe still works
+        os.set_blocking(self._fd, False)
+
+    @property
+    def pending(self) -> int:
+        """Bytes sent but not yet in the pipe."""
+        return len(self._buffer)
+
+    def send(self, message: bytes) -> None:
+        if not self._broken:
+            self._buffer += message
+            self._write()
+
+    def _write(self) -> None:
+        while self._buffer:
+            try:
+                written = os.write(self._fd, self._buffer)
+            except BlockingIOError:
+                return
+            except OSError:  # the writer died; it said why on stderr
+                self._broken = True
+                self._buffer.clear()
+                return
+            del self._buffer[:written]
+
+    def close(self) -> None:
+        """Send what waits (blocking now), then close the pipe: end of file tells the writer to finish."""
+        os.set_blocking(self._fd, True)
+        self._write()
+        try:
+            self._pipe.close()
+        except OSError:
+            pass
 
 
 def _read_exactly(stream, n: int) -> bytes:
@@ -494,16 +578,27 @@ def _read_exactly(stream, n: int) -> bytes:
     return data
 
 
-def read_message(stream) -> tuple[dict[str, Any], dict[str, np.ndarray] | None]:
-    """The next message of ``write_message``; EOFError when the pipe closed (even mid-message)."""
+def read_message(stream) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """The next message of ``encode_message``; EOFError when the pipe closed (even mid-message)."""
     (n,) = _LENGTH.unpack(_read_exactly(stream, _LENGTH.size))
     header = json.loads(_read_exactly(stream, n))
-    arrays = None
-    if header["has_arrays"]:
-        (n,) = _LENGTH.unpack(_read_exactly(stream, _LENGTH.size))
-        with np.load(io.BytesIO(_read_exactly(stream, n)), allow_pickle=False) as data:
-            arrays = {key: data[key] for key in data.files}
+    (n,) = _LENGTH.unpack(_read_exactly(stream, _LENGTH.size))
+    blob = memoryview(_read_exactly(stream, n))
+    arrays, offset = {}, 0
+    for key, dtype, shape in header.pop("arrays"):
+        dtype = np.dtype(dtype)
+        if dtype.kind not in _ARRAY_KINDS:
+            raise ValueError(f"array {key!r} has dtype {dtype}, not a number")
+        size = dtype.itemsize * int(np.prod(shape, dtype=np.int64))
+        arrays[key] = np.frombuffer(blob[offset : offset + size], dtype=dtype).reshape(shape)
+        offset += size
+    if offset != n:
+        raise ValueError(f"message of {n} bytes holds {offset} bytes of arrays")
     return header, arrays
+
+
+WRITER_NICENESS = 10
+"""How much lower than training the writer process is scheduled (``os.nice``)."""
 
 
 def _writer_main(argv: list[str]) -> None:
@@ -515,6 +610,9 @@ def _writer_main(argv: list[str]) -> None:
     """
     # Ctrl-C reaches the whole process group; training decides when logging stops.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # Training comes first: on two cores this process and Rerun's threads otherwise take turns
+    # with it, and a late .rrd costs nothing while a slower training run costs the user.
+    os.nice(WRITER_NICENESS)
     path, episodes_dir = argv
     stdin = sys.stdin.buffer
     header, _ = read_message(stdin)
@@ -546,10 +644,10 @@ class TrainingLogger:
     ``episodes_dir`` (default: ``episodes/`` beside ``path``). Every episode's outcome goes in too.
 
     With ``background`` (the default) a separate process does the logging, so training only pays
-    for handing over the arrays: Rerun's Python layer costs a few ms per episode, as much as a
-    short episode of the paper's car. That process flushes after each episode and, if training is
-    killed, still writes what it was sent and closes the file with its footer. ``close`` waits
-    for it.
+    for handing over the arrays (an ``Outbox``, which never blocks): Rerun's Python layer costs
+    a few ms per call, as much as a short episode of the paper's car. That process logs and
+    flushes what it was sent at most once a ``FLUSH_PERIOD`` and, if training is killed, still
+    writes what it was sent and closes the file with its footer. ``close`` waits for it.
     """
 
     def __init__(self, path: str | os.PathLike, config: TrainConfig, every: int = 10, *, episodes_dir: str | os.PathLike | None = None, background: bool = True):
@@ -572,27 +670,10 @@ class TrainingLogger:
             # A fresh interpreter, not multiprocessing: no fork of Rerun's threads, and no
             # re-import of the caller's __main__ (which spawn would do).
             self._process = subprocess.Popen([sys.executable, "-m", __name__, str(self.path), str(self.episodes_dir)], stdin=subprocess.PIPE)
-            self._outbox: SimpleQueue = SimpleQueue()
-            self._feeder = threading.Thread(target=self._feed, name="rerun-log-feeder", daemon=True)
-            self._feeder.start()
-            self._outbox.put(("config", {"config": config.to_json()}, None))
+            self._outbox = Outbox(self._process.stdin)
+            self._outbox.send(encode_message("config", {"config": config.to_json()}))
         else:
             self._writer = EpisodeWriter(self.path, config, self.episodes_dir)
-
-    def _feed(self) -> None:
-        """Encode and write the messages in a thread: a pipe write blocks while the writer is busy
-        (or still starting), and training must not wait for it."""
-        pipe = self._process.stdin
-        try:
-            while (message := self._outbox.get()) is not None:
-                write_message(pipe, *message)
-        except (BrokenPipeError, OSError):
-            pass  # the writer died; it said why on stderr
-        finally:
-            try:
-                pipe.close()
-            except OSError:
-                pass
 
     @property
     def writer_pid(self) -> int | None:
@@ -604,14 +685,14 @@ class TrainingLogger:
         if self._writer is not None:
             self._writer.outcomes(self._outcomes)
         else:
-            self._outbox.put(("outcomes", {"rows": self._outcomes}, None))
+            self._outbox.send(encode_message("outcomes", {"rows": self._outcomes}))
         self._outcomes = []
 
     def _send_episode(self, episode: int, step0: int, arrays: dict[str, np.ndarray], q: np.ndarray, metadata: dict[str, Any]) -> None:
         if self._writer is not None:
             self._writer.episode(episode, step0, arrays, q, metadata)
         else:
-            self._outbox.put(("episode", {"episode": episode, "step0": step0, "metadata": metadata}, {**arrays, _Q_KEY: q}))
+            self._outbox.send(encode_message("episode", {"episode": episode, "step0": step0, "metadata": metadata}, {**arrays, _Q_KEY: q}))
 
     def scheduled(self, episode: int) -> bool:
         """Logged whatever happens: the first, every k-th and the last episode."""
@@ -653,8 +734,7 @@ class TrainingLogger:
         if self._writer is not None:
             self._writer.close()
             return
-        self._outbox.put(None)
-        self._feeder.join()
+        self._outbox.close()
         self._process.wait()
 
 

@@ -265,6 +265,64 @@ def test_without_rerun_flag_no_rerun_module_is_imported(tmp_path):
     assert "RERUN_MODULES []" in proc.stdout, proc.stdout + proc.stderr
 
 
+# --- the pipe to the writer process -------------------------------------------------------------
+def test_messages_round_trip_their_arrays_and_header():
+    import io
+
+    arrays = {"x": np.linspace(0, 1, 7), "action": np.arange(6, dtype=np.int64), "escaped": np.array([True, False]), "q": np.ones((4, 3))}
+    stream = io.BytesIO(rl.encode_message("episode", {"episode": 3}, arrays) + rl.encode_message("outcomes", {"rows": [[1, 2]]}))
+    header, got = rl.read_message(stream)
+    assert header["kind"] == "episode" and header["episode"] == 3
+    assert got.keys() == arrays.keys()
+    for key in arrays:
+        np.testing.assert_array_equal(got[key], arrays[key])
+        assert got[key].dtype == arrays[key].dtype
+    header, got = rl.read_message(stream)
+    assert header["rows"] == [[1, 2]] and got == {}
+    with pytest.raises(EOFError):
+        rl.read_message(stream)
+
+
+def test_a_message_never_turns_bytes_into_objects():
+    import io
+    import json
+    import struct
+
+    head = json.dumps({"kind": "episode", "arrays": [["x", "|O", [1]]]}).encode()
+    blob = bytes(8)
+    stream = io.BytesIO(struct.pack("<Q", len(head)) + head + struct.pack("<Q", len(blob)) + blob)
+    with pytest.raises(ValueError, match="not a number"):
+        rl.read_message(stream)
+
+
+def test_outbox_keeps_what_the_pipe_cannot_take_and_sends_it_all_on_close():
+    import os
+    import threading
+
+    read_end, write_end = os.pipe()
+    outbox = rl.Outbox(os.fdopen(write_end, "wb"))
+    messages = [rl.encode_message("episode", {"episode": i}, {"x": np.full(40_000, float(i))}) for i in range(40)]
+    for message in messages:  # 12.8 MB, far more than a pipe holds, and nobody reads yet
+        outbox.send(message)
+    assert outbox.pending > 0  # send returned instead of waiting for a reader
+    received = []
+
+    def read():
+        with os.fdopen(read_end, "rb") as stream:
+            while True:
+                try:
+                    received.append(rl.read_message(stream))
+                except EOFError:
+                    return
+
+    reader = threading.Thread(target=read)
+    reader.start()
+    outbox.close()
+    reader.join(timeout=60)
+    assert [h["episode"] for h, _ in received] == list(range(40))
+    assert all((a["x"] == h["episode"]).all() for h, a in received)
+
+
 # --- geometry ------------------------------------------------------------------------------------
 def test_table_images_put_each_cell_at_its_grid_place():
     nx, nv = 4, 3
@@ -317,7 +375,7 @@ def test_rover_terrain_matches_the_heightfield_and_bodies_follow_qpos(tmp_path):
         path = tmp_path / "rover.rrd"
         rec = rl.new_recording(path, scale=scene.scale)
         scene.log_static(rec)
-        scene.log_episode(rec, arrays, 0, 0, q=learner.q)
+        scene.log_episodes(rec, [rl.LoggedEpisode(arrays, 0, 0, learner.q)])
         rec.disconnect()
         rows = entity_rows(path)
         for name in scene.body_names:
