@@ -29,3 +29,29 @@ def test_minimum_time_sequence_escapes_in_the_known_time(x0, known):
 
 def test_minimum_time_beats_pushing_along_the_motion():
     assert len(minimum_time_escape(X_BOTTOM, cells=500)) < 119
+
+
+def heuristic_returns(policy, x0=X_BOTTOM, gamma=0.95):
+    """Steps to escape and the heuristic reward's (undiscounted, discounted) return of ``policy(step, v)``."""
+    env = gym.make("selfrescue_mj/PaperMountainCar-v0", reward="heuristic")
+    env.reset(options={"x": x0, "v": 0.0})
+    total = discounted = 0.0
+    for i in range(1000):
+        u = policy(i, env.unwrapped.paper_state()[1])
+        _, reward, terminated, _, _ = env.step(u + 1)
+        total += reward
+        discounted += gamma**i * reward
+        if terminated:
+            return i + 1, total, discounted
+    raise AssertionError("the policy did not escape")
+
+
+def test_the_heuristic_reward_ranks_rocking_above_the_minimum_time_escape():
+    # Why its learners settle about 16% slower than minimum time: the fastest escape pushes against
+    # the motion before each turning point, steps that equation (4) scores -1, so by the heuristic's
+    # own measure rocking is the better policy, discounted or not.
+    fastest = minimum_time_escape(X_BOTTOM, cells=1000)
+    steps, total, discounted = heuristic_returns(lambda i, v: fastest[i])
+    rock_steps, rock_total, rock_discounted = heuristic_returns(lambda i, v: 1 if v >= 0 else -1)
+    assert (steps, rock_steps) == (103, 119)
+    assert rock_total > total and rock_discounted > discounted
