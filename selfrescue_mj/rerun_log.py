@@ -5,6 +5,7 @@ from __future__ import annotations
 import fcntl
 import json
 import os
+import select
 import signal
 import struct
 import subprocess
@@ -481,10 +482,17 @@ class EpisodeWriter:
     def episode(self, episode: int, step0: int, arrays: dict[str, np.ndarray], q: np.ndarray, metadata: dict[str, Any]) -> None:
         self._pending.append((LoggedEpisode(arrays, episode, step0, q), metadata))
         # Logging costs per call more than per row: the episodes of a FLUSH_PERIOD go in together.
-        if time.monotonic() - self._last_flush >= FLUSH_PERIOD:
-            self._flush()
+        if self.flush_due_in() == 0.0:
+            self.flush()
 
-    def _flush(self) -> None:
+    def flush_due_in(self) -> float | None:
+        """Seconds until the episodes waiting here are due in the files (0: now), None if none wait."""
+        if not self._pending:
+            return None
+        return max(0.0, FLUSH_PERIOD - (time.monotonic() - self._last_flush))
+
+    def flush(self) -> None:
+        """Log the waiting episodes and outcomes, flush the .rrd, then save their .npz."""
         self.scene.log_episodes(self.rec, [ep for ep, _ in self._pending])
         self.outcome_rows.send(self.rec)
         # On disk before their .npz: a saved episode is always in the .rrd, whenever the writer dies.
@@ -495,7 +503,7 @@ class EpisodeWriter:
         self._last_flush = time.monotonic()
 
     def close(self) -> None:
-        self._flush()
+        self.flush()
         self.rec.disconnect()  # writes the footer: the file is complete from here on
 
 
@@ -572,10 +580,15 @@ class Outbox:
 
 
 def _read_exactly(stream, n: int) -> bytes:
-    data = stream.read(n)
-    if len(data) < n:
-        raise EOFError
-    return data
+    """``n`` bytes from ``stream``, buffered or not (an unbuffered pipe returns what is there)."""
+    chunks, remaining = [], n
+    while remaining:
+        data = stream.read(remaining)
+        if not data:
+            raise EOFError
+        chunks.append(data)
+        remaining -= len(data)
+    return b"".join(chunks)
 
 
 def read_message(stream) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
@@ -614,11 +627,18 @@ def _writer_main(argv: list[str]) -> None:
     # with it, and a late .rrd costs nothing while a slower training run costs the user.
     os.nice(WRITER_NICENESS)
     path, episodes_dir = argv
-    stdin = sys.stdin.buffer
+    # Unbuffered, so that select sees every byte not yet read: no buffer hides a waiting message.
+    stdin = open(sys.stdin.fileno(), "rb", buffering=0, closefd=False)
     header, _ = read_message(stdin)
     writer = EpisodeWriter(Path(path), TrainConfig.from_json(header["config"]), Path(episodes_dir))
     try:
         while True:
+            # Waiting episodes go in when due even if training sends nothing more for a while
+            # (a first escape shortly after a logged episode, then long rover trials).
+            due = writer.flush_due_in()
+            if due is not None and not select.select([stdin], [], [], due)[0]:
+                writer.flush()
+                continue
             try:
                 header, arrays = read_message(stdin)
             except EOFError:

@@ -323,6 +323,30 @@ def test_outbox_keeps_what_the_pipe_cannot_take_and_sends_it_all_on_close():
     assert all((a["x"] == h["episode"]).all() for h, a in received)
 
 
+def test_the_writer_saves_a_waiting_episode_when_due_without_waiting_for_the_next(tmp_path):
+    from selfrescue_mj.agent import QLearner, QLearningConfig
+    from selfrescue_mj.trajectory import TrajectoryRecorder
+    from selfrescue_mj.training import run_episode
+
+    config = TrainConfig(env_id=PAPER, episodes=100, max_steps=50)
+    env = make_env(PAPER, config.reward, config.bins, config.max_steps)
+    learner = QLearner(400, 3, QLearningConfig(), np.random.default_rng(0))
+    logger = rl.TrainingLogger(tmp_path / "train.rrd", config, every=1)
+    try:
+        for episode in (0, 1):  # back to back: the second arrives before its flush is due
+            recorder = TrajectoryRecorder()
+            result = run_episode(env, learner, learn=True, seed=episode, recorder=recorder)
+            logger.on_episode(episode, result, recorder, learner)
+        deadline = time.monotonic() + 30
+        while not rl.episode_file(tmp_path / rl.EPISODES_DIR, 1).exists():
+            assert time.monotonic() < deadline, "the second episode waited for a third that never came"
+            time.sleep(0.05)
+    finally:
+        logger.close()
+        env.close()
+    _assert_rrd_holds_the_saved_episodes(tmp_path, [0, 1])
+
+
 # --- geometry ------------------------------------------------------------------------------------
 def test_table_images_put_each_cell_at_its_grid_place():
     nx, nv = 4, 3
