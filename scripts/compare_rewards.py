@@ -17,7 +17,8 @@ def main(argv=None) -> int:
     p = Parser(prog="compare_rewards.py", description=__doc__)
     p.add_argument("--env", default="selfrescue_mj/PaperMountainCar-v0", help=f"one of {', '.join(ENV_IDS)}")
     p.add_argument("--rewards", nargs="+", default=["heuristic", "standard"])
-    p.add_argument("--seeds", type=int, default=20)
+    p.add_argument("--seeds", type=int, default=20, help="how many seeds")
+    p.add_argument("--first-seed", type=int, default=0, help="seeds run from this one (e.g. held out from tuning)")
     p.add_argument("--episodes", type=int, default=100, help="trials per run (the budget)")
     p.add_argument("--bins", type=int, default=20)
     p.add_argument("--alpha", type=float, default=0.5)
@@ -34,7 +35,7 @@ def main(argv=None) -> int:
     for reward in args.rewards:
         config = TrainConfig(env_id=args.env, reward=reward, bins=(args.bins, args.bins), episodes=args.episodes,
                              alpha=args.alpha, gamma=args.gamma, epsilon=args.epsilon)
-        by_reward[reward] = run_seeds(config, range(args.seeds), args.out, starts=args.starts, jobs=args.jobs)
+        by_reward[reward] = run_seeds(config, range(args.first_seed, args.first_seed + args.seeds), args.out, starts=args.starts, jobs=args.jobs)
         print(f"{reward}: {args.episodes} trials per seed on {args.env}")
         print(f"{'seed':>6} {'first escape':>12} {'bottom steps':>12} {'success':>8} {'mean steps':>10} {'rocking bottom':>14} {'wall s':>7}")
         for r in by_reward[reward]:

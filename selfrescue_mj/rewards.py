@@ -63,7 +63,28 @@ def energy(x: float, v: float, u: int, x_next: float, v_next: float) -> tuple[fl
     return time_term + shaping, {"reward_time": time_term, "reward_energy": shaping}
 
 
-REWARDS: dict[str, Reward] = {"standard": standard, "heuristic": heuristic, "energy": energy}
+PROGRESS_SCALE = 30.0
+"""Weight of the progress term of ``energy_progress``, in steps of the standard reward per paper
+unit of x. Swept over 10, 30, 100 and 300 on seeds 0-19 (300 trials on PaperMountainCar-v0,
+bins 20): 10 to 100 gave median greedy escapes of 115 to 116.5 steps, 300 broke learning (188).
+30 was then measured on the held-out seeds 100-139; README "Beyond the paper" has the figures."""
+
+
+def energy_progress(x: float, v: float, u: int, x_next: float, v_next: float) -> tuple[float, dict[str, float]]:
+    """Beyond the paper: ``energy`` plus ``PROGRESS_SCALE * (x_next - x)``.
+
+    The shaping of the potential ``Phi = ENERGY_SCALE * E / gap + PROGRESS_SCALE * x``: it still
+    telescopes, so it cannot pay for loops. Energy alone is symmetric at the bottom, so the
+    first push's direction, which decides about 30 steps of the escape but only pays off some 100
+    steps later (0.95^100 = 0.006), is left to chance; the heuristic settles it by paying +2 for
+    v >= 0 against +1 for v < 0. A potential that rises toward the goal settles it the same way.
+    """
+    reward, terms = energy(x, v, u, x_next, v_next)
+    progress = PROGRESS_SCALE * (x_next - x)
+    return reward + progress, {**terms, "reward_progress": progress}
+
+
+REWARDS: dict[str, Reward] = {"standard": standard, "heuristic": heuristic, "energy": energy, "energy_progress": energy_progress}
 """Every reward an env accepts as ``reward=``, by name."""
 
 

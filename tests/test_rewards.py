@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from selfrescue_mj.rewards import ENERGY_SCALE, REWARDS, energy, get_reward, heuristic, mechanical_energy, standard
+from selfrescue_mj.rewards import ENERGY_SCALE, PROGRESS_SCALE, REWARDS, energy, energy_progress, get_reward, heuristic, mechanical_energy, standard
 from selfrescue_mj.terrain import X_BOTTOM, X_GOAL, X_MIN
 
 # (x, v, u, x_next, v_next, expected heuristic reward, why)
@@ -39,9 +39,9 @@ def test_standard_reward_is_minus_one_until_the_goal(x_next, expected):
 
 
 def test_reward_lookup_by_name_and_unknown_names():
-    assert set(REWARDS) == {"standard", "heuristic", "energy"}
+    assert set(REWARDS) == {"standard", "heuristic", "energy", "energy_progress"}
     assert get_reward("heuristic") is heuristic
-    with pytest.raises(ValueError, match="unknown reward 'potential'; choose one of: standard, heuristic, energy"):
+    with pytest.raises(ValueError, match="unknown reward 'potential'; choose one of: standard, heuristic, energy, energy_progress"):
         get_reward("potential")
 
 
@@ -60,3 +60,18 @@ def test_energy_shaping_telescopes_so_a_loop_earns_nothing():
     states = [(-0.5, 0.0), (-0.45, 0.02), (-0.6, -0.03), (-0.5, 0.0)]
     total = sum(energy(x, v, 0, xn, vn)[1]["reward_energy"] for (x, v), (xn, vn) in zip(states, states[1:]))
     assert total == pytest.approx(0.0, abs=1e-9)
+    shaping = sum(r - t["reward_time"] for r, t in (energy_progress(x, v, 0, xn, vn) for (x, v), (xn, vn) in zip(states, states[1:])))
+    assert shaping == pytest.approx(0.0, abs=1e-9)
+
+
+def test_energy_progress_is_the_energy_reward_plus_progress_toward_the_goal():
+    for u in (-1, 0, 1):
+        for (x, v, xn, vn) in [(-0.5, 0.01, -0.49, 0.011), (-0.6, -0.02, -0.62, -0.021), (-1.2, 0.0, -1.2, 0.0)]:
+            reward, terms = energy_progress(x, v, u, xn, vn)
+            base, base_terms = energy(x, v, u, xn, vn)
+            assert terms == {**base_terms, "reward_progress": pytest.approx(PROGRESS_SCALE * (xn - x))}
+            assert reward == pytest.approx(sum(terms.values())) and reward == pytest.approx(base + PROGRESS_SCALE * (xn - x))
+    # At the bottom at rest the energy term cannot tell left from right; the progress term can.
+    right, left = energy_progress(X_BOTTOM, 0.0, 1, X_BOTTOM + 0.001, 0.001), energy_progress(X_BOTTOM, 0.0, -1, X_BOTTOM - 0.001, -0.001)
+    assert right[1]["reward_energy"] == pytest.approx(left[1]["reward_energy"], rel=1e-3)
+    assert right[0] > left[0]
