@@ -44,6 +44,16 @@ def test_compare_rewards_script_reports_both_rewards(script, tmp_path):
     assert 0.0 < summary["p_heuristic_escapes_in_fewer_trials"] <= 1.0
 
 
+def test_compare_rewards_runs_held_out_seeds_from_first_seed(script, tmp_path):
+    out = tmp_path / "cmp.json"
+    script("compare_rewards.py", "--rewards", "heuristic", "energy_progress", "--seeds", 2, "--first-seed", 100, "--episodes", 3,
+           "--starts", 3, "--jobs", 1, "--out", tmp_path / "runs", "--json", out)
+    report = json.loads(out.read_text())
+    assert [r["seed"] for r in report["runs"]["energy_progress"]] == [100, 101]
+    assert sorted(p.name for p in (tmp_path / "runs").iterdir()) == ["energy_progress__seed100", "energy_progress__seed101", "heuristic__seed100", "heuristic__seed101"]
+    assert 0.0 < report["summary"]["p_energy_progress_policy_faster_than_heuristic"] <= 1.0
+
+
 def test_sweep_script_reports_a_cell_per_grid_and_value(script, tmp_path):
     out = tmp_path / "sweep.json"
     script("sweep.py", "--reward", "heuristic", "--seeds", 2, "--episodes", 3, "--bins", 5, 10, "--values", 0.1, 0.5,

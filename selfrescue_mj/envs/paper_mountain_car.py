@@ -58,11 +58,12 @@ class PaperMountainCarEnv(gym.Env):
 
     ``reward="standard"`` (equation 3): -1 per step, 0 on the step that reaches x >= 0.5.
     ``reward="heuristic"`` (equation 4): +2 when the push goes along the displacement and
-    v >= 0, +1 when it does and v < 0, -1 otherwise (coasting included). ``reward="energy"``
-(beyond the paper): the standard reward plus the gain in mechanical energy, a potential-based
-shaping (``rewards.energy``). All are computed by
+    v >= 0, +1 when it does and v < 0, -1 otherwise (coasting included). Beyond the paper,
+    ``reward="energy"``: the standard reward plus the gain in mechanical energy, a
+    potential-based shaping (``rewards.energy``); ``reward="energy_progress"``: that plus
+    progress in x toward the goal (``rewards.energy_progress``). All are computed by
     ``selfrescue_mj.rewards`` on the transition ``(x, v, u, x_next, v_next)``; ``info`` carries
-    the term under ``"reward_<term>"``.
+    each term under ``"reward_<term>"``.
 
     ## Starting State
 

@@ -106,9 +106,9 @@ class PitEscapeEnv(gymnasium.Env):
     ``reward=`` names one of ``selfrescue_mj.rewards.REWARDS``, computed from the paper-unit
     state before and after the decision, ``get_reward(name)(x, v, u, x_next, v_next)``:
     ``"standard"`` (equation 3: -1 per step, 0 on reaching the goal), ``"heuristic"``
-    (equation 4) or ``"energy"`` (beyond the paper: the standard reward plus the gain in the
-    paper-unit mechanical energy). ``info`` carries its terms (``reward_<term>``), which sum to
-    the reward.
+    (equation 4), and beyond the paper ``"energy"`` (the standard reward plus the gain in the
+    paper-unit mechanical energy) and ``"energy_progress"`` (that plus progress in x toward the
+    goal). ``info`` carries its terms (``reward_<term>``), which sum to the reward.
 
     ## Starting State
     At rest at the valley bottom, x = -pi/6, by default. ``reset(options=...)`` takes a
