@@ -80,6 +80,8 @@ class TrainConfig:
             raise RunError(f"unknown reward {self.reward!r}; choose one of: {', '.join(REWARDS)}")
         if len(self.bins) != 2 or any(int(b) != b or b < 2 for b in self.bins):
             raise RunError(f"bins must be at least 2 per dimension, got {self.bins}")
+        if int(self.seed) != self.seed or self.seed < 0:  # numpy's SeedSequence takes no negative seed
+            raise RunError(f"seed must be a non-negative integer, got {self.seed}")
         for name in ("episodes", "max_steps", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise RunError(f"{name} must be at least 1, got {getattr(self, name)}")

@@ -54,6 +54,14 @@ def test_compare_rewards_runs_held_out_seeds_from_first_seed(script, tmp_path):
     assert 0.0 < report["summary"]["p_energy_progress_policy_faster_than_heuristic"] <= 1.0
 
 
+def test_compare_rewards_refuses_a_negative_first_seed_before_writing_anything(script, tmp_path):
+    proc = script("compare_rewards.py", "--seeds", 1, "--first-seed", -3, "--episodes", 2, "--jobs", 1, "--out", tmp_path / "runs", check=False)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "seed must be a non-negative integer, got -3" in lines[0]
+    assert not (tmp_path / "runs").exists()
+
+
 def test_sweep_script_reports_a_cell_per_grid_and_value(script, tmp_path):
     out = tmp_path / "sweep.json"
     script("sweep.py", "--reward", "heuristic", "--seeds", 2, "--episodes", 3, "--bins", 5, 10, "--values", 0.1, 0.5,

@@ -122,6 +122,7 @@ def test_ctrl_c_saves_and_exits_cleanly_and_the_run_resumes(script, tmp_path):
         (["--env", "CartPole-v1"], "unknown env 'CartPole-v1'"),
         (["--reward", "shaped"], "unknown reward 'shaped'"),
         (["--episodes", "0"], "episodes must be at least 1"),
+        (["--seed", "-1"], "seed must be a non-negative integer, got -1"),
         (["--alpha", "fast"], "invalid float value"),
         (["--scale", "3"], "PaperMountainCar-v0 takes no option scale"),
     ],
