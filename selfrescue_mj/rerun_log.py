@@ -367,9 +367,9 @@ class Scene:
             trail = np.c_[x, np.zeros(len(x)), height(x)] * self.scale
             rec.send_columns(CAR, indexes=state_index, columns=rr.Points3D.columns(positions=trail))
         # Whole paths at each episode's first step: latest-at shows them for all of its steps.
-        bounds = np.cumsum([0] + [len(ep.arrays["x"]) for ep in episodes])
-        rec.send_columns(TRAIL, indexes=start_index, columns=rr.LineStrips3D.columns(strips=[trail[a:b] for a, b in zip(bounds[:-1], bounds[1:])]))
-        rec.send_columns(PHASE_PATH, indexes=start_index, columns=rr.LineStrips2D.columns(strips=[plane[a:b] for a, b in zip(bounds[:-1], bounds[1:])]))
+        ends = np.cumsum([len(ep.arrays["x"]) for ep in episodes])[:-1]
+        rec.send_columns(TRAIL, indexes=start_index, columns=rr.LineStrips3D.columns(strips=np.split(trail, ends)))
+        rec.send_columns(PHASE_PATH, indexes=start_index, columns=rr.LineStrips2D.columns(strips=np.split(plane, ends)))
 
 
 class LoggedEpisode(NamedTuple):

@@ -140,6 +140,15 @@ def test_logged_x_and_actions_equal_the_saved_trajectories(paper_run):
         assert arrays["q"].shape == (400, 3)
 
 
+def test_each_logged_episode_has_its_own_trail_even_when_sent_together(paper_run):
+    trail = temporal_column(paper_run / "train.rrd", rl.TRAIL, "LineStrips3D:strips")
+    assert sorted(trail["episode"]) == logged_episodes(paper_run)
+    for episode, strips in zip(trail["episode"], trail["values"]):
+        arrays, meta = load_trajectory(rl.episode_file(paper_run / rl.EPISODES_DIR, episode))
+        np.testing.assert_allclose(np.asarray(strips[0])[:, 0], arrays["x"], rtol=1e-6)  # the car's x, in paper units
+    assert list(trail["step"]) == sorted(load_trajectory(rl.episode_file(paper_run / rl.EPISODES_DIR, e))[1]["step0"] for e in trail["episode"])
+
+
 def test_every_episode_outcome_is_logged_even_when_its_steps_are_not(paper_run):
     rows = metrics(paper_run)
     steps = scalars(paper_run / "train.rrd", rl.EPISODE_STEPS)
