@@ -9,7 +9,6 @@ import sys
 import time
 from collections import defaultdict
 
-import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
@@ -74,14 +73,6 @@ def blueprint_views(path) -> list[tuple[str, str]]:
 def metrics(run_dir):
     with open(run_dir / "metrics.csv", newline="") as f:
         return {int(r["episode"]): r for r in csv.DictReader(f)}
-
-
-def rover_available() -> bool:
-    try:
-        gym.make(ROVER).close()
-        return True
-    except Exception:
-        return False
 
 
 # --- a small training run logged with --rerun ------------------------------------------------------
@@ -377,7 +368,6 @@ def test_mujoco_quaternions_become_xyzw():
     np.testing.assert_array_equal(rl._xyzw(np.array([[1.0, 0.0, 0.0, 0.0], [0.1, 0.2, 0.3, 0.4]])), [[0, 0, 0, 1], [0.2, 0.3, 0.4, 0.1]])
 
 
-@pytest.mark.skipif(not rover_available(), reason="PitEscape-v0 is not built yet")
 def test_rover_terrain_matches_the_heightfield_and_bodies_follow_qpos(tmp_path):
     env = make_env(ROVER, "heuristic", (20, 20), 50)
     try:
