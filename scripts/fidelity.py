@@ -1,71 +1,9 @@
 """Print how closely one decision of the MuJoCo rover follows one step of the paper's equation (1).
 
-From a spread of paper-unit states (x, v) and throttles u, the rover is placed at (x, v) as
-``reset(options={"x": x, "v": v})`` does, takes one decision with throttle u, and its mapped
-state (x', v') is compared with equation (1)'s step from the same (x, v, u). Errors are
-rover minus paper, in paper units; the velocity error is also given as a fraction of the
-paper's gravity term 0.0025 (one step's change of v on a 45-degree slope). The table in
-models/README.md is this script's output:
-
-    python scripts/fidelity.py            # S = 4
-    python scripts/fidelity.py --scale 2.5
+The same command as ``selfrescue-mj fidelity``; ``--help`` lists every flag and its default.
 """
 
-from __future__ import annotations
-
-import argparse
-import math
-
-import numpy as np
-
-from selfrescue_mj import terrain
-from selfrescue_mj.envs.pit_escape import THROTTLE, PitEscapeEnv
-
-XS = (-1.05, -0.9, -0.75, -0.6, -0.45, -0.3, -0.15, 0.0, 0.15, 0.3, 0.45)
-"""Start positions: the valley from near the wall to near the goal."""
-VS = (-0.04, -0.02, 0.0, 0.02, 0.04)
-"""Start velocities, paper units per step (|v| reaches about 0.06 while rocking out)."""
-
-
-def paper_step(x: float, v: float, u: int) -> tuple[float, float]:
-    """Equation (1) with the paper's bounds (inelastic wall at X_MIN, goal bound at X_GOAL)."""
-    v = min(max(v + terrain.FORCE * u - terrain.GRAVITY * math.cos(3.0 * x), -terrain.V_MAX), terrain.V_MAX)
-    x = min(max(x + v, terrain.X_MIN), terrain.X_GOAL)
-    return x, (0.0 if x == terrain.X_MIN else v)
-
-
-def errors(env: PitEscapeEnv, x: float, v: float, action: int) -> tuple[float, float]:
-    """(x' error, v' error) of one rover decision from (x, v) with ``action``, rover minus paper."""
-    env.reset(options={"x": x, "v": v})
-    x0, v0 = env.unwrapped.paper_state()  # where the placement really put it
-    env.step(action)
-    x1, v1 = env.unwrapped.paper_state()
-    xp, vp = paper_step(x0, v0, THROTTLE[action])
-    return x1 - xp, v1 - vp
-
-
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scale", type=float, default=terrain.DEFAULT_SCALE, help="S, metres per paper unit")
-    args = parser.parse_args(argv)
-    env = PitEscapeEnv(scale=args.scale)
-    print(f"One rover decision against one step of equation (1), S = {args.scale:g} m, dt = {env.dt * 1000:.2f} ms;")
-    print(f"{len(VS)} velocities {VS} x 3 throttles per row; errors are rover - paper, paper units.\n")
-    print("| x | slope | mean v error | max abs v error | max abs v error / 0.0025 | max abs x error |")
-    print("|---|---|---|---|---|---|")
-    all_ex, all_ev = [], []
-    for x in XS:
-        ex, ev = zip(*(errors(env, x, v, a) for v in VS for a in range(len(THROTTLE))))
-        ex, ev = np.array(ex), np.array(ev)
-        all_ex.extend(ex)
-        all_ev.extend(ev)
-        print(f"| {x:+.2f} | {math.cos(3 * x):+.2f} | {ev.mean():+.5f} | {abs(ev).max():.5f} | "
-              f"{abs(ev).max() / terrain.GRAVITY:.2f} | {abs(ex).max():.5f} |")
-    all_ex, all_ev = np.abs(all_ex), np.abs(all_ev)
-    print(f"| all | | | {all_ev.max():.5f} (mean {all_ev.mean():.5f}) | {all_ev.max() / terrain.GRAVITY:.2f} | "
-          f"{all_ex.max():.5f} (mean {all_ex.mean():.5f}) |")
-    env.close()
-
+from selfrescue_mj.cli import script_main
 
 if __name__ == "__main__":
-    main()
+    script_main("fidelity", "fidelity.py")

@@ -1,4 +1,4 @@
-"""Screenshot a served replay in headless Chromium (docs/replay.png); --report/--dump-recording say what the browser got."""
+"""Screenshot a served replay in headless Chromium (the README picture: --out docs/replay.png); --report/--dump-recording say what the browser got."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import time
 import urllib.request
 from pathlib import Path
 
-from selfrescue_mj.cli import Parser, run_main
+from selfrescue_mj.cli import script_main
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM_FLAGS = (
@@ -200,17 +200,18 @@ def capture(url: str, out: Path | None, dump: Path | None, settle: float, timeou
         browser.close()
 
 
-def main(argv=None) -> int:
-    p = Parser(prog="screenshot.py", description=__doc__)
+def add_arguments(p) -> None:
     p.add_argument("run_dir", type=Path, nargs="?", default=None, help="a folder written by train.py (default: train the rover afresh)")
-    p.add_argument("--episodes", type=int, default=100, help="trials of the fresh run without RUN_DIR (default %(default)s)")
-    p.add_argument("--out", type=Path, default=ROOT / "docs" / "replay.png", help="the picture (default docs/replay.png)")
+    p.add_argument("--episodes", type=int, default=100, help="trials of the fresh run without RUN_DIR")
+    p.add_argument("--out", type=Path, default=Path("logs") / "replay.png", help="the picture (the README's is docs/replay.png)")
     p.add_argument("--report", type=Path, default=None, help="write what the browser reported here (JSON)")
     p.add_argument("--dump-recording", type=Path, default=None, help="write the recording the viewer holds here (.rrd)")
-    p.add_argument("--settle", type=float, default=4.0, help="seconds to let the viewer draw (default %(default)s)")
-    p.add_argument("--timeout", type=float, default=60.0, help="seconds to wait for the recording (default %(default)s)")
+    p.add_argument("--settle", type=float, default=4.0, help="seconds to let the viewer draw")
+    p.add_argument("--timeout", type=float, default=60.0, help="seconds to wait for the recording")
     p.add_argument("replay_args", nargs="*", help="passed to replay.py after --, e.g. -- --starts 3")
-    args = p.parse_args(argv)
+
+
+def run(args) -> int:
     if args.run_dir is not None and not args.run_dir.is_dir():
         raise FileNotFoundError(f"no run folder {args.run_dir}")
     with tempfile.TemporaryDirectory() as tmp:
@@ -233,4 +234,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    run_main(main, "screenshot.py")
+    script_main(sys.modules[__name__], "screenshot.py")

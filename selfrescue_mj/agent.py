@@ -5,10 +5,11 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import asdict, dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from selfrescue_mj.files import write_atomic
 
 FORMAT_VERSION = 1
 """Bumped when the layout of a saved table changes."""
@@ -46,31 +47,56 @@ class QLearningConfig:
 class QLearner:
     """A Q-table over ``n_states`` discrete states and ``n_actions`` actions.
 
-    Knows nothing of envs: states are ints (the cells of ``wrappers.GridObservation``). All
-    randomness (exploration and tie-breaking) comes from the ``rng`` passed in, so a seed fixes a
-    run and the generator's state can be checkpointed.
+    Knows nothing of envs: states are ints (the cells of ``grid.PaperGrid``). All randomness
+    (exploration and tie-breaking) comes from the ``rng`` passed in, so a seed fixes a run and the
+    generator's state can be checkpointed.
+
+    The table is kept as Python lists of floats, one per state: each step reads one row and writes
+    one value, which on lists costs a fraction of numpy's per-call overhead, with the same float64
+    arithmetic. ``q`` gives it as an array (a copy) and takes one.
     """
 
     def __init__(self, n_states: int, n_actions: int, config: QLearningConfig, rng: np.random.Generator):
         self.config = config
         self.rng = rng
-        self.q = np.full((n_states, n_actions), config.q_init, dtype=np.float64)
+        self._n_actions = int(n_actions)
+        self._rows = [[float(config.q_init)] * self._n_actions for _ in range(int(n_states))]
 
     @property
     def n_actions(self) -> int:
-        return self.q.shape[1]
+        return self._n_actions
+
+    @property
+    def q(self) -> np.ndarray:
+        """The table, (n_states, n_actions) float64: a copy, so changing it changes nothing here."""
+        return np.array(self._rows, dtype=np.float64).reshape(len(self._rows), self._n_actions)
+
+    @q.setter
+    def q(self, table) -> None:
+        table = np.asarray(table, dtype=np.float64)
+        if table.shape != (len(self._rows), self._n_actions):
+            raise ValueError(f"a table of shape {table.shape} does not fit {len(self._rows)} states x {self._n_actions} actions")
+        self._rows = table.tolist()
+
+    def values(self, state: int) -> list[float]:
+        """Q(state, a) for every action (the row itself: read, do not change)."""
+        return self._rows[state]
 
     def greedy(self, state: int) -> int:
         """An action of highest value in ``state``, ties broken uniformly at random."""
-        row = self.q[state]
-        best = np.flatnonzero(row == row.max())
-        # Only draw from the generator on a real tie, so a tie-free table uses no randomness.
-        return int(best[0]) if best.size == 1 else int(self.rng.choice(best))
+        row = self._rows[state]
+        best = max(row)
+        if row.count(best) == 1:  # only a real tie draws from the generator
+            return row.index(best)
+        ties = [a for a, value in enumerate(row) if value == best]
+        # The same draw as rng.choice(ties), without its conversion to an array.
+        return ties[int(self.rng.integers(len(ties)))]
 
     def act(self, state: int) -> int:
         """Epsilon-greedy: greedy with probability 1 - epsilon, else uniform over all actions."""
-        if self.config.epsilon > 0.0 and self.rng.random() < self.config.epsilon:
-            return int(self.rng.integers(self.n_actions))
+        epsilon = self.config.epsilon
+        if epsilon > 0.0 and self.rng.random() < epsilon:
+            return int(self.rng.integers(self._n_actions))
         return self.greedy(state)
 
     def update(self, state: int, action: int, reward: float, next_state: int, terminated: bool) -> None:
@@ -79,37 +105,32 @@ class QLearner:
         No bootstrap on termination (the goal ends the task: its future value is 0). A truncated
         step is bootstrapped: the time limit is not part of the task.
         """
-        alpha, gamma = self.config.alpha, self.config.gamma
-        target = reward if terminated else reward + gamma * self.q[next_state].max()
-        self.q[state, action] = (1.0 - alpha) * self.q[state, action] + alpha * target
+        alpha = self.config.alpha
+        target = reward if terminated else reward + self.config.gamma * max(self._rows[next_state])
+        row = self._rows[state]
+        row[action] = (1.0 - alpha) * row[action] + alpha * target
 
     # --- persistence ----------------------------------------------------------------------
     def save(self, path: str | os.PathLike, metadata: dict[str, Any]) -> None:
         """Write the table, hyperparameters, generator state and ``metadata`` to ``path`` (.npz).
 
-        Written to a temporary file and renamed, so a crash leaves the old file or the new one,
+        Written atomically (``files.write_atomic``), so a crash leaves the old file or the new one,
         never a truncated one. Everything is plain arrays and JSON text: loading needs no pickle.
         """
-        path = Path(path)
         header = {
             "format_version": FORMAT_VERSION,
             "hyperparameters": asdict(self.config),
             "metadata": metadata,
         }
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "wb") as f:
-            np.savez(
-                f,
-                q=self.q,
-                header=np.array(json.dumps(header, sort_keys=True)),
-                rng_state=np.array(json.dumps(self.rng.bit_generator.state, sort_keys=True)),
-            )
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
+        arrays = {
+            "q": self.q,
+            "header": np.array(json.dumps(header, sort_keys=True)),
+            "rng_state": np.array(json.dumps(self.rng.bit_generator.state, sort_keys=True)),
+        }
+        write_atomic(path, lambda f: np.savez(f, **arrays))
 
     @classmethod
-    def load(cls, path: str | os.PathLike) -> tuple["QLearner", dict[str, Any]]:
+    def load(cls, path: str | os.PathLike) -> tuple[QLearner, dict[str, Any]]:
         """The learner saved at ``path`` (generator state included) and its metadata.
 
         Raises ValueError with a one-line reason when the file is not a saved table.
@@ -129,7 +150,7 @@ class QLearner:
         bit_generator = _BIT_GENERATORS[name]()
         bit_generator.state = rng_state
         learner = cls(q.shape[0], q.shape[1], QLearningConfig(**header["hyperparameters"]), np.random.Generator(bit_generator))
-        learner.q[:] = q
+        learner.q = q
         return learner, header["metadata"]
 
 

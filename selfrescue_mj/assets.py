@@ -52,8 +52,7 @@ def pit_layout(scale: float, ride_height: float, joint_qpos: Sequence[float]) ->
     half_width = s * terrain.PIT_HALF_WIDTH
     base = s * (low - terrain.PIT_BASE_DEPTH)  # the bottom of the heightfield's solid base
     wall_top = s * terrain.WALL_TOP
-    goal_z = s * float(terrain.pit_height(terrain.X_GOAL))
-    gate = 0.1 * s  # half-height of the translucent goal gate
+    gate_centre, gate_half_size = terrain.goal_gate(s)
     return {
         "hfield/pit": {"size": [s * (x_max - x_min) / 2, half_width, s * (high - low), s * terrain.PIT_BASE_DEPTH]},
         "geom/pit": {"pos": [s * (x_min + x_max) / 2, 0.0, s * low]},
@@ -68,8 +67,7 @@ def pit_layout(scale: float, ride_height: float, joint_qpos: Sequence[float]) ->
                     (base + wall_top) / 2],
             "size": [s * (x_max - x_min) / 2, s * terrain.WALL_THICKNESS / 2, (wall_top - base) / 2],
         },
-        "site/goal": {"pos": [s * terrain.X_GOAL, 0.0, goal_z + gate],
-                      "size": [0.005 * s, terrain.TRENCH_HALF_WIDTH, gate]},
+        "site/goal": {"pos": gate_centre, "size": gate_half_size},
         # Far enough back that the whole pit, wall to plateau, fills the 45-degree view.
         "camera/side": {"pos": [s * (x_min + x_max) / 2, -2.9 * s, 0.3 * s]},
         "key/home": {
@@ -83,7 +81,7 @@ def pit_layout(scale: float, ride_height: float, joint_qpos: Sequence[float]) ->
 def _end_wall(s: float, half_width: float) -> dict[str, list[float]]:
     """The end wall's box: its face square to the track at X_MIN, from PIT_BASE_DEPTH under the
     terrain to WALL_HEIGHT out of it."""
-    angle = math.atan(float(terrain.slope(terrain.X_MIN)))  # the track's inclination there, -42 deg
+    angle = math.atan(terrain.pit_slope(terrain.X_MIN))  # the track's inclination there, -42 deg
     tangent = (math.cos(angle), math.sin(angle))  # (x, z), into the pit
     normal = (-math.sin(angle), math.cos(angle))
     foot = (s * terrain.X_MIN, s * float(terrain.pit_height(terrain.X_MIN)))

@@ -10,11 +10,12 @@ from typing import Any
 
 import numpy as np
 
+from selfrescue_mj.config import TrainConfig
 from selfrescue_mj.evaluation import evaluate_run
 from selfrescue_mj.optimal import minimum_time_escape
-from selfrescue_mj.terrain import X_BOTTOM
 from selfrescue_mj.stats import bootstrap_median_ci, permutation_p_value
-from selfrescue_mj.training import TrainConfig, train
+from selfrescue_mj.terrain import X_BOTTOM
+from selfrescue_mj.training import train
 
 
 def _one_seed(args: tuple[TrainConfig, Path, int]) -> dict[str, Any]:

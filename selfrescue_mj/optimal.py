@@ -4,14 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from selfrescue_mj.terrain import FORCE, GRAVITY, V_MAX, X_GOAL, X_MIN
-
-
-def paper_step(x: np.ndarray, v: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Equation (1) with Sutton & Barto's bounds, vectorised (the env's step, on arrays)."""
-    v = np.clip(v + (u * FORCE + np.cos(3.0 * x) * (-GRAVITY)), -V_MAX, V_MAX)
-    x = np.clip(x + v, X_MIN, X_GOAL)
-    return x, np.where(x == X_MIN, 0.0, v)
+from selfrescue_mj.dynamics import paper_step_array
+from selfrescue_mj.terrain import V_MAX, X_GOAL, X_MIN
 
 
 def minimum_time_escape(x0: float, v0: float = 0.0, cells: int = 2000, max_steps: int = 1000) -> list[int]:
@@ -28,7 +22,7 @@ def minimum_time_escape(x0: float, v0: float = 0.0, cells: int = 2000, max_steps
     actions = np.array([-1.0, 0.0, 1.0])
     for _ in range(max_steps):
         n = xs.size
-        x_next, v_next = paper_step(np.repeat(xs, 3), np.repeat(vs, 3), np.tile(actions, n))
+        x_next, v_next = paper_step_array(np.repeat(xs, 3), np.repeat(vs, 3), np.tile(actions, n))
         origin, u = np.repeat(np.arange(n), 3), np.tile(actions, n)
         goal = np.flatnonzero(x_next >= X_GOAL)
         if goal.size:

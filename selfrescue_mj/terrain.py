@@ -44,18 +44,27 @@ THRUST_TO_WEIGHT = FORCE / GRAVITY
 """Maximum tractive force over weight: 0.4."""
 
 
-def height(x):
-    """Height implied by equation (1), sin(3x)/3 (paper units; a float stays a float)."""
-    if isinstance(x, float):  # the paper env's hot path: math is ~10x faster than numpy on scalars
-        return math.sin(3.0 * x) / 3.0
-    return np.sin(3.0 * np.asarray(x, dtype=float)) / 3.0
+# The profile functions take and return plain floats and use only ``math``: the per-step code of
+# the envs and rewards calls them, and the compiled training kernel (selfrescue_mj.fast) compiles
+# them as they are. ``along`` applies one to an array.
+def height(x: float) -> float:
+    """Height implied by equation (1), sin(3x)/3, paper units."""
+    return math.sin(3.0 * x) / 3.0
 
 
-def slope(x):
+def slope(x: float) -> float:
     """d height / dx = cos(3x), the term equation (1) multiplies by GRAVITY."""
-    if isinstance(x, float):
-        return math.cos(3.0 * x)
+    return math.cos(3.0 * x)
+
+
+def slope_array(x: np.ndarray) -> np.ndarray:
+    """``slope`` over an array at numpy's speed, for searches over millions of states."""
     return np.cos(3.0 * np.asarray(x, dtype=float))
+
+
+def along(profile, xs) -> np.ndarray:
+    """``profile`` (a function of one float, such as ``pit_height``) at each x of ``xs``."""
+    return np.array([profile(float(x)) for x in np.ravel(xs)], dtype=float).reshape(np.shape(xs))
 
 
 # --- The rover's pit -----------------------------------------------------------------------
@@ -70,14 +79,23 @@ TERRAIN_X_MAX = 1.0
 """Paper x where the plateau beyond the crest ends (at the last column, at or right of this)."""
 
 
-def pit_height(x):
+def pit_height(x: float) -> float:
     """The rover's terrain in paper units: the paper's valley, then a flat plateau past the crest.
 
     Continuous with a continuous slope at the crest (slope 0 there), so the rover drives onto the
     plateau without a kink.
     """
-    x = np.asarray(x, dtype=float)
-    return np.where(x < X_CREST, height(x), height(X_CREST))
+    return height(x) if x < X_CREST else height(X_CREST)
+
+
+def pit_slope(x: float) -> float:
+    """d pit_height / dx: the paper's slope cos(3x) in the valley, 0 on the plateau past the crest."""
+    return slope(x) if x < X_CREST else 0.0
+
+
+def pit_curvature(x: float) -> float:
+    """d^2 pit_height / dx^2, per paper unit: -3 sin(3x) in the valley, 0 on the plateau."""
+    return -3.0 * math.sin(3.0 * x) if x < X_CREST else 0.0
 
 
 def decision_period(scale: float = DEFAULT_SCALE, gravity: float = STANDARD_GRAVITY) -> float:
@@ -121,6 +139,11 @@ The end wall's face is square to the track at x = X_MIN (the slope there is 42 d
 vertical: a vertical wall stops only the horizontal part of the rover's motion and launches it
 up the wall, while the paper's wall stops the car.
 """
+GOAL_GATE_HALF_HEIGHT = 0.1
+"""Half the height of the translucent goal gate standing on the goal line at X_GOAL."""
+GOAL_GATE_HALF_THICKNESS = 0.005
+"""Half the gate's thickness along the track (2 cm at S = 4). Its half-width across the track is
+TRENCH_HALF_WIDTH, so the gate spans the trench the rover drives in."""
 OFF_TERRAIN_DROP = 0.25
 """A rover this far below the heightfield's base, or beyond its edges, has fallen off the terrain."""
 
@@ -137,11 +160,19 @@ def pit_elevation_range() -> tuple[float, float]:
     the heightfield's zero at the sampled minimum (the bottom column: -1/3) and its top at the
     plateau (+1/3).
     """
-    heights = pit_height(pit_columns())
+    heights = along(pit_height, pit_columns())
     return float(heights.min()), float(heights.max())
 
 
 def pit_elevation() -> np.ndarray:
     """pit_height at each column, normalised to [0, 1] as the MJCF ``elevation`` attribute holds it."""
     low, high = pit_elevation_range()
-    return (pit_height(pit_columns()) - low) / (high - low)
+    return (along(pit_height, pit_columns()) - low) / (high - low)
+
+
+def goal_gate(scale: float) -> tuple[list[float], list[float]]:
+    """Centre and half sizes, in metres at S = ``scale``, of the goal gate: a thin box standing on
+    the goal line x = X_GOAL, as wide as the trench. The scene's ``goal`` site is this box."""
+    half_height = scale * GOAL_GATE_HALF_HEIGHT
+    centre = [scale * X_GOAL, 0.0, scale * pit_height(X_GOAL) + half_height]
+    return centre, [scale * GOAL_GATE_HALF_THICKNESS, TRENCH_HALF_WIDTH, half_height]

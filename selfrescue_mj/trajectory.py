@@ -5,11 +5,12 @@ from __future__ import annotations
 import json
 import os
 import zipfile
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+
+from selfrescue_mj.files import write_atomic
 
 REWARD_TERM_PREFIX = "reward_"
 """Keys of ``info`` that hold a reward term (Gymnasium's MuJoCo convention, see ``rewards``)."""
@@ -115,11 +116,8 @@ def check_trajectory(arrays: dict[str, np.ndarray]) -> None:
 
 def save_trajectory(path: str | os.PathLike, arrays: dict[str, np.ndarray], metadata: dict[str, Any]) -> None:
     """Write an episode's arrays and JSON metadata to ``path`` (.npz), atomically."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as f:
-        np.savez(f, **arrays, metadata=np.array(json.dumps(metadata, sort_keys=True)))
-    os.replace(tmp, path)
+    header = np.array(json.dumps(metadata, sort_keys=True))
+    write_atomic(path, lambda f: np.savez(f, **arrays, metadata=header))
 
 
 def load_trajectory(path: str | os.PathLike) -> tuple[dict[str, np.ndarray], dict[str, Any]]:

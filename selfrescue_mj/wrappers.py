@@ -7,10 +7,8 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.wrappers import DiscretizeObservation
 
-from selfrescue_mj.terrain import V_MAX, X_GOAL, X_MIN
+from selfrescue_mj.grid import PAPER_HIGH, PAPER_LOW, PaperGrid
 
-PAPER_LOW = np.array([X_MIN, -V_MAX], dtype=np.float32)
-PAPER_HIGH = np.array([X_GOAL, V_MAX], dtype=np.float32)
 PAPER_SPACE = spaces.Box(PAPER_LOW, PAPER_HIGH, dtype=np.float32)
 """The paper's (x, v) box, [-1.2, 0.5] x [-0.07, 0.07]."""
 
@@ -40,18 +38,17 @@ class GridObservation(DiscretizeObservation):
     ``bins`` is n (an n x n grid, dx = 1.7/n, dv = 0.14/n on the paper's box) or a pair
     (nx, nv). Cells are numbered ``ix * nv + iv`` (C order, as Gymnasium's
     ``DiscretizeObservation``, which does the mapping, with values outside the box clipped to the
-    edge cells). ``cell_centre`` is the inverse.
+    edge cells). ``grid`` is the same grid as a ``PaperGrid``, which the training loop uses on
+    plain floats; ``cell_centre`` is the inverse of the mapping.
     """
 
     def __init__(self, env: gym.Env, bins: int | tuple[int, int]):
         space = env.observation_space
         if not isinstance(space, spaces.Box) or space.shape != (2,):
             raise TypeError(f"GridObservation needs a (2,) Box observation such as the paper's (x, v), got {space}")
-        pair = (bins, bins) if np.isscalar(bins) else tuple(bins)
-        if len(pair) != 2 or any(int(b) != b or b < 2 for b in pair):
-            raise ValueError(f"bins must be an int >= 2 or a pair of them, got {bins!r}")
-        super().__init__(env, bins=tuple(int(b) for b in pair))
-        self.shape = (int(pair[0]), int(pair[1]))
+        self.grid = PaperGrid(bins)  # validates bins
+        super().__init__(env, bins=self.grid.shape)
+        self.shape = self.grid.shape
         """(nx, nv): the grid's cells per dimension."""
 
     def cell(self, x: float, v: float) -> int:
@@ -60,12 +57,8 @@ class GridObservation(DiscretizeObservation):
 
     def cell_centre(self, cell: int) -> np.ndarray:
         """The (x, v) at the centre of ``cell``."""
-        if not 0 <= cell < self.observation_space.n:
-            raise ValueError(f"cell {cell} is outside the grid of {self.observation_space.n} cells")
-        low, high = self.revert_observation(cell)
-        return (low.astype(float) + high.astype(float)) / 2.0
+        return self.grid.cell_centre(cell)
 
     def centres(self) -> tuple[np.ndarray, np.ndarray]:
         """The cell centres along x and along v: arrays of length nx and nv."""
-        edges = [np.linspace(self.low[i], self.high[i], self.shape[i] + 1) for i in range(2)]
-        return tuple((e[:-1] + e[1:]) / 2.0 for e in edges)
+        return self.grid.centres()

@@ -1,27 +1,49 @@
-"""Shared test helpers: run the project's scripts as a user would, in a subprocess."""
+"""Shared test helpers: the project's commands run as a user runs them, .rrd files read back, processes watched, one env per module.
+
+Markers (pyproject.toml): ``slow`` for tests of more than a few seconds, ``subprocess`` for tests
+that run a command in a process of its own, ``browser`` for headless Chromium. ``pytest -m "not
+slow"`` is the fast subset.
+"""
 
 from __future__ import annotations
 
+import functools
 import os
+import re
 import subprocess
 import sys
+import time
+from collections import defaultdict
 from pathlib import Path
 
+import numpy as np
 import pytest
+
+import selfrescue_mj  # noqa: F401  (registers the envs)
+from selfrescue_mj.envs import PAPER_ENV_ID, ROVER_ENV_ID
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = ROOT / "scripts"
+PAPER, ROVER = PAPER_ENV_ID, ROVER_ENV_ID
+SERVE_URL = re.compile(r"serving the replay at (http://127\.0\.0\.1:(\d+)/\S+) \(server pid (\d+)")
+"""What ``replay --serve`` prints once the viewer listens: the URL, its web port and the server's pid."""
+
+
+# --- commands --------------------------------------------------------------------------------------
+def script_command(name: str, *args) -> list[str]:
+    """The command line of ``scripts/<name>`` with this interpreter."""
+    return [sys.executable, str(SCRIPTS / name), *map(str, args)]
 
 
 def run_script(name: str, *args, timeout: float = 300, check: bool = True, **kwargs) -> subprocess.CompletedProcess:
     """Run ``scripts/<name>`` with this interpreter from the repository root."""
     proc = subprocess.run(
-        [sys.executable, str(SCRIPTS / name), *map(str, args)],
+        script_command(name, *args),
         cwd=ROOT,
         capture_output=True,
         text=True,
         timeout=timeout,
-        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        env={**os.environ, "PYTHONUNBUFFERED": "1", **kwargs.pop("env", {})},
         **kwargs,
     )
     if check and proc.returncode != 0:
@@ -29,6 +51,24 @@ def run_script(name: str, *args, timeout: float = 300, check: bool = True, **kwa
     return proc
 
 
+def start_script(name: str, *args, **kwargs) -> subprocess.Popen:
+    """``scripts/<name>`` started in the background, from the repository root."""
+    return subprocess.Popen(script_command(name, *args), cwd=ROOT, env={**os.environ, "PYTHONUNBUFFERED": "1"}, **kwargs)
+
+
+@pytest.fixture
+def script():
+    return run_script
+
+
+def assert_one_line_error(proc: subprocess.CompletedProcess, message: str) -> None:
+    """A user's mistake: status 2, one line on stderr naming it, no traceback."""
+    assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0] and "Traceback" not in proc.stderr, proc.stderr
+
+
+# --- processes -------------------------------------------------------------------------------------
 def child_pids(pid: int) -> list[int]:
     """The process ids of ``pid``'s children, from /proc."""
     out = []
@@ -38,6 +78,111 @@ def child_pids(pid: int) -> list[int]:
     return out
 
 
-@pytest.fixture
-def script():
-    return run_script
+def alive(pid: int) -> bool:
+    """Whether ``pid`` is a running process (a zombie counts as gone)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def gone_within(pid: int, timeout: float) -> bool:
+    """Wait up to ``timeout`` seconds for ``pid`` to end."""
+    deadline = time.monotonic() + timeout
+    while alive(pid):
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.05)
+    return True
+
+
+# --- .rrd files ------------------------------------------------------------------------------------
+def entity_rows(path, *, blueprint: bool = False) -> dict[str, int]:
+    """Rows per entity path (without the leading slash) in the recording (or its blueprint)."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(path)
+    store = reader.blueprints()[0] if blueprint else None
+    rows: dict[str, int] = defaultdict(int)
+    for chunk in reader.stream(store=store):
+        rows[chunk.entity_path.lstrip("/")] += chunk.num_rows
+    return dict(rows)
+
+
+def static_column(path, entity: str, component: str) -> list:
+    """The values of one static component of ``entity`` (one list per logged row)."""
+    from rerun.chunk import RrdReader
+
+    values = []
+    for chunk in RrdReader(path).stream():
+        if chunk.entity_path.lstrip("/") == entity and chunk.is_static:
+            batch = chunk.to_record_batch()
+            if component in batch.schema.names:
+                values += batch.column(component).to_pylist()
+    return values
+
+
+def temporal_column(path, entity: str, component: str) -> dict:
+    """The temporal rows of one component of ``entity``: step, episode and the values, by step."""
+    from rerun.chunk import RrdReader
+
+    steps, episodes, values = [], [], []
+    for chunk in RrdReader(path).stream():
+        if chunk.entity_path.lstrip("/") != entity or chunk.is_static:
+            continue
+        batch = chunk.to_record_batch()
+        if component not in batch.schema.names:
+            continue
+        steps += batch.column("step").to_pylist()
+        episodes += batch.column("episode").to_pylist()
+        values += batch.column(component).to_pylist()
+    order = np.argsort(steps, kind="stable")
+    return {"step": np.asarray(steps)[order], "episode": np.asarray(episodes)[order], "values": [values[i] for i in order]}
+
+
+def scalars(path, entity: str) -> dict:
+    """A Scalars entity's rows: step, episode and one float per row."""
+    column = temporal_column(path, entity, "Scalars:scalars")
+    column["values"] = np.array([v[0] for v in column["values"]], dtype=float)
+    return column
+
+
+def blueprint_views(path) -> list[tuple[str, str]]:
+    """(view class, space origin) of every view in the file's blueprint."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(path)
+    views = []
+    for chunk in reader.stream(store=reader.blueprints()[0]):
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:space_origin" in batch.schema.names:
+            for cls, origin in zip(batch.column("ViewBlueprint:class_identifier").to_pylist(),
+                                   batch.column("ViewBlueprint:space_origin").to_pylist(), strict=True):
+                views.append((cls[0], origin[0]))
+    return views
+
+
+# --- envs ------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def rover_env():
+    """One PitEscape-v0 per test module: building one compiles the model and settles the rover."""
+    from selfrescue_mj.envs.pit_escape import PitEscapeEnv
+
+    env = PitEscapeEnv()
+    yield env
+    env.close()
+
+
+@functools.cache
+def offscreen_gl() -> str | None:
+    """Why MuJoCo cannot render offscreen here (None if it can): a child process makes a GL
+    context with MUJOCO_GL (egl by default) and nothing else, so a rendering bug is not taken for
+    a missing platform."""
+    code = "import mujoco; ctx = mujoco.GLContext(8, 8); ctx.make_current(); ctx.free()"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                          env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
+    if proc.returncode == 0:
+        return None
+    lines = proc.stderr.strip().splitlines()
+    return lines[-1] if lines else f"exit status {proc.returncode}"

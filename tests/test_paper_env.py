@@ -59,7 +59,7 @@ def test_left_bound_is_an_inelastic_wall():
 def test_goal_terminates_and_caps_x_at_the_bound():
     env = make()
     env.reset(options={"x": 0.49, "v": 0.05})
-    obs, reward, terminated, truncated, info = env.step(2)
+    obs, _reward, terminated, truncated, info = env.step(2)
     assert terminated and not truncated and info["rescued"]
     assert obs[0] == np.float32(X_GOAL)
 
@@ -135,3 +135,19 @@ def test_info_carries_the_reward_term(reward, term):
     env.reset()
     _, r, _, _, info = env.step(2)
     assert info[term] == r
+
+
+@pytest.mark.parametrize("action", [3, -1, 1e30, 2.7, -0.5, "2", True, np.float32(2.0)])
+def test_an_action_outside_the_space_is_refused_by_name(action):
+    env = make().unwrapped
+    env.reset()
+    with pytest.raises(ValueError, match="action must be 0, 1 or 2"):
+        env.step(action)
+    assert env.paper_state() == (X_BOTTOM, 0.0)  # and the state did not move
+
+
+@pytest.mark.parametrize("action", [0, 1, 2, np.int64(2), np.int32(0)])
+def test_integer_actions_of_python_or_numpy_type_are_taken(action):
+    env = make().unwrapped
+    env.reset()
+    env.step(action)

@@ -7,23 +7,23 @@ import subprocess
 import sys
 
 import gymnasium
+import mujoco
 import numpy as np
 import pytest
+from conftest import offscreen_gl
 from gymnasium.utils.env_checker import check_env
 
-import selfrescue_mj  # noqa: F401  (registers the envs)
+import selfrescue_mj
 from selfrescue_mj import rewards, terrain
-from selfrescue_mj.envs.pit_escape import PitEscapeEnv
+from selfrescue_mj.envs.pit_escape import SCALE_RANGE, PitEscapeEnv
 
 ENV_ID = "selfrescue_mj/PitEscape-v0"
 PUSH_LEFT, COAST, PUSH_RIGHT = 0, 1, 2
 
 
 @pytest.fixture(scope="module")
-def env():
-    e = PitEscapeEnv()
-    yield e
-    e.close()
+def env(rover_env):
+    return rover_env
 
 
 def rollout(env, seed, options, steps=60):
@@ -166,7 +166,11 @@ def test_another_scale_keeps_the_paper_units():
 
 
 def test_render_rgb_array_offscreen():
-    """In a subprocess, because MuJoCo picks its GL backend (MUJOCO_GL) when it is first imported."""
+    """In a subprocess, because MuJoCo picks its GL backend (MUJOCO_GL) when it is first imported.
+    Skipped only where no GL platform loads at all (``offscreen_gl``), never for a failing render."""
+    reason = offscreen_gl()
+    if reason is not None:
+        pytest.skip(f"no offscreen OpenGL here: {reason}")
     code = (
         "from selfrescue_mj.envs.pit_escape import PitEscapeEnv\n"
         "env = PitEscapeEnv(render_mode='rgb_array', width=160, height=120, camera_name='track')\n"
@@ -175,8 +179,38 @@ def test_render_rgb_array_offscreen():
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
                           env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
-    if proc.returncode != 0 and ("EGL" in proc.stderr or "GL" in proc.stderr.split("\n")[-2:][0]):
-        pytest.skip(f"no offscreen OpenGL here: {proc.stderr.strip().splitlines()[-1]}")
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == ["(120,", "160,", "3)", "uint8", "1"]
     assert PitEscapeEnv().render() is None  # render_mode None renders nothing
+
+
+@pytest.mark.parametrize("action", [3, -1, 2.7, -0.5, "2", True, np.float64(1.0), None])
+def test_an_action_outside_the_space_is_refused_by_name(env, action):
+    env.reset()
+    with pytest.raises(ValueError, match="action must be 0, 1 or 2"):
+        env.step(action)
+
+
+@pytest.mark.parametrize("scale", [SCALE_RANGE[0] - 0.01, SCALE_RANGE[1] + 0.01, float("inf"), float("nan"), 1e-6, "4", True])
+def test_a_scale_outside_the_models_range_is_refused(scale):
+    with pytest.raises(ValueError, match="scale"):
+        PitEscapeEnv(scale=scale)
+
+
+def test_a_reset_to_a_start_seen_before_restores_the_same_physics_to_the_bit():
+    # The settled state of a start is kept and restored: a rollout after it must be the same one
+    # a fresh env (which settles from scratch) gives.
+    def rollout(env, x0):
+        env.reset(options={"x": x0, "v": 0.01})
+        for a in np.random.default_rng(0).integers(0, 3, size=80):
+            env.step(int(a))
+        state = np.empty(mujoco.mj_stateSize(env.model, mujoco.mjtState.mjSTATE_INTEGRATION))
+        mujoco.mj_getState(env.model, env.data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+        return state
+
+    reused = PitEscapeEnv()
+    for x0 in (-0.5, -0.3, -0.5):
+        first = rollout(reused, x0)
+    fresh = rollout(PitEscapeEnv(), -0.5)
+    np.testing.assert_array_equal(first, fresh)
+    assert -0.5 in reused._settled

@@ -3,25 +3,30 @@
 from __future__ import annotations
 
 import os
-import re
 import signal
 import subprocess
-import sys
-import time
 import urllib.request
 
 import numpy as np
 import pytest
-from conftest import ROOT, SCRIPTS, child_pids, run_script
-from test_rerun_log import blueprint_views, scalars
+from conftest import (
+    PAPER,
+    SERVE_URL,
+    alive,
+    assert_one_line_error,
+    blueprint_views,
+    child_pids,
+    gone_within,
+    run_script,
+    scalars,
+    start_script,
+)
 
-from selfrescue_mj import rerun_log as rl
+from selfrescue_mj import runs
+from selfrescue_mj.rerun_log import names as rn
+from selfrescue_mj.rollout import run_episode
 from selfrescue_mj.terrain import START_RANGE, X_BOTTOM
-from selfrescue_mj.trajectory import load_trajectory
-from selfrescue_mj.training import load_run_config, load_run_table, make_env, run_episode
-
-PAPER = "selfrescue_mj/PaperMountainCar-v0"
-URL = re.compile(r"serving the replay at (http://127\.0\.0\.1:(\d+)/\S+) \(server pid (\d+)")
+from selfrescue_mj.trajectory import TrajectoryRecorder, load_trajectory
 
 
 @pytest.fixture(scope="module")
@@ -33,30 +38,27 @@ def run_dir(tmp_path_factory):
 
 
 def greedy_x(run_dir, x0):
-    config = load_run_config(run_dir)
-    learner, _ = load_run_table(run_dir, config)
+    config = runs.load_config(run_dir)
+    learner, _ = runs.load_table(run_dir, config)
     learner.rng = np.random.default_rng(0)
-    env = make_env(config.env_id, config.reward, config.bins, config.max_steps)
-    from selfrescue_mj.trajectory import TrajectoryRecorder
-
     recorder = TrajectoryRecorder()
-    run_episode(env, learner, learn=False, options={"x": x0, "v": 0.0}, recorder=recorder)
+    run_episode(config.make_env(), config.grid(), learner, max_steps=config.max_steps, learn=False, options={"x": x0, "v": 0.0}, recorder=recorder)
     return recorder.arrays()["x"]
 
 
 def test_default_replay_is_the_greedy_policy_from_the_bottom_into_run_dir(script, run_dir):
     proc = script("replay.py", run_dir)
     assert "escaped" in proc.stdout and (run_dir / "replay.rrd").is_file()
-    x = scalars(run_dir / "replay.rrd", rl.SERIES_X)
+    x = scalars(run_dir / "replay.rrd", rn.SERIES_X)
     assert set(x["episode"]) == {0}
     np.testing.assert_array_equal(x["values"], greedy_x(run_dir, X_BOTTOM))
-    assert ("3D", rl.WORLD) in blueprint_views(run_dir / "replay.rrd")
+    assert ("3D", rn.WORLD) in blueprint_views(run_dir / "replay.rrd")
 
 
 def test_starts_are_drawn_in_the_start_range_with_the_seed(script, run_dir, tmp_path):
     script("replay.py", run_dir, "--starts", 3, "--seed", 5, "--save", tmp_path / "a.rrd")
     script("replay.py", run_dir, "--starts", 3, "--seed", 5, "--save", tmp_path / "b.rrd")
-    a, b = scalars(tmp_path / "a.rrd", rl.SERIES_X), scalars(tmp_path / "b.rrd", rl.SERIES_X)
+    a, b = scalars(tmp_path / "a.rrd", rn.SERIES_X), scalars(tmp_path / "b.rrd", rn.SERIES_X)
     np.testing.assert_array_equal(a["values"], b["values"])
     firsts = [a["values"][a["episode"] == e][0] for e in range(3)]
     assert all(START_RANGE[0] <= x0 <= START_RANGE[1] for x0 in firsts) and len(set(firsts)) == 3
@@ -64,15 +66,15 @@ def test_starts_are_drawn_in_the_start_range_with_the_seed(script, run_dir, tmp_
 
 def test_from_npz_replays_the_saved_episodes_exactly(script, run_dir, tmp_path):
     script("replay.py", run_dir, "--from-npz", "--save", tmp_path / "npz.rrd")
-    x = scalars(tmp_path / "npz.rrd", rl.SERIES_X)
-    saved = sorted((run_dir / rl.EPISODES_DIR).glob("*.npz"))
+    x = scalars(tmp_path / "npz.rrd", rn.SERIES_X)
+    saved = sorted((run_dir / rn.EPISODES_DIR).glob("*.npz"))
     assert len(saved) >= 3 and set(x["episode"]) == {int(p.stem.split("_")[1]) for p in saved}
     for path in saved:
         arrays, meta = load_trajectory(path)
         mine = x["episode"] == meta["episode"]
         np.testing.assert_array_equal(x["values"][mine], arrays["x"])
         assert x["step"][mine][0] == meta["step0"]  # on the same timeline place as in train.rrd
-    train_x = scalars(run_dir / "train.rrd", rl.SERIES_X)
+    train_x = scalars(run_dir / "train.rrd", rn.SERIES_X)
     np.testing.assert_array_equal(train_x["values"], x["values"])  # the .rrd regenerated from the record
 
 
@@ -94,9 +96,7 @@ def test_bad_input_gives_one_clear_line_and_exit_2(script, run_dir, tmp_path, ar
     bad.write_bytes(b"PK\x03\x04 not really a zip")
     args = [a.format(run=run_dir, bad=bad, missing=tmp_path / "nothing") for a in args]
     proc = script("replay.py", *args, check=False)
-    assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and message in lines[0] and "Traceback" not in proc.stderr
+    assert_one_line_error(proc, message)
 
 
 # --- serving -------------------------------------------------------------------------------------
@@ -130,19 +130,11 @@ def listening(pids: list[int]) -> list[tuple[str, str, int]]:
     return found
 
 
-def _alive(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().split(")")[-1].split()[0] != "Z"
-    except FileNotFoundError:
-        return False
-
-
 def _serve(run_dir):
-    cmd = [sys.executable, str(SCRIPTS / "replay.py"), str(run_dir), "--serve", "--web-port", "0", "--grpc-port", "0", "--save", str(run_dir / "served.rrd")]
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    proc = start_script("replay.py", run_dir, "--serve", "--web-port", 0, "--grpc-port", 0, "--save", run_dir / "served.rrd",
+                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     for line in proc.stdout:
-        match = URL.search(line)
+        match = SERVE_URL.search(line)
         if match:
             return proc, match.group(1), int(match.group(2)), int(match.group(3))
     proc.wait()
@@ -161,19 +153,13 @@ def test_serve_answers_http_on_loopback_only_and_stops_by_its_own_pid(run_dir):
     finally:
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=30) == 0
-    deadline = time.monotonic() + 10
-    while _alive(server_pid) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert not _alive(server_pid)
+    assert gone_within(server_pid, 10)
     with pytest.raises(OSError):
         urllib.request.urlopen(url, timeout=2)
 
 
 def test_a_sigkilled_replay_takes_its_server_down(run_dir):
-    proc, url, _, server_pid = _serve(run_dir)
+    proc, _url, _, server_pid = _serve(run_dir)
     proc.kill()
     proc.wait()
-    deadline = time.monotonic() + 15
-    while _alive(server_pid) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert not _alive(server_pid)
+    assert gone_within(server_pid, 15) and not alive(server_pid)

@@ -9,15 +9,18 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import ROOT, SCRIPTS
-from test_rerun_log import entity_rows, scalars
+from conftest import PAPER, ROOT, SCRIPTS, entity_rows, scalars
 
-from selfrescue_mj import rerun_log as rl
+from selfrescue_mj.rerun_log import names as rn
 
-PAPER = "selfrescue_mj/PaperMountainCar-v0"
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (Debian: apt-get install -y chromium)")
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.slow,
+    pytest.mark.subprocess,
+    pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (Debian: apt-get install -y chromium)"),
+]
 
 
 def test_served_viewer_in_headless_chromium_holds_the_replayed_recording(tmp_path):
@@ -39,11 +42,11 @@ def test_served_viewer_in_headless_chromium_holds_the_replayed_recording(tmp_pat
     assert report["replay_exit_status"] == 0
     # What the browser holds is the replay itself: the same entities and the same x.
     rows = entity_rows(seen)
-    assert {rl.TERRAIN, rl.SERIES_X, rl.PHASE_POLICY, rl.PHASE_PATH, rl.CAR} <= set(rows)
-    served = scalars(seen, rl.SERIES_X)
+    assert {rn.TERRAIN, rn.SERIES_X, rn.PHASE_POLICY, rn.PHASE_PATH, rn.CAR} <= set(rows)
+    served = scalars(seen, rn.SERIES_X)
     assert len(served["values"]) > 50
     # The served .rrd is written to a temporary folder by screenshot.py; the greedy replay is
     # deterministic, so a second replay to a file gives the x the viewer should hold.
     subprocess.run([sys.executable, str(SCRIPTS / "replay.py"), str(run), "--save", str(tmp_path / "again.rrd")], cwd=ROOT, check=True, capture_output=True, timeout=120)
-    np.testing.assert_array_equal(served["values"], scalars(tmp_path / "again.rrd", rl.SERIES_X)["values"])
+    np.testing.assert_array_equal(served["values"], scalars(tmp_path / "again.rrd", rn.SERIES_X)["values"])
     assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 30_000

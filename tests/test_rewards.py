@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import itertools
+
 import pytest
 
-from selfrescue_mj.rewards import ENERGY_SCALE, PROGRESS_SCALE, REWARDS, energy, energy_progress, get_reward, heuristic, mechanical_energy, standard
+from selfrescue_mj.rewards import ENERGY_SCALE, PROGRESS_SCALE, REWARDS, get_reward, mechanical_energy
 from selfrescue_mj.terrain import X_BOTTOM, X_GOAL, X_MIN
+
+standard, heuristic, energy, energy_progress = (REWARDS[name] for name in ("standard", "heuristic", "energy", "energy_progress"))
 
 # (x, v, u, x_next, v_next, expected heuristic reward, why)
 HEURISTIC_TABLE = [
@@ -58,9 +62,9 @@ def test_energy_reward_is_the_standard_reward_plus_the_energy_gain():
 
 def test_energy_shaping_telescopes_so_a_loop_earns_nothing():
     states = [(-0.5, 0.0), (-0.45, 0.02), (-0.6, -0.03), (-0.5, 0.0)]
-    total = sum(energy(x, v, 0, xn, vn)[1]["reward_energy"] for (x, v), (xn, vn) in zip(states, states[1:]))
+    total = sum(energy(x, v, 0, xn, vn)[1]["reward_energy"] for (x, v), (xn, vn) in itertools.pairwise(states))
     assert total == pytest.approx(0.0, abs=1e-9)
-    shaping = sum(r - t["reward_time"] for r, t in (energy_progress(x, v, 0, xn, vn) for (x, v), (xn, vn) in zip(states, states[1:])))
+    shaping = sum(r - t["reward_time"] for r, t in (energy_progress(x, v, 0, xn, vn) for (x, v), (xn, vn) in itertools.pairwise(states)))
     assert shaping == pytest.approx(0.0, abs=1e-9)
 
 
@@ -75,3 +79,14 @@ def test_energy_progress_is_the_energy_reward_plus_progress_toward_the_goal():
     right, left = energy_progress(X_BOTTOM, 0.0, 1, X_BOTTOM + 0.001, 0.001), energy_progress(X_BOTTOM, 0.0, -1, X_BOTTOM - 0.001, -0.001)
     assert right[1]["reward_energy"] == pytest.approx(left[1]["reward_energy"], rel=1e-3)
     assert right[0] > left[0]
+
+
+@pytest.mark.parametrize("name", sorted(REWARDS))
+def test_every_reward_is_the_sum_of_its_terms_in_order(name):
+    reward = REWARDS[name]
+    total, terms = reward(-0.4, 0.02, 1, -0.38, 0.021)
+    assert list(terms) == [f"reward_{key}" for key, _ in reward.terms]
+    running = 0.0
+    for value in terms.values():
+        running += value
+    assert total == running  # the same float sum, to the bit

@@ -58,7 +58,7 @@ def test_compare_rewards_refuses_a_negative_first_seed_before_writing_anything(s
     proc = script("compare_rewards.py", "--seeds", 1, "--first-seed", -3, "--episodes", 2, "--jobs", 1, "--out", tmp_path / "runs", check=False)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "seed must be a non-negative integer, got -3" in lines[0]
+    assert len(lines) == 1 and "seed must be a whole number in [0, " in lines[0] and "got -3" in lines[0]
     assert not (tmp_path / "runs").exists()
 
 

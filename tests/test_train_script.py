@@ -6,14 +6,11 @@ import csv
 import json
 import signal
 import subprocess
-import sys
 import time
 
 import numpy as np
 import pytest
-from conftest import ROOT, SCRIPTS
-
-PAPER = "selfrescue_mj/PaperMountainCar-v0"
+from conftest import PAPER, assert_one_line_error, start_script
 
 
 def paper_run(script, out, *extra):
@@ -62,9 +59,8 @@ def test_same_seed_gives_identical_table_and_metrics(script, tmp_path):
 
 def _start_long_run(out, episodes):
     # The standard reward rarely escapes early, so each of these trials runs ~1000 steps.
-    cmd = [sys.executable, str(SCRIPTS / "train.py"), "--env", PAPER, "--reward", "standard", "--bins", "20",
-           "--seed", "3", "--episodes", str(episodes), "--checkpoint-every", "5", "--out", str(out), "--quiet"]
-    return cmd, subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return start_script("train.py", "--env", PAPER, "--reward", "standard", "--bins", "20", "--seed", "3", "--episodes", episodes,
+                        "--checkpoint-every", "5", "--out", out, "--quiet", stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def _wait_for_rows(out, rows, proc, timeout=120):
@@ -80,7 +76,7 @@ def _wait_for_rows(out, rows, proc, timeout=120):
 def test_sigkilled_run_resumes_to_the_same_table_as_an_uninterrupted_one(script, tmp_path):
     episodes = 300
     killed = tmp_path / "killed"
-    _, proc = _start_long_run(killed, episodes)
+    proc = _start_long_run(killed, episodes)
     _wait_for_rows(killed, 10, proc)
     proc.kill()
     proc.wait()
@@ -89,7 +85,7 @@ def test_sigkilled_run_resumes_to_the_same_table_as_an_uninterrupted_one(script,
     for name in ("config.json", "metrics.csv", "q_table.npz"):  # whole files, whatever the moment of the kill
         assert (killed / name).stat().st_size > 0
     script("train.py", "--resume", killed, "--quiet")
-    cmd, whole = _start_long_run(tmp_path / "whole", episodes)
+    whole = _start_long_run(tmp_path / "whole", episodes)
     assert whole.wait(timeout=300) == 0
     a, b = table_arrays(killed / "q_table.npz"), table_arrays(tmp_path / "whole" / "q_table.npz")
     for key in a:
@@ -99,7 +95,7 @@ def test_sigkilled_run_resumes_to_the_same_table_as_an_uninterrupted_one(script,
 
 def test_ctrl_c_saves_and_exits_cleanly_and_the_run_resumes(script, tmp_path):
     out = tmp_path / "run"
-    _, proc = _start_long_run(out, 300)
+    proc = _start_long_run(out, 300)
     _wait_for_rows(out, 5, proc)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
@@ -115,23 +111,22 @@ def test_ctrl_c_saves_and_exits_cleanly_and_the_run_resumes(script, tmp_path):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--bins", "1"], "bins must be at least 2"),
+        (["--bins", "1"], "bins must be an int >= 2"),
+        (["--bins", "20", "20", "20"], "--bins takes one or two numbers, got 3"),
         (["--alpha", "0"], "alpha must be in (0, 1]"),
         (["--alpha", "1.5"], "alpha must be in (0, 1]"),
         (["--gamma", "1.2"], "gamma must be in [0, 1]"),
         (["--env", "CartPole-v1"], "unknown env 'CartPole-v1'"),
         (["--reward", "shaped"], "unknown reward 'shaped'"),
-        (["--episodes", "0"], "episodes must be at least 1"),
-        (["--seed", "-1"], "seed must be a non-negative integer, got -1"),
+        (["--episodes", "0"], "episodes must be a whole number in [1, 10,000,000], got 0"),
+        (["--seed", "-1"], "seed must be a whole number in [0, "),
         (["--alpha", "fast"], "invalid float value"),
         (["--scale", "3"], "PaperMountainCar-v0 takes no option scale"),
     ],
 )
 def test_bad_arguments_exit_with_one_clear_line(script, tmp_path, args, message):
     proc = script("train.py", "--env", PAPER, "--out", tmp_path / "run", *args, check=False)
-    assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and message in lines[0] and "Traceback" not in proc.stderr
+    assert_one_line_error(proc, message)
     assert not (tmp_path / "run").exists()
 
 
@@ -181,3 +176,17 @@ def test_rerun_on_resume_writes_a_new_recording_and_never_overwrites(script, tmp
     proc = script("train.py", "--env", PAPER, "--out", out, "--episodes", 3, "--rerun", "--quiet", check=False)
     assert proc.returncode == 2 and "already holds a run" in proc.stderr
     assert not (out / "train.2.rrd").exists()
+
+
+def test_resume_refuses_settings_that_differ_from_the_run_and_changes_nothing(script, tmp_path):
+    out = tmp_path / "run"
+    paper_run(script, out, "--episodes", 12)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    proc = script("train.py", "--resume", out, "--reward", "standard", "--alpha", "0.3", "--episodes", 20, check=False)
+    assert_one_line_error(proc, "was started with other settings")
+    assert "reward: 'heuristic' -> 'standard'" in proc.stderr and "alpha: 0.5 -> 0.3" in proc.stderr
+    proc = script("train.py", "--resume", out, "--episodes", 5, check=False)
+    assert_one_line_error(proc, "has 12 episodes done; 5 would shorten it")
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    proc = script("train.py", "--resume", out, "--reward", "heuristic", "--episodes", 14, "--quiet")  # the same settings are fine
+    assert "done: 14 episodes" in proc.stdout

@@ -1,1 +1,8 @@
-"""The envs: the paper's mountain car (equation 1) and the MuJoCo rover in the pit."""
+"""The envs: the paper's mountain car (equation 1) and the MuJoCo rover in the pit, and what they share."""
+
+PAPER_ENV_ID = "selfrescue_mj/PaperMountainCar-v0"
+"""Gymnasium id of the paper's model, ``envs.paper_mountain_car.PaperMountainCarEnv``."""
+ROVER_ENV_ID = "selfrescue_mj/PitEscape-v0"
+"""Gymnasium id of the MuJoCo rover in the pit, ``envs.pit_escape.PitEscapeEnv``."""
+ENV_IDS = (ROVER_ENV_ID, PAPER_ENV_ID)
+"""The envs the paper's learner runs on: each has ``paper_state()`` and takes ``reward=``."""

@@ -8,9 +8,11 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from selfrescue_mj.dynamics import paper_step
+from selfrescue_mj.envs.actions import THROTTLE, throttle
 from selfrescue_mj.envs.starts import start_state
 from selfrescue_mj.rewards import get_reward
-from selfrescue_mj.terrain import FORCE, GRAVITY, V_MAX, X_GOAL, X_MIN, decision_period, slope
+from selfrescue_mj.terrain import V_MAX, X_GOAL, X_MIN, decision_period
 
 
 class PaperMountainCarEnv(gym.Env):
@@ -32,7 +34,8 @@ class PaperMountainCarEnv(gym.Env):
 
     Gymnasium's ``MountainCar-v0`` has the same update but a right bound of 0.6, a goal test
     ``x >= 0.5 and v >= 0`` and resets v at the left bound only when negative; the two agree
-    wherever x stays inside (-1.2, 0.5). The constants live in ``selfrescue_mj.terrain``.
+    wherever x stays inside (-1.2, 0.5). The step is ``selfrescue_mj.dynamics.paper_step``; the
+    constants live in ``selfrescue_mj.terrain``.
 
     ## Action Space
 
@@ -43,6 +46,8 @@ class PaperMountainCarEnv(gym.Env):
     | 0   | push left  | -1 |
     | 1   | coast      | 0  |
     | 2   | push right | +1 |
+
+    Anything else (another number, a float, a bool, a string) raises ValueError naming it.
 
     ## Observation Space
 
@@ -60,8 +65,8 @@ class PaperMountainCarEnv(gym.Env):
     ``reward="heuristic"`` (equation 4): +2 when the push goes along the displacement and
     v >= 0, +1 when it does and v < 0, -1 otherwise (coasting included). Beyond the paper,
     ``reward="energy"``: the standard reward plus the gain in mechanical energy, a
-    potential-based shaping (``rewards.energy``); ``reward="energy_progress"``: that plus
-    progress in x toward the goal (``rewards.energy_progress``). All are computed by
+    potential-based shaping (``rewards.energy_term``); ``reward="energy_progress"``: that plus
+    progress in x toward the goal (``rewards.progress_term``). All are computed by
     ``selfrescue_mj.rewards`` on the transition ``(x, v, u, x_next, v_next)``; ``info`` carries
     each term under ``"reward_<term>"``.
 
@@ -94,7 +99,7 @@ class PaperMountainCarEnv(gym.Env):
         self.reward_name = reward
         self._reward = get_reward(reward)
         self.render_mode = render_mode
-        self.action_space = spaces.Discrete(3)
+        self.action_space = spaces.Discrete(len(THROTTLE))
         self.observation_space = spaces.Box(
             np.array([X_MIN, -V_MAX], dtype=np.float32), np.array([X_GOAL, V_MAX], dtype=np.float32), dtype=np.float32
         )
@@ -106,16 +111,21 @@ class PaperMountainCarEnv(gym.Env):
         """The current (x, v) in paper units."""
         return self._x, self._v
 
+    OPTIONS: dict = {}
+    """Keyword options for ``gymnasium.make`` beyond ``reward``: none yet."""
+
+    @classmethod
+    def check_options(cls, options) -> dict:
+        """The env's keyword options, checked (ValueError naming an unknown one)."""
+        unknown = set(options) - set(cls.OPTIONS)
+        if unknown:
+            raise ValueError(f"PaperMountainCar-v0 takes no option {', '.join(sorted(unknown))}")
+        return dict(options)
+
     def step(self, action):
         x, v = self._x, self._v
-        u = int(action) - 1
-        # Same expression and operation order as Gymnasium's MountainCar-v0, so the two agree to
-        # the last bit inside the bounds; plain min/max because np.clip is slow on scalars.
-        v_next = v + (u * FORCE + slope(x) * (-GRAVITY))
-        v_next = min(max(v_next, -V_MAX), V_MAX)
-        x_next = min(max(x + v_next, X_MIN), X_GOAL)
-        if x_next == X_MIN:
-            v_next = 0.0
+        u = throttle(action)
+        x_next, v_next = paper_step(x, v, u)
         self._x, self._v = x_next, v_next
         reward, terms = self._reward(x, v, u, x_next, v_next)
         rescued = x_next >= X_GOAL

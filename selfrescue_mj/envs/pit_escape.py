@@ -10,6 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from selfrescue_mj import assets, rewards, terrain
+from selfrescue_mj.envs.actions import THROTTLE, throttle
 from selfrescue_mj.envs.starts import start_state
 
 N_SUBSTEPS = 8
@@ -28,8 +29,13 @@ RENDER_SIZE = (480, 480)
 """Default (width, height) of rgb_array frames, Gymnasium's MuJoCo default."""
 _AXLE_JOINTS = ("front_axle", "rear_axle")
 """The driven axles' hinge joints (and bodies) in rover.xml, in dof order."""
-THROTTLE = (-1, 0, 1)
-"""Throttle u for each action, in Gymnasium's MountainCar order: push left, coast, push right."""
+SCALE_RANGE = (2.0, 8.0)
+"""The S (metres per paper unit) the model is made for. Below 2 the pit's bottom and crest, of
+radius S/3, are too tight for the 0.3 m wheelbase; above 8 the timestep, dt(S) / N_SUBSTEPS,
+passes 5.6 ms, where the stiff tyres begin to chatter (at 8 ms they never escape)."""
+SETTLED_STARTS_KEPT = 1024
+"""Settled start states kept for reuse: a reset from a start seen before restores its settled
+physics state instead of settling again (0.5 s of physics), to the last bit the same."""
 
 
 # gymnasium.Env with mujoco directly, not gymnasium's MujocoEnv: MujocoEnv needs the
@@ -140,6 +146,25 @@ class PitEscapeEnv(gymnasium.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"]}
+    OPTIONS = {"scale": (float, terrain.DEFAULT_SCALE, f"PitEscape-v0: S, metres per paper unit, in [{SCALE_RANGE[0]:g}, {SCALE_RANGE[1]:g}]")}
+    """Keyword options for ``gymnasium.make`` that change the physics: (type, default, help) by name."""
+
+    @classmethod
+    def check_options(cls, options) -> dict:
+        """The env's physical options checked and converted (ValueError naming what is wrong)."""
+        unknown = set(options) - set(cls.OPTIONS)
+        if unknown:
+            raise ValueError(f"PitEscape-v0 takes no option {', '.join(sorted(unknown))}; its options: {', '.join(cls.OPTIONS)}")
+        checked = {}
+        for name, value in options.items():
+            kind = cls.OPTIONS[name][0]
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+                raise ValueError(f"{name} must be a number, got {value!r}")
+            checked[name] = kind(value)
+        scale = checked.get("scale", terrain.DEFAULT_SCALE)
+        if not SCALE_RANGE[0] <= scale <= SCALE_RANGE[1]:  # NaN fails this too
+            raise ValueError(f"scale must be in [{SCALE_RANGE[0]:g}, {SCALE_RANGE[1]:g}] metres per paper unit, got {scale}")
+        return checked
 
     def __init__(
         self,
@@ -155,10 +180,10 @@ class PitEscapeEnv(gymnasium.Env):
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.reward_name = reward
         self.render_mode = render_mode
-        self.scale = float(scale)
+        self.scale = self.check_options({"scale": scale})["scale"]
         self.n_substeps = N_SUBSTEPS
         self._dt = terrain.decision_period(self.scale)
-        self.metadata = {**type(self).metadata, "render_fps": int(round(1.0 / self._dt))}  # follows S
+        self.metadata = {**type(self).metadata, "render_fps": round(1.0 / self._dt)}  # follows S
         self.model = m = assets.load_pit(self.scale, N_SUBSTEPS)
         self.data = mujoco.MjData(m)
         self._render_size, self._camera = (int(width), int(height)), m.camera(camera_name).id
@@ -186,6 +211,8 @@ class PitEscapeEnv(gymnasium.Env):
         self.observation_space = self._observation_box()
         self._obs_low_list = self.observation_space.low.tolist()
         self._obs_high_list = self.observation_space.high.tolist()
+        self._state_kind = mujoco.mjtState.mjSTATE_INTEGRATION
+        self._settled: dict[float, np.ndarray] = {}
         self._place(terrain.X_BOTTOM, 0.0)
 
     # --- what the physics is -----------------------------------------------------------------
@@ -204,8 +231,7 @@ class PitEscapeEnv(gymnasium.Env):
         i = self._root_q
         w, qx, qy, qz = q[i + 3], q[i + 4], q[i + 5], q[i + 6]
         up_x, up_z = 2.0 * (qx * qz + w * qy), 1.0 - 2.0 * (qx * qx + qy * qy)
-        x = float(q[i]) / self.scale
-        grade = terrain.slope(x) if x < terrain.X_CREST else 0.0
+        grade = terrain.pit_slope(float(q[i]) / self.scale)
         return (up_z - grade * up_x) / math.sqrt(1.0 + grade * grade)
 
     def failure(self) -> str | None:
@@ -220,10 +246,7 @@ class PitEscapeEnv(gymnasium.Env):
 
     # --- what the task is --------------------------------------------------------------------
     def step(self, action):
-        a = int(action)
-        if not 0 <= a < 3:
-            raise ValueError(f"action must be 0, 1 or 2, got {action!r}")
-        u = THROTTLE[a]
+        u = throttle(action)
         x, v = self.paper_state()
         self.data.ctrl[0] = u
         mujoco.mj_step(self.model, self.data, nstep=N_SUBSTEPS)
@@ -270,7 +293,7 @@ class PitEscapeEnv(gymnasium.Env):
         world_wy = 2.0 * (qx * qy + w * qz) * wx + (1.0 - 2.0 * (qx * qx + qz * qz)) * wy + 2.0 * (qy * qz - w * qx) * wz
         wheel = sum(self._qvel[self._wheel_v].tolist()) / len(_AXLE_JOINTS)
         values = (x, z, pitch, vx, vz, -world_wy, wheel)
-        return np.array([min(max(value, lo), hi) for value, lo, hi in zip(values, self._obs_low_list, self._obs_high_list)])
+        return np.array([min(max(value, lo), hi) for value, lo, hi in zip(values, self._obs_low_list, self._obs_high_list, strict=True)])
 
     def _observation_box(self) -> spaces.Box:
         wheel_bound = SPEED_BOUND / self._wheel_radius
@@ -282,30 +305,19 @@ class PitEscapeEnv(gymnasium.Env):
     def _place(self, x0: float, v0: float) -> None:
         """Put the rover at rest on the terrain at paper x0, settle it, then give it paper speed v0."""
         m, d, s = self.model, self.data, self.scale
-        mujoco.mj_resetDataKeyframe(m, d, self._home)
-        grade = float(terrain.slope(x0)) if x0 < terrain.X_CREST else 0.0
-        curvature = -3.0 * math.sin(3.0 * x0) / s if x0 < terrain.X_CREST else 0.0  # d2Z/dX2, 1/m
+        grade = terrain.pit_slope(x0)
+        curvature = terrain.pit_curvature(x0) / s  # d2Z/dX2, 1/m
         theta = math.atan(grade)
-        # Chassis origin a wheel radius off the surface, raised by the sagitta of the wheelbase.
-        kappa = curvature / (1.0 + grade * grade) ** 1.5
-        lift = (self._ride_height + max(kappa, 0.0) * self._axle_half_base**2 / 2.0) / math.cos(theta)
-        q, i = self._qpos, self._root_q
-        q[i:i + 3] = (s * x0, 0.0, s * float(terrain.pit_height(x0)) + lift)
-        q[i + 3:i + 7] = (math.cos(theta / 2.0), 0.0, -math.sin(theta / 2.0), 0.0)
-        # Settle: cancel gravity along the track and hold X with a damped spring, so the tyres
-        # seat under their true load without rolling away.
-        g = -m.opt.gravity[2]
         tangent = np.array([math.cos(theta), 0.0, math.sin(theta)])
-        omega = 2.0 * math.pi * SETTLE_FREQUENCY
-        stiffness, damping = self._rover_mass * omega**2, 2.0 * self._rover_mass * omega
-        support = np.outer(m.body_mass[self._rover_bodies] * g * math.sin(theta), tangent)  # each body's share
-        for _ in range(int(round(SETTLE_TIME / m.opt.timestep))):
-            d.xfrc_applied[self._rover_bodies, :3] = support
-            d.xfrc_applied[self._chassis, 0] += stiffness * (s * x0 - q[i]) - damping * self._qvel[self._root_v]
-            mujoco.mj_step(m, d)
-        d.xfrc_applied[:] = 0.0
-        d.qvel[:] = 0.0
-        d.time = 0.0
+        settled = self._settled.get(x0)
+        if settled is None:
+            self._settle(x0, grade, curvature, theta, tangent)
+            if len(self._settled) >= SETTLED_STARTS_KEPT:
+                self._settled.pop(next(iter(self._settled)))
+            settled = self._settled[x0] = np.empty(mujoco.mj_stateSize(m, self._state_kind))
+            mujoco.mj_getState(m, d, settled, self._state_kind)
+        else:
+            mujoco.mj_setState(m, d, settled, self._state_kind)
         if v0:
             speed = v0 * s / self._dt / math.cos(theta)  # along the track, so that dX/dt maps to v0
             pitch_rate = curvature * speed * math.cos(theta) / (1.0 + grade * grade)
@@ -315,3 +327,27 @@ class PitEscapeEnv(gymnasium.Env):
             d.qvel[self._wheel_v] = speed / self._wheel_radius + pitch_rate
         mujoco.mj_forward(m, d)
 
+    def _settle(self, x0: float, grade: float, curvature: float, theta: float, tangent: np.ndarray) -> None:
+        """From the home keyframe, stand the rover on the terrain at paper x0 and let its tyres seat
+        for SETTLE_TIME, then stop it: at rest at time 0."""
+        m, d, s = self.model, self.data, self.scale
+        mujoco.mj_resetDataKeyframe(m, d, self._home)
+        # Chassis origin a wheel radius off the surface, raised by the sagitta of the wheelbase.
+        kappa = curvature / (1.0 + grade * grade) ** 1.5
+        lift = (self._ride_height + max(kappa, 0.0) * self._axle_half_base**2 / 2.0) / math.cos(theta)
+        q, i = self._qpos, self._root_q
+        q[i:i + 3] = (s * x0, 0.0, s * terrain.pit_height(x0) + lift)
+        q[i + 3:i + 7] = (math.cos(theta / 2.0), 0.0, -math.sin(theta / 2.0), 0.0)
+        # Settle: cancel gravity along the track and hold X with a damped spring, so the tyres
+        # seat under their true load without rolling away.
+        g = -m.opt.gravity[2]
+        omega = 2.0 * math.pi * SETTLE_FREQUENCY
+        stiffness, damping = self._rover_mass * omega**2, 2.0 * self._rover_mass * omega
+        support = np.outer(m.body_mass[self._rover_bodies] * g * math.sin(theta), tangent)  # each body's share
+        for _ in range(round(SETTLE_TIME / m.opt.timestep)):
+            d.xfrc_applied[self._rover_bodies, :3] = support
+            d.xfrc_applied[self._chassis, 0] += stiffness * (s * x0 - q[i]) - damping * self._qvel[self._root_v]
+            mujoco.mj_step(m, d)
+        d.xfrc_applied[:] = 0.0
+        d.qvel[:] = 0.0
+        d.time = 0.0

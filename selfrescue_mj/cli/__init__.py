@@ -1,0 +1,93 @@
+"""The ``selfrescue-mj`` command: one subcommand per job, each a module of this package with ``add_arguments`` and ``run``.
+
+``scripts/*.py`` call ``script_main`` with their subcommand, so ``python scripts/train.py ...`` and
+``selfrescue-mj train ...`` are the same command.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+COMMANDS = {
+    "train": "selfrescue_mj.cli.train",
+    "evaluate": "selfrescue_mj.cli.evaluate",
+    "replay": "selfrescue_mj.cli.replay",
+    "compare": "selfrescue_mj.cli.compare",
+    "sweep": "selfrescue_mj.cli.sweep",
+    "bench": "selfrescue_mj.cli.bench",
+    "fidelity": "selfrescue_mj.cli.fidelity",
+    "view": "selfrescue_mj.cli.view",
+}
+"""Subcommand name -> the module that implements it."""
+INTERRUPTED = 130
+"""Exit status after Ctrl-C, the shell's convention (128 + SIGINT)."""
+USAGE_ERROR = 2
+"""Exit status for a user's mistake, argparse's convention."""
+
+
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Descriptions as written, and every flag's default at the end of its help line."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if "(default" in text or action.default in (None, False, argparse.SUPPRESS):
+            return text
+        return f"{text} (default: %(default)s)"
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with every default in the help, and a bad argument as one line (no usage block), status 2."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str):
+        self.exit(USAGE_ERROR, f"{self.prog}: error: {message}\n")
+
+
+def _command(name: str):
+    return importlib.import_module(COMMANDS[name])
+
+
+def _add_command(parser: argparse.ArgumentParser, module) -> None:
+    module.add_arguments(parser)
+    parser.set_defaults(run=module.run)
+
+
+def _execute(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> None:
+    args = parser.parse_args(argv)
+    try:
+        status = args.run(args)
+    except KeyboardInterrupt:
+        print(f"{parser.prog}: interrupted", file=sys.stderr)
+        status = INTERRUPTED
+    except (ValueError, OSError) as err:
+        # A user's mistake (a bad value, a run folder that does not fit, a path that cannot be
+        # written): one line naming it, no traceback.
+        print(f"{parser.prog}: error: {err}", file=sys.stderr)
+        status = USAGE_ERROR
+    sys.exit(status)
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """``selfrescue-mj COMMAND ...``: the console command installed by pyproject.toml."""
+    parser = Parser(prog="selfrescue-mj", description="A robot stuck in a pit learns to rock itself out (Wang et al. 2009), "
+                    "on the paper's mountain car and on a MuJoCo rover.")
+    commands = parser.add_subparsers(title="commands", metavar="COMMAND", required=True)
+    for name in COMMANDS:
+        module = _command(name)
+        _add_command(commands.add_parser(name, help=module.SUMMARY, description=module.__doc__), module)
+    _execute(parser, argv)
+
+
+def script_main(command, prog: str, argv: Sequence[str] | None = None) -> None:
+    """One subcommand (its name, or a module with ``add_arguments`` and ``run``) as a script of
+    its own (``scripts/<prog>``)."""
+    module = _command(command) if isinstance(command, str) else command
+    parser = Parser(prog=prog, description=module.__doc__)
+    _add_command(parser, module)
+    _execute(parser, argv)

@@ -1,0 +1,56 @@
+"""Replay a trained run's greedy policy (or its saved episodes) to a Rerun .rrd; --serve hosts the web viewer on 127.0.0.1."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from selfrescue_mj.terrain import START_RANGE
+
+SUMMARY = "replay a run to Rerun (.rrd, the web viewer on 127.0.0.1, or the native viewer)"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    from selfrescue_mj.rerun_log.names import EPISODES_DIR
+
+    p.add_argument("run_dir", type=Path, help="a folder written by train")
+    p.add_argument("--starts", type=int, default=0,
+                   help=f"replay from N starts drawn in [{START_RANGE[0]}, {START_RANGE[1]}] at rest (0: one, from the bottom)")
+    p.add_argument("--seed", type=int, default=0, help="seeds the starts and tie-breaking")
+    p.add_argument("--from-npz", type=Path, nargs="*", default=None, metavar="NPZ",
+                   help=f"replay saved episodes exactly, from their qpos (files or folders; none: RUN_DIR/{EPISODES_DIR})")
+    p.add_argument("--save", type=Path, default=None, metavar="PATH", help="the .rrd to write (default: RUN_DIR/replay.rrd)")
+    p.add_argument("--serve", action="store_true", help="serve Rerun's web viewer on 127.0.0.1 until Ctrl-C")
+    p.add_argument("--web-port", type=int, default=9090, help="web viewer port with --serve; 0 picks a free one")
+    p.add_argument("--grpc-port", type=int, default=9876, help="data port with --serve; 0 picks a free one")
+    p.add_argument("--spawn", action="store_true", help="open the native viewer (needs a display)")
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.starts < 0:
+        raise ValueError(f"--starts must be at least 1, got {args.starts}")
+    if args.from_npz is not None and args.starts:
+        raise ValueError("--starts and --from-npz exclude each other")
+    # Rerun is imported here, after the arguments are known good.
+    from selfrescue_mj.replay import REPLAY_FILE, plan_replay, record_replay, summary
+    from selfrescue_mj.rerun_log.server import NO_DISPLAY, ViewerServer, has_display, spawn_native_viewer, wait_until_interrupted
+
+    if args.spawn and not has_display():
+        raise ValueError(NO_DISPLAY)
+    replay = plan_replay(args.run_dir, starts=args.starts, seed=args.seed, npz=args.from_npz)
+    save = args.save or args.run_dir / REPLAY_FILE
+    server = ViewerServer(args.web_port, args.grpc_port) if args.serve else None
+    try:
+        record_replay(replay, save, *([server.sink()] if server else []))
+        for line in summary(replay):
+            print(line)
+        print(f"wrote {save}")
+        if args.spawn:
+            spawn_native_viewer(save)
+        if server is not None:
+            print(f"serving the replay at {server.viewer_url} (server pid {server.pid}; Ctrl-C to stop)", flush=True)
+            wait_until_interrupted(server)
+    finally:
+        if server is not None:
+            server.stop()
+    return 0

@@ -1,0 +1,151 @@
+"""What determines a training run, checked in full before anything runs: the one place each training option, its default and its help are written."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+import gymnasium
+
+import selfrescue_mj
+from selfrescue_mj.agent import QLearningConfig
+from selfrescue_mj.envs import ENV_IDS
+from selfrescue_mj.grid import PAPER_HIGH, PAPER_LOW, PaperGrid
+from selfrescue_mj.rewards import get_reward
+
+MAX_EPISODES = 10_000_000
+"""The most trials a run may ask for: far beyond any experiment here, short of a typo's 1e12."""
+MAX_STEPS_PER_EPISODE = 1_000_000
+"""The most decisions one trial may last before it is truncated."""
+
+
+class ConfigError(ValueError):
+    """A user's mistake in a training option: reported as one line, before anything is written."""
+
+
+def env_class(env_id: str) -> type:
+    """The class registered as ``env_id`` (ConfigError for an id this project does not train on)."""
+    if env_id not in ENV_IDS:
+        raise ConfigError(f"unknown env {env_id!r}; choose one of: {', '.join(ENV_IDS)}")
+    return gymnasium.envs.registration.load_env_creator(gymnasium.spec(env_id).entry_point)
+
+
+def env_options() -> dict[str, tuple[type, Any, str]]:
+    """Every env's physical options (``OPTIONS`` of each env class), by name: (type, default, help)."""
+    options = {}
+    for env_id in ENV_IDS:
+        options.update(env_class(env_id).OPTIONS)
+    return options
+
+
+def _whole(name: str, value, low: int, high: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise ConfigError(f"{name} must be a whole number in [{low:,}, {high:,}], got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything that determines a training run; the same config gives the same run, to the bit.
+
+    Each field's docstring is its help text: the commands build their flags from these fields
+    (``selfrescue_mj.cli.options``), so a default or a help line is written here and nowhere else.
+    """
+
+    env_id: str = ENV_IDS[0]
+    """Gymnasium id of the env: the rover in the MuJoCo pit or the paper's mountain car."""
+    reward: str = "heuristic"
+    """The reward: standard (eq. 3), heuristic (eq. 4), energy or energy_progress (beyond the paper)."""
+    bins: tuple[int, int] = (20, 20)
+    """Grid cells along x and along v (one number n for an n x n grid)."""
+    episodes: int = 200
+    """Trials to run (on --resume: the new total)."""
+    alpha: float = QLearningConfig.alpha
+    """Learning rate of equation (2), in (0, 1]."""
+    gamma: float = QLearningConfig.gamma
+    """Discount of equation (2), in [0, 1]."""
+    epsilon: float = QLearningConfig.epsilon
+    """Probability of a random action, in [0, 1]."""
+    q_init: float = QLearningConfig.q_init
+    """Initial value of every Q(s, a)."""
+    seed: int = 0
+    """Seeds the learner's generator and every trial's reset."""
+    max_steps: int = selfrescue_mj.MAX_EPISODE_STEPS
+    """Decisions per trial before it is cut short (the paper's 1000)."""
+    checkpoint_every: int = 10
+    """Trials between checkpoints of the table and the metrics."""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """The env's physical options (for the rover: scale)."""
+
+    def __post_init__(self):
+        try:
+            object.__setattr__(self, "bins", PaperGrid(self.bins).shape)
+            get_reward(self.reward)
+            if not isinstance(self.env_kwargs, dict):
+                raise ValueError(f"env_kwargs must be a mapping of option names to values, got {self.env_kwargs!r}")
+            object.__setattr__(self, "env_kwargs", env_class(self.env_id).check_options(self.env_kwargs))
+            self.learning()
+        except ConfigError:
+            raise
+        except (TypeError, ValueError) as err:
+            raise ConfigError(str(err)) from None
+        _whole("seed", self.seed, 0, 2**63 - 1)  # numpy's SeedSequence takes no negative seed
+        _whole("episodes", self.episodes, 1, MAX_EPISODES)
+        _whole("max_steps", self.max_steps, 1, MAX_STEPS_PER_EPISODE)
+        _whole("checkpoint_every", self.checkpoint_every, 1, MAX_EPISODES)
+        for name in ("alpha", "gamma", "epsilon", "q_init"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ConfigError(f"{name} must be a finite number, got {value!r}")
+
+    def learning(self) -> QLearningConfig:
+        """The learner's hyperparameters."""
+        return QLearningConfig(alpha=self.alpha, gamma=self.gamma, epsilon=self.epsilon, q_init=self.q_init)
+
+    def grid(self) -> PaperGrid:
+        """The grid over the paper's (x, v) box that the table is indexed by."""
+        return PaperGrid(self.bins)
+
+    def make_env(self, **render) -> gymnasium.Env:
+        """The env as ``gymnasium.make`` builds it: this reward, these options, this step cap."""
+        return gymnasium.make(self.env_id, reward=self.reward, max_episode_steps=self.max_steps, **self.env_kwargs, **render)
+
+    def table_metadata(self) -> dict[str, Any]:
+        """What a saved table must match to be used on an env: JSON-normalised for comparison."""
+        meta = {
+            "env_id": self.env_id,
+            "env_kwargs": self.env_kwargs,
+            "reward": self.reward,
+            "bins": list(self.bins),
+            "low": PAPER_LOW.tolist(),
+            "high": PAPER_HIGH.tolist(),
+            "seed": self.seed,
+            "max_steps": self.max_steps,
+        }
+        return json.loads(json.dumps(meta))
+
+    def to_json(self) -> dict[str, Any]:
+        return json.loads(json.dumps(asdict(self)))
+
+    @classmethod
+    def from_json(cls, data: Any) -> TrainConfig:
+        """The config a ``to_json`` dict describes; ConfigError names unknown fields or bad values."""
+        if not isinstance(data, dict):
+            raise ConfigError(f"a config must be a JSON object, got {type(data).__name__}")
+        unknown = set(data) - {f.name for f in fields(cls)}
+        if unknown:
+            raise ConfigError(f"config has unknown fields {sorted(unknown)}")
+        return cls(**data)
+
+    def differences(self, other: TrainConfig) -> list[str]:
+        """``"name: mine -> other's"`` for every field that differs."""
+        mine, theirs = self.to_json(), other.to_json()
+        return [f"{name}: {mine[name]!r} -> {theirs[name]!r}" for name in mine if mine[name] != theirs[name]]
+
+    def run_name(self) -> str:
+        """CleanRL's ``env__exp__seed__time``."""
+        return f"{self.env_id.split('/')[-1]}__{self.reward}__{self.seed}__{time.strftime('%Y%m%d-%H%M%S')}"
+

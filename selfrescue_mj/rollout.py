@@ -1,0 +1,97 @@
+"""One trial of a policy on the paper's grid, learning or greedy: the loop that training, evaluation and replay share."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import gymnasium as gym
+
+from selfrescue_mj.grid import PaperGrid
+from selfrescue_mj.trajectory import TrajectoryRecorder
+
+
+@dataclass
+class EpisodeResult:
+    steps: int
+    """Decisions taken."""
+    escaped: bool
+    """Whether the trial ended in a rescue (x >= 0.5)."""
+    ret: float
+    """Sum of the rewards."""
+    failure: str | None = None
+    """The env's failure that ended it (the rover: "flipped", "off_terrain"), if any."""
+
+
+def describe_outcome(steps: int, escaped: bool, failure: str | None = None) -> str:
+    """How a trial ended, in words: the one phrasing of an outcome the logs and replays print."""
+    if escaped:
+        return f"escaped in {steps} steps"
+    if failure:
+        return f"failed ({failure}) after {steps} steps"
+    return f"did not escape in {steps} steps"
+
+
+class Policy(Protocol):
+    """What the loop asks of a policy; ``QLearner`` is one. ``act`` and ``update`` only when learning."""
+
+    def greedy(self, state: int) -> int: ...
+
+    def act(self, state: int) -> int: ...
+
+    def update(self, state: int, action: int, reward: float, next_state: int, terminated: bool) -> None: ...
+
+
+class RockingPolicy:
+    """The hand-made reference: push along the motion, u = +1 if v >= 0 else -1 (119 steps from the
+    bottom on equation (1)). It reads the env's own state, not the grid."""
+
+    def __init__(self, env: gym.Env):
+        self._paper_state = env.unwrapped.paper_state
+
+    def greedy(self, state: int) -> int:
+        return 2 if self._paper_state()[1] >= 0.0 else 0
+
+
+def run_episode(
+    env: gym.Env,
+    grid: PaperGrid,
+    policy: Policy,
+    *,
+    max_steps: int,
+    learn: bool,
+    seed: int | None = None,
+    options: dict[str, Any] | None = None,
+    recorder: TrajectoryRecorder | None = None,
+) -> EpisodeResult:
+    """One trial from ``env.reset(seed, options)``: epsilon-greedy with an update per step when
+    ``learn``, else greedy without updates; ended by the env (termination) or after ``max_steps``.
+
+    The state is the grid cell of the env's ``paper_state()``, as ``GridObservation(PaperState(env))``
+    would observe it. The loop steps the unwrapped env and counts the steps itself, as TimeLimit
+    would: on the paper's car the wrapper chain costs more than the step. The update bootstraps
+    on truncation and not on termination.
+    """
+    base = env.unwrapped
+    base.reset(seed=seed, options=options)
+    paper_state, step, cell = base.paper_state, base.step, grid.cell
+    if recorder is not None:
+        recorder.begin(base)
+    state = cell(*paper_state())
+    ret = 0.0
+    info: dict[str, Any] = {}
+    steps = 0
+    while steps < max_steps:
+        action = policy.act(state) if learn else policy.greedy(state)
+        _, reward, terminated, _, info = step(action)
+        next_state = cell(*paper_state())
+        if learn:
+            policy.update(state, action, reward, next_state, terminated)
+        if recorder is not None:
+            recorder.record(base, action, reward, info)
+        steps += 1
+        ret += reward
+        state = next_state
+        if terminated:
+            break
+    return EpisodeResult(steps, bool(info.get("rescued", False)), ret, info.get("failure"))
