@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from selfrescue_mj import runs
+from selfrescue_mj.config import TrainConfig
 from selfrescue_mj.rollout import RockingPolicy, run_episode
 from selfrescue_mj.terrain import START_RANGE, X_BOTTOM
 
@@ -29,30 +30,38 @@ def _rollouts(env, grid, policy, xs, max_steps: int) -> tuple[dict[str, Any], li
     return summary, episodes
 
 
-def evaluate_run(run_dir: str | os.PathLike, starts: int = 100, seed: int = 0, start_range=START_RANGE) -> dict[str, Any]:
-    """Run the run's greedy policy from the bottom at rest and from ``starts`` x drawn uniformly
-    in ``start_range`` at rest, and the rocking policy from the same starts for reference
+def evaluate_policy(config: TrainConfig, policy, *, starts: int = 100, seed: int = 0, start_range=START_RANGE,
+                    rocking: bool = True) -> dict[str, Any]:
+    """The greedy ``policy`` (a QLearner, or None for rocking alone) of ``config``'s env, grid and
+    step cap, from the bottom at rest and from ``starts`` x drawn uniformly in ``start_range`` at
+    rest with ``seed``; with ``rocking``, the rocking policy from the same starts for reference
     (``"rocking"``). Steps of a trial that did not escape count as its full length (the step
     cap), so a failure never flatters the mean or median."""
-    if starts < 1:
-        raise ValueError(f"--starts must be at least 1, got {starts}")
-    config = runs.load_config(run_dir)
-    learner, meta = runs.load_table(run_dir, config)
-    learner.rng = np.random.default_rng(seed)  # ties in unvisited cells: seeded here, not by training's state
+    if isinstance(starts, bool) or not isinstance(starts, int) or starts < 1:
+        raise ValueError(f"--starts must be a whole number of at least 1, got {starts!r}")
     env, grid = config.make_env(), config.grid()
     xs = np.random.default_rng(seed).uniform(*start_range, size=starts)
+    report: dict[str, Any] = {"env_id": config.env_id, "start_range": list(start_range), "seed": seed}
     try:
-        learned, episodes = _rollouts(env, grid, learner, xs, config.max_steps)
-        rocking, _ = _rollouts(env, grid, RockingPolicy(env), xs, config.max_steps)
+        if policy is not None:
+            learned, episodes = _rollouts(env, grid, policy, xs, config.max_steps)
+            report.update(learned)
+            report["episodes"] = episodes
+        if rocking:
+            report["rocking"] = _rollouts(env, grid, RockingPolicy(env), xs, config.max_steps)[0]
     finally:
         env.close()
-    return {
-        "run_dir": str(run_dir),
-        "env_id": config.env_id,
-        "episodes_trained": int(meta["episodes_done"]),
-        **learned,
-        "start_range": list(start_range),
-        "seed": seed,
-        "rocking": rocking,
-        "episodes": episodes,
-    }
+    return report
+
+
+def evaluate_run(run_dir: str | os.PathLike, starts: int = 100, seed: int = 0, start_range=START_RANGE) -> dict[str, Any]:
+    """``evaluate_policy`` of a run folder's table, with the rocking reference. Ties between
+    actions of equal value (cells training never reached) are broken with ``seed``, not with the
+    generator training left."""
+    if isinstance(starts, bool) or not isinstance(starts, int) or starts < 1:
+        raise ValueError(f"--starts must be a whole number of at least 1, got {starts!r}")
+    config = runs.load_config(run_dir)
+    learner, meta = runs.load_table(run_dir, config)
+    learner.rng = np.random.default_rng(seed)
+    report = evaluate_policy(config, learner, starts=starts, seed=seed, start_range=start_range)
+    return {"run_dir": str(run_dir), "episodes_trained": int(meta["episodes_done"]), **report}

@@ -17,6 +17,7 @@ import numpy as np
 from selfrescue_mj import runs
 from selfrescue_mj.agent import QLearner
 from selfrescue_mj.config import TrainConfig
+from selfrescue_mj.envs.actions import THROTTLE
 from selfrescue_mj.rollout import EpisodeResult, run_episode
 from selfrescue_mj.trajectory import TrajectoryRecorder
 
@@ -96,7 +97,7 @@ def train(
     env = config.make_env()
     grid = config.grid()
     if learner is None:
-        learner = QLearner(grid.n, env.action_space.n, config.learning(), np.random.default_rng(config.seed))
+        learner = new_learner(config)
 
     def checkpoint(done: int) -> None:
         runs.write_metrics(out, rows)
@@ -121,18 +122,8 @@ def train(
     try:
         for episode in range(start, config.episodes):
             recorder = TrajectoryRecorder() if observer is not None and observer.wants_trajectory(episode) else None
-            result = run_episode(env, grid, learner, max_steps=config.max_steps, learn=True,
-                                 seed=episode_seed(config.seed, episode), recorder=recorder)
-            rows.append(
-                {
-                    "episode": episode,
-                    "steps": result.steps,
-                    "escaped": int(result.escaped),
-                    "return": result.ret,
-                    "epsilon": config.epsilon,
-                    "wall_seconds": round(wall_offset + time.perf_counter() - t0, 4),
-                }
-            )
+            result = trial(env, grid, learner, config, episode, recorder)
+            rows.append(metrics_row(config, episode, result, wall_offset + time.perf_counter() - t0))
             if observer is not None:
                 observer.on_episode(episode, result, recorder, learner)
             recent.append(int(result.escaped))
@@ -160,7 +151,35 @@ def _progress_bar(total: int, initial: int, enabled: bool):
     return tqdm(total=total, initial=initial, unit="ep", file=sys.stderr, disable=not enabled, dynamic_ncols=True)
 
 
-def resume_config(run_dir: str | os.PathLike, episodes: int | None = None) -> TrainConfig:
-    """The config to continue a run with, optionally extended to ``episodes`` trials."""
-    config = runs.load_config(run_dir)
-    return config if episodes is None else replace(config, episodes=episodes)
+def new_learner(config: TrainConfig) -> QLearner:
+    """A fresh learner for ``config``: its grid's cells, the three actions, its seed."""
+    return QLearner(config.grid().n, len(THROTTLE), config.learning(), np.random.default_rng(config.seed))
+
+
+def trial(env, grid, learner: QLearner, config: TrainConfig, episode: int, recorder: TrajectoryRecorder | None = None) -> EpisodeResult:
+    """Trial ``episode`` of a run: learning, from the reset that (seed, episode) decides."""
+    return run_episode(env, grid, learner, max_steps=config.max_steps, learn=True, seed=episode_seed(config.seed, episode), recorder=recorder)
+
+
+def metrics_row(config: TrainConfig, episode: int, result: EpisodeResult, wall_seconds: float) -> dict[str, Any]:
+    """The metrics.csv row of one trial (runs.METRICS_COLUMNS)."""
+    return {"episode": episode, "steps": result.steps, "escaped": int(result.escaped), "return": result.ret,
+            "epsilon": config.epsilon, "wall_seconds": round(wall_seconds, 4)}
+
+
+def learn(config: TrainConfig, *, until_first_escape: bool = False) -> tuple[QLearner, list[dict[str, Any]]]:
+    """A whole run in memory, no files: the learner it ends with and its metrics rows, the same
+    as ``train`` would write. ``until_first_escape`` ends it after the trial of its first escape."""
+    env, grid = config.make_env(), config.grid()
+    learner = new_learner(config)
+    rows = []
+    t0 = time.perf_counter()
+    try:
+        for episode in range(config.episodes):
+            result = trial(env, grid, learner, config, episode)
+            rows.append(metrics_row(config, episode, result, time.perf_counter() - t0))
+            if until_first_escape and result.escaped:
+                break
+    finally:
+        env.close()
+    return learner, rows

@@ -10,8 +10,10 @@ from __future__ import annotations
 import functools
 import os
 import re
+import shutil
 import subprocess
 import sys
+import tempfile
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -27,6 +29,15 @@ SCRIPTS = ROOT / "scripts"
 PAPER, ROVER = PAPER_ENV_ID, ROVER_ENV_ID
 SERVE_URL = re.compile(r"serving the replay at (http://127\.0\.0\.1:(\d+)/\S+) \(server pid (\d+)")
 """What ``replay --serve`` prints once the viewer listens: the URL, its web port and the server's pid."""
+
+
+def pytest_configure(config):
+    """A numba cache of the session's own (the commands run in it inherit it): tests never read
+    code another checkout compiled, nor leave theirs in the user's cache."""
+    if "NUMBA_CACHE_DIR" not in os.environ:
+        path = tempfile.mkdtemp(prefix="selfrescue-numba-")
+        os.environ["NUMBA_CACHE_DIR"] = path
+        config.add_cleanup(lambda: shutil.rmtree(path, ignore_errors=True))
 
 
 # --- commands --------------------------------------------------------------------------------------
@@ -75,6 +86,46 @@ def child_pids(pid: int) -> list[int]:
     for task in os.listdir(f"/proc/{pid}/task"):
         with open(f"/proc/{pid}/task/{task}/children") as f:
             out += [int(c) for c in f.read().split()]
+    return out
+
+
+def _socket_inodes(pid: int) -> set[str]:
+    inodes = set()
+    for fd in os.listdir(f"/proc/{pid}/fd"):
+        try:
+            target = os.readlink(f"/proc/{pid}/fd/{fd}")
+        except OSError:
+            continue
+        if target.startswith("socket:["):
+            inodes.add(target[8:-1])
+    return inodes
+
+
+def listening(pids: list[int]) -> list[tuple[str, str, int]]:
+    """(table, address, port) of every listening TCP socket the processes hold, from /proc/net/tcp{,6}."""
+    inodes = set().union(*(_socket_inodes(p) for p in pids))
+    found = []
+    for table in ("tcp", "tcp6"):
+        with open(f"/proc/net/{table}") as f:
+            for line in f.readlines()[1:]:
+                fields = line.split()
+                local, state, inode = fields[1], fields[3], fields[9]
+                if state != "0A" or inode not in inodes:  # 0A: LISTEN
+                    continue
+                address, port = local.split(":")
+                if table == "tcp":
+                    address = ".".join(str(int(address[i:i + 2], 16)) for i in (6, 4, 2, 0))
+                found.append((table, address, int(port, 16)))
+    return found
+
+
+def descendants(pid: int) -> list[int]:
+    """Every process below ``pid``, children first."""
+    out, frontier = [], [pid]
+    while frontier:
+        children = [c for p in frontier if alive(p) for c in child_pids(p)]
+        out += children
+        frontier = children
     return out
 
 

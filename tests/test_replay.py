@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import urllib.request
@@ -17,6 +16,7 @@ from conftest import (
     blueprint_views,
     child_pids,
     gone_within,
+    listening,
     run_script,
     scalars,
     start_script,
@@ -27,6 +27,9 @@ from selfrescue_mj.rerun_log import names as rn
 from selfrescue_mj.rollout import run_episode
 from selfrescue_mj.terrain import START_RANGE, X_BOTTOM
 from selfrescue_mj.trajectory import TrajectoryRecorder, load_trajectory
+
+
+pytestmark = pytest.mark.subprocess  # replay.py run as a user does
 
 
 @pytest.fixture(scope="module")
@@ -100,36 +103,6 @@ def test_bad_input_gives_one_clear_line_and_exit_2(script, run_dir, tmp_path, ar
 
 
 # --- serving -------------------------------------------------------------------------------------
-def _socket_inodes(pid: int) -> set[str]:
-    inodes = set()
-    for fd in os.listdir(f"/proc/{pid}/fd"):
-        try:
-            target = os.readlink(f"/proc/{pid}/fd/{fd}")
-        except OSError:
-            continue
-        if target.startswith("socket:["):
-            inodes.add(target[8:-1])
-    return inodes
-
-
-def listening(pids: list[int]) -> list[tuple[str, str, int]]:
-    """(table, address, port) of every listening TCP socket the processes hold, from /proc/net/tcp{,6}."""
-    inodes = set().union(*(_socket_inodes(p) for p in pids))
-    found = []
-    for table in ("tcp", "tcp6"):
-        with open(f"/proc/net/{table}") as f:
-            for line in f.readlines()[1:]:
-                fields = line.split()
-                local, state, inode = fields[1], fields[3], fields[9]
-                if state != "0A" or inode not in inodes:  # 0A: LISTEN
-                    continue
-                address, port = local.split(":")
-                if table == "tcp":
-                    address = ".".join(str(int(address[i:i + 2], 16)) for i in (6, 4, 2, 0))
-                found.append((table, address, int(port, 16)))
-    return found
-
-
 def _serve(run_dir):
     proc = start_script("replay.py", run_dir, "--serve", "--web-port", 0, "--grpc-port", 0, "--save", run_dir / "served.rrd",
                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 from conftest import PAPER, assert_one_line_error, start_script
 
+pytestmark = pytest.mark.subprocess  # every test runs train.py or evaluate.py as a user does
+
 
 def paper_run(script, out, *extra):
     return script("train.py", "--env", PAPER, "--reward", "heuristic", "--bins", 20, "--seed", 0, "--out", out, "--quiet", *extra)
@@ -73,6 +75,8 @@ def _wait_for_rows(out, rows, proc, timeout=120):
     raise AssertionError("no checkpoint appeared")
 
 
+@pytest.mark.slow
+@pytest.mark.subprocess
 def test_sigkilled_run_resumes_to_the_same_table_as_an_uninterrupted_one(script, tmp_path):
     episodes = 300
     killed = tmp_path / "killed"
@@ -93,6 +97,8 @@ def test_sigkilled_run_resumes_to_the_same_table_as_an_uninterrupted_one(script,
     assert metrics_without_wall(killed) == metrics_without_wall(tmp_path / "whole")
 
 
+@pytest.mark.slow
+@pytest.mark.subprocess
 def test_ctrl_c_saves_and_exits_cleanly_and_the_run_resumes(script, tmp_path):
     out = tmp_path / "run"
     proc = _start_long_run(out, 300)
@@ -165,6 +171,8 @@ def test_default_run_trains_the_rover_through_the_paper_state_grid(script, tmp_p
     assert report["env_id"] == "selfrescue_mj/PitEscape-v0" and report["rocking"]["bottom_escaped"]
 
 
+@pytest.mark.slow
+@pytest.mark.subprocess
 def test_rerun_on_resume_writes_a_new_recording_and_never_overwrites(script, tmp_path):
     out = tmp_path / "run"
     paper_run(script, out, "--episodes", 12, "--rerun")

@@ -1,16 +1,20 @@
-"""Benchmarks, as ratios measured in one run: env step rates, training throughput, physics bound, logging cost.
+"""Benchmarks, as ratios measured in one run: env step rates, training throughput against its references, the compiled learner, sweeps, logging cost.
 
-Each figure is the median of several interleaved repeats, so a burst of load on this shared
-machine hits both sides of a ratio alike, and is timed in this process's CPU time
-(``time.process_time``), which other processes' load disturbs far less than wall time. Nothing here is asserted: tests check behaviour, this
-script reports speed.
+Each rate is the median of several interleaved repeats, so a burst of load on this shared machine
+hits both sides of a ratio alike, and is timed in this process's CPU time (``time.process_time``),
+which other processes' load disturbs far less than wall time; sweeps and logging are timed in wall
+time, which is what they cost a user. Nothing here is asserted: tests check behaviour, this
+command reports speed, and says for each target whether it was met.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -24,7 +28,16 @@ from selfrescue_mj.envs import PAPER_ENV_ID as PAPER
 from selfrescue_mj.envs import ROVER_ENV_ID as ROVER
 from selfrescue_mj.training import train
 
-SUMMARY = "speed ratios measured in one run: envs, training, the physics bound, logging"
+SUMMARY = "speed ratios measured in one run: envs, training, the compiled learner, sweeps, the physics bound, logging"
+TARGETS = {
+    "paper_train_over_reference": (3.0, "train() on the paper model, over the wrapper-and-numpy loop it replaced"),
+    "kernel_over_train": (300.0, "the compiled learner's steps/s over train()'s, paper model"),
+    "rover_train_over_physics_bound": (0.75, "train() on the rover over the raw mj_step bound"),
+    "fig4_paper_cold_wall_s": (10.0, "the paper-model Fig. 4, JIT compilation included (at most)"),
+    "rover_sweep_parallel_efficiency": (0.85, "a rover sweep on 2 workers over 1"),
+    "fig4_rover_projected_wall_s": (1800.0, "the rover Fig. 4, projected from a measured fraction (at most)"),
+}
+"""Each target of the experiment engine: (value, what it measures); the *_s ones are upper bounds."""
 
 
 def env_steps_per_second(env_id: str, steps: int, seed: int = 0, **kwargs) -> float:
@@ -78,6 +91,92 @@ def training_steps_per_second(config: TrainConfig) -> float:
     return sum(row["steps"] for row in result.rows) / elapsed
 
 
+class _NumpyTable:
+    """The learner as train() ran it before 0.2: a numpy table, and numpy's max and flatnonzero
+    on a row per step. Only a reference for the benchmark."""
+
+    def __init__(self, n_states: int, config: TrainConfig):
+        self.q = np.zeros((n_states, 3))
+        self.rng = np.random.default_rng(config.seed)
+        self.config = config
+
+    def act(self, state: int) -> int:
+        if self.rng.random() < self.config.epsilon:
+            return int(self.rng.integers(3))
+        row = self.q[state]
+        best = np.flatnonzero(row == row.max())
+        return int(best[0]) if best.size == 1 else int(self.rng.choice(best))
+
+    def update(self, state, action, reward, next_state, terminated) -> None:
+        target = reward if terminated else reward + self.config.gamma * self.q[next_state].max()
+        self.q[state, action] = (1.0 - self.config.alpha) * self.q[state, action] + self.config.alpha * target
+
+
+def reference_training_steps_per_second(config: TrainConfig) -> float:
+    """Learning steps per second of the loop train() ran before 0.2: the full Gymnasium wrapper
+    chain (time limit, checker, PaperState, DiscretizeObservation) and a numpy table."""
+    from selfrescue_mj.wrappers import GridObservation, PaperState
+
+    env = GridObservation(PaperState(config.make_env()), bins=config.bins)
+    learner = _NumpyTable(env.observation_space.n, config)
+    steps = 0
+    t0 = time.process_time()
+    for episode in range(config.episodes):
+        state, _ = env.reset(seed=episode)
+        while True:
+            action = learner.act(state)
+            next_state, reward, terminated, truncated, _ = env.step(action)
+            learner.update(state, action, reward, next_state, terminated)
+            state = next_state
+            steps += 1
+            if terminated or truncated:
+                break
+    return steps / (time.process_time() - t0)
+
+
+def kernel_steps_per_second(configs: list[TrainConfig], stop_at_first_escape: bool = False) -> float:
+    """Learning steps per second of the compiled learner over ``configs`` (compiled beforehand)."""
+    from selfrescue_mj import fast
+
+    fast.train_runs(configs[:1])  # compilation (or the cache's load) is not a per-step cost
+    t0 = time.process_time()
+    results = fast.train_runs(configs, stop_at_first_escape=stop_at_first_escape)
+    return sum(int(r.steps.sum()) for r in results) / (time.process_time() - t0)
+
+
+def sweep_wall_seconds(args: list[str], env: dict[str, str] | None = None) -> float:
+    """Wall seconds of ``selfrescue-mj sweep ARGS`` in a fresh process, into a fresh folder."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "selfrescue_mj.cli", "sweep", *args, "--out", str(Path(tmp) / "sweep"), "--quiet"]
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env={**os.environ, **(env or {})})
+        return time.perf_counter() - t0
+
+
+def fig4_rover_fraction_spec(fraction: float, seed: int = 0):
+    """A random ``fraction`` of the rover Fig. 4's runs, chosen with ``seed``: a sample of its mix
+    of rewards, grids and parameters, to project the whole from."""
+    from selfrescue_mj.sweeps.spec import load_spec
+
+    spec = load_spec("fig4_rover")
+    tasks = spec.tasks()
+    chosen = np.random.default_rng(seed).choice(len(tasks), size=max(1, round(fraction * len(tasks))), replace=False)
+    return [tasks[i] for i in sorted(chosen)], len(tasks)
+
+
+def run_tasks_wall_seconds(tasks, jobs: int) -> float:
+    """Wall seconds to run ``tasks`` on ``jobs`` local workers."""
+    from selfrescue_mj.sweeps.backends import LocalBackend
+    from selfrescue_mj.sweeps.engine import batches, code_version
+
+    backend = LocalBackend(jobs)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        for _ in backend.run(batches(list(tasks), jobs), tmp, code_version()):
+            pass
+        return time.perf_counter() - t0
+
+
 def training_wall_seconds(config: TrainConfig, rerun_every: int | None) -> float:
     """Wall time of a whole ``train()`` run, logging to Rerun every k-th episode or not at all.
 
@@ -104,17 +203,35 @@ def median_of(repeats: int, *functions):
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--repeats", type=int, default=5, help="interleaved repeats of each measurement (medians reported)")
+    p.add_argument("--repeats", type=int, default=5, help="interleaved repeats of each rate (medians reported)")
     p.add_argument("--steps", type=int, default=50_000, help="paper env steps per repeat")
     p.add_argument("--rover-steps", type=int, default=3_000, help="rover decisions per repeat")
+    p.add_argument("--fig4-rover-fraction", type=float, default=0.1, help="the fraction of the rover Fig. 4 to run and project from (0: skip)")
     p.add_argument("--skip-rover", action="store_true", help="skip the rover's figures")
     p.add_argument("--skip-rerun", action="store_true", help="skip the Rerun logging cost")
     p.add_argument("--rerun-every", type=int, default=10, help="k of the logged runs")
     p.add_argument("--json", type=Path, default=None, help="also write the figures here")
 
 
+class _Report(dict):
+    """The figures, each printed as it is measured (a full run takes minutes), with its target."""
+
+    WIDTH = 44
+
+    def __setitem__(self, key: str, value) -> None:
+        super().__setitem__(key, value)
+        line = f"{key:<{self.WIDTH}}  {value:,.3f}" if isinstance(value, float) else f"{key:<{self.WIDTH}}  {value}"
+        if key in TARGETS:
+            target, what = TARGETS[key]
+            upper = key.endswith("_s")
+            met = value <= target if upper else value >= target
+            line += f"   target {'<=' if upper else '>='} {target:g}: {'met' if met else 'MISSED'} ({what})"
+        print(line, flush=True)
+
+
 def run(args: argparse.Namespace) -> int:
-    report = {}
+    report = _Report()
+    report["machine"] = f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} at the start"
 
     ours, theirs = median_of(
         args.repeats,
@@ -124,8 +241,24 @@ def run(args: argparse.Namespace) -> int:
     report["paper_env_steps_per_s"] = ours
     report["gymnasium_mountain_car_steps_per_s"] = theirs
     report["paper_over_gymnasium"] = ours / theirs
-    paper_training = TrainConfig(env_id=PAPER, reward="heuristic", episodes=200, seed=0)
-    (report["paper_training_steps_per_s"],) = median_of(args.repeats, lambda: training_steps_per_second(paper_training))
+    paper_training = TrainConfig(env_id=PAPER, reward="standard", episodes=40, seed=0)
+    new, old = median_of(args.repeats, lambda: training_steps_per_second(paper_training),
+                         lambda: reference_training_steps_per_second(paper_training))
+    report["paper_training_steps_per_s"] = new
+    report["paper_reference_training_steps_per_s"] = old
+    report["paper_train_over_reference"] = new / old
+    from selfrescue_mj import fast
+
+    if fast.available():
+        kernel_configs = [TrainConfig(env_id=PAPER, reward="standard", episodes=40, seed=s) for s in range(20)]
+        (kernel,) = median_of(args.repeats, lambda: kernel_steps_per_second(kernel_configs))
+        report["kernel_steps_per_s"] = kernel
+        report["kernel_over_train"] = kernel / new
+        with tempfile.TemporaryDirectory() as cache:  # a cache of its own: nothing compiled yet
+            report["fig4_paper_cold_wall_s"] = sweep_wall_seconds(["--spec", "fig4_paper"], {"NUMBA_CACHE_DIR": cache})
+            report["fig4_paper_warm_wall_s"] = sweep_wall_seconds(["--spec", "fig4_paper"], {"NUMBA_CACHE_DIR": cache})
+    else:
+        report["kernel"] = "numba is not installed: pip install 'selfrescue_mj[fast]'"
 
     if not args.skip_rover:
         substeps = rover_substeps()
@@ -139,9 +272,26 @@ def run(args: argparse.Namespace) -> int:
         report["rover_substeps_per_decision"] = substeps
         report["rover_env_over_physics_bound"] = env_rate / bound
         rover_training = TrainConfig(env_id=ROVER, reward="heuristic", episodes=20, seed=0)
-        (report["rover_training_steps_per_s"],) = median_of(
-            max(1, args.repeats // 2), lambda: training_steps_per_second(rover_training)
-        )
+        rover_rate, bound = median_of(max(1, args.repeats // 2), lambda: training_steps_per_second(rover_training),
+                                      lambda: physics_decisions_per_second(args.rover_steps))
+        report["rover_training_steps_per_s"] = rover_rate
+        report["rover_train_over_physics_bound"] = rover_rate / bound
+        from selfrescue_mj.sweeps.spec import SweepSpec
+
+        # Eight runs of 1 to 5 s each: long enough that the workers' start (an interpreter, the
+        # model compiled) is what it is in a real sweep, a small part of the whole.
+        sample = SweepSpec(base={"env_id": ROVER, "episodes": 20}, grid=({"reward": ("standard", "heuristic")},), seeds=4).tasks()
+        report["rover_sweep_load_average"] = os.getloadavg()[0]
+        one, two = run_tasks_wall_seconds(sample, 1), run_tasks_wall_seconds(sample, 2)
+        report["rover_sweep_1_worker_wall_s"] = one
+        report["rover_sweep_2_workers_wall_s"] = two
+        report["rover_sweep_parallel_efficiency"] = one / (2 * two)
+        if args.fig4_rover_fraction > 0:
+            tasks, total = fig4_rover_fraction_spec(args.fig4_rover_fraction)
+            wall = run_tasks_wall_seconds(tasks, os.cpu_count() or 1)
+            report["fig4_rover_runs_measured"] = f"{len(tasks)} of {total}"
+            report["fig4_rover_measured_wall_s"] = wall
+            report["fig4_rover_projected_wall_s"] = wall * total / len(tasks)
 
     if not args.skip_rerun:
         import selfrescue_mj.rerun_log.writer  # noqa: F401  (Rerun's import is a one-off, not a per-run cost)
@@ -159,9 +309,6 @@ def run(args: argparse.Namespace) -> int:
             report[f"{name}_training_wall_s_with_rerun_every_{args.rerun_every}"] = logged
             report[f"{name}_rerun_slowdown"] = logged / plain - 1.0
 
-    width = max(map(len, report))
-    for key, value in report.items():
-        print(f"{key:<{width}}  {value:,.3f}" if isinstance(value, float) else f"{key:<{width}}  {value}")
     if args.json is not None:
         args.json.write_text(json.dumps(report, indent=2) + "\n")
     return 0

@@ -1,54 +1,69 @@
-"""The paper's claim over many seeds: trials to the first escape under each reward, with a median, its bootstrap interval and a permutation test."""
+"""The paper's claim over many seeds: each reward trained and evaluated per seed, trials to the first escape and the greedy policies compared, with medians, bootstrap intervals and permutation tests.
+
+A view over the sweep engine: the runs go to --out (results.csv, and each run's folder under
+runs/), so the same command again only prints the tables.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
-from pathlib import Path
 
-import numpy as np
+from selfrescue_mj.cli.options import add_config_arguments, given_options
+from selfrescue_mj.cli.sweep import add_engine_arguments, execute
 
-from selfrescue_mj.config import TrainConfig
-from selfrescue_mj.envs import ENV_IDS
-from selfrescue_mj.experiments import run_seeds, summarise_first_escapes
-
-SUMMARY = "the paper's claim over many seeds: trials to the first escape under each reward"
+SUMMARY = "the paper's claim over many seeds: trials to the first escape under each reward, and the greedy policies"
+REWARDS = ("heuristic", "standard")
+"""The two rewards the paper compares."""
+STARTS = 100
+"""Evaluation starts per run."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--env", default="selfrescue_mj/PaperMountainCar-v0", help=f"one of {', '.join(ENV_IDS)}")
-    p.add_argument("--rewards", nargs="+", default=["heuristic", "standard"])
-    p.add_argument("--seeds", type=int, default=20, help="how many seeds")
-    p.add_argument("--first-seed", type=int, default=0, help="seeds run from this one (e.g. held out from tuning)")
-    p.add_argument("--episodes", type=int, default=100, help="trials per run (the budget)")
-    p.add_argument("--bins", type=int, default=20)
-    p.add_argument("--alpha", type=float, default=0.5)
-    p.add_argument("--gamma", type=float, default=0.95)
-    p.add_argument("--epsilon", type=float, default=0.1)
-    p.add_argument("--starts", type=int, default=100, help="evaluation starts per run")
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
-    p.add_argument("--out", type=Path, default=Path("logs/compare_rewards"))
-    p.add_argument("--json", type=Path, default=None)
+    from selfrescue_mj.rewards import REWARDS as ALL
+
+    p.add_argument("--rewards", nargs="+", default=list(REWARDS), help=f"the rewards to compare, of: {', '.join(ALL)}")
+    add_config_arguments(p, skip=("reward", "seed"))
+    p.add_argument("--starts", type=int, default=STARTS, help="evaluation starts per run, drawn in [-0.6, -0.4] at rest")
+    add_engine_arguments(p, "logs/compare")
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.out.exists() and any(args.out.iterdir()):
-        raise ValueError(f"{args.out} is not empty; choose another --out")
-    by_reward = {}
+    from selfrescue_mj.cli.options import config_from_args
+    from selfrescue_mj.envs import PAPER_ENV_ID
+    from selfrescue_mj.evaluation import evaluate_policy
+    from selfrescue_mj.files import write_text_atomic
+    from selfrescue_mj.rewards import get_reward
+    from selfrescue_mj.sweeps.spec import SweepSpec
+    from selfrescue_mj.sweeps.tables import compare_rewards, group, seed_table
+
+    if args.starts < 1:
+        raise ValueError(f"--starts must be at least 1: compare evaluates every run, got {args.starts}")
+    if len(set(args.rewards)) != len(args.rewards):
+        raise ValueError(f"--rewards names a reward twice: {' '.join(args.rewards)}")
     for reward in args.rewards:
-        config = TrainConfig(env_id=args.env, reward=reward, bins=(args.bins, args.bins), episodes=args.episodes,
-                             alpha=args.alpha, gamma=args.gamma, epsilon=args.epsilon)
-        by_reward[reward] = run_seeds(config, range(args.first_seed, args.first_seed + args.seeds), args.out, starts=args.starts, jobs=args.jobs)
-        print(f"{reward}: {args.episodes} trials per seed on {args.env}")
-        print(f"{'seed':>6} {'first escape':>12} {'bottom steps':>12} {'success':>8} {'mean steps':>10} {'rocking bottom':>14} {'wall s':>7}")
-        for r in by_reward[reward]:
-            print(f"{r['seed']:>6} {r['first_escape']!s:>12} {r['bottom_steps'] if r['bottom_escaped'] else 'fail':>12} "
-                  f"{r['success_rate']:>8.2f} {r['mean_steps']:>10.1f} {r['rocking_bottom_steps']:>14} {r['wall_seconds']:>7.1f}")
-    summary = summarise_first_escapes(
-        by_reward, args.episodes, np.random.default_rng(0), paper_model=args.env == "selfrescue_mj/PaperMountainCar-v0"
-    )
+        get_reward(reward)
+    base_config = config_from_args(args)  # checks every option now
+    base = {name: getattr(base_config, name) for name in given_options(args) if name != "env_kwargs"}
+    base.update(base_config.env_kwargs)
+    spec = SweepSpec(base=base, grid=({"reward": tuple(args.rewards)},), seeds=20 if args.seeds is None else args.seeds,
+                     first_seed=args.first_seed or 0, starts=args.starts, save_runs=True)
+    rows = execute(spec, args)
+    rocking = evaluate_policy(base_config, None, starts=1, seed=0)["rocking"]["bottom_steps"]
+    for (reward,), runs in group(rows, ("reward",)).items():
+        print(f"{reward}: {base_config.episodes} trials per seed on {base_config.env_id}; rocking u = sign(v) escapes from the bottom in {rocking}")
+        for line in seed_table(runs):
+            print(line)
+    minimum_time = None
+    if base_config.env_id == PAPER_ENV_ID:
+        from selfrescue_mj.optimal import minimum_time_escape
+        from selfrescue_mj.terrain import X_BOTTOM
+
+        minimum_time = len(minimum_time_escape(X_BOTTOM, 0.0))
+    summary = compare_rewards(rows, minimum_time)
+    for reward in args.rewards:
+        summary[reward].pop("trials", None)
     print(json.dumps(summary, indent=2))
     if args.json is not None:
-        args.json.write_text(json.dumps({"runs": by_reward, "summary": summary}, indent=2) + "\n")
+        write_text_atomic(args.json, json.dumps({"spec": spec.to_json(), "runs": rows, "summary": summary}, indent=2, default=str) + "\n")
     return 0

@@ -1,57 +1,98 @@
-"""The paper's Fig. 4 measured: trials to the first escape against the grid resolution n, for several values of alpha or epsilon, over many seeds."""
+"""Run a sweep, a grid of training runs times seeds, into a folder whose results.csv gains a row per finished run, and print its table.
+
+A sweep is a packaged or written spec (--spec fig4_paper, --spec my.toml) or the training options
+given here with one or more values each (--reward standard heuristic --bins 10 20 --epsilon 0.1
+0.3). Re-running the same command resumes: finished runs are skipped, and with all done it only
+prints the table. On a Ray cluster: --backend ray --address auto (the package installed on
+every node).
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
-from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
+from selfrescue_mj.cli.options import add_config_arguments, given_options
 
-from selfrescue_mj.config import TrainConfig
-from selfrescue_mj.envs import ENV_IDS
-from selfrescue_mj.experiments import run_seeds
-from selfrescue_mj.stats import bootstrap_median_ci
+SUMMARY = "a grid of training runs times seeds (the paper's Fig. 4: --spec fig4_paper), resumable, on local cores or Ray"
 
-SUMMARY = "the paper's Fig. 4: trials to the first escape against grid size and alpha or epsilon"
+
+def add_engine_arguments(p: argparse.ArgumentParser, default_out: str) -> None:
+    """The flags every command over the sweep engine takes: where, on what, how many seeds."""
+    from selfrescue_mj.sweeps.backends import BACKENDS
+
+    p.add_argument("--seeds", type=int, default=None, help="seeds per grid point (default: the spec's, else 20)")
+    p.add_argument("--first-seed", type=int, default=None, help="seeds run from this one, e.g. 100 for seeds held out from tuning (default: the spec's, else 0)")
+    p.add_argument("--out", type=Path, default=Path(default_out), help="the sweep's folder; the same command again resumes it")
+    p.add_argument("--backend", choices=BACKENDS, default="local", help="local processes, or Ray (pip install 'selfrescue_mj[ray]')")
+    p.add_argument("--jobs", type=int, default=None, help="parallel runs (default: every core here; with Ray, the cluster's CPUs)")
+    p.add_argument("--address", default=None, help="with --backend ray: the cluster to join (auto, or ray://host:10001); none starts one on 127.0.0.1")
+    p.add_argument("--dashboard", action="store_true", help="with --backend ray and no --address: start Ray's dashboard too (on 127.0.0.1)")
+    p.add_argument("--json", type=Path, default=None, metavar="PATH", help="also write the summary here")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--env", default="selfrescue_mj/PaperMountainCar-v0", help=f"one of {', '.join(ENV_IDS)}")
-    p.add_argument("--reward", default="standard")
-    p.add_argument("--param", choices=("alpha", "epsilon"), default="epsilon", help="the swept parameter (the copy lost which)")
-    p.add_argument("--values", type=float, nargs="+", default=[0.1, 0.3, 0.5, 0.7])
-    p.add_argument("--bins", type=int, nargs="+", default=[10, 15, 20, 30, 40])
-    p.add_argument("--seeds", type=int, default=20)
-    p.add_argument("--episodes", type=int, default=100, help="trials per run (the budget)")
-    p.add_argument("--starts", type=int, default=10, help="evaluation starts per run")
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
-    p.add_argument("--out", type=Path, default=Path("logs/sweep"))
-    p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--spec", default=None, help="a packaged spec's name (fig4_paper, fig4_rover) or a .toml/.json file")
+    add_config_arguments(p, many=True, skip=("seed",))
+    p.add_argument("--starts", type=int, default=None, help="evaluate each run's greedy policy from the bottom and this many starts (default: the spec's, else none)")
+    p.add_argument("--stop-at-first-escape", action="store_true", help="end each run at its first escape (what Fig. 4 needs)")
+    p.add_argument("--keep-trials", action="store_true", help="keep every trial of every run in trials.jsonl (learning curves)")
+    p.add_argument("--save-runs", action="store_true", help="keep each run's folder under runs/ (to evaluate or replay it)")
+    p.add_argument("--rows", default=None, metavar="OPTION", help="the table's rows (default: the spec's view, e.g. bins)")
+    p.add_argument("--columns", default=None, metavar="OPTION", help="the table's columns (default: the last swept option)")
+    add_engine_arguments(p, "logs/sweep")
+
+
+def spec_from_args(args: argparse.Namespace):
+    """The sweep the flags describe: a spec, with --seeds/--first-seed over its own."""
+    from selfrescue_mj.sweeps.spec import SweepSpec, load_spec, with_seeds
+
+    grid = given_options(args)
+    env_kwargs = grid.pop("env_kwargs", {})
+    grid.update(env_kwargs)
+    if args.spec is not None:
+        if grid or args.starts is not None or args.stop_at_first_escape or args.keep_trials or args.save_runs:
+            raise ValueError("--spec gives the whole sweep: only --seeds and --first-seed may change it")
+        return with_seeds(load_spec(args.spec), args.seeds, args.first_seed)
+    if "bins" in grid:
+        grid["bins"] = [int(n) for n in grid["bins"]]
+    spec = SweepSpec(grid=(grid,), seeds=20 if args.seeds is None else args.seeds, first_seed=args.first_seed or 0,
+                     starts=args.starts or 0, stop_at_first_escape=args.stop_at_first_escape, keep_trials=args.keep_trials,
+                     save_runs=args.save_runs, view={k: v for k, v in (("rows", args.rows), ("columns", args.columns)) if v})
+    return spec
+
+
+def execute(spec, args: argparse.Namespace) -> list[dict]:
+    """Run ``spec`` into --out on --backend and return the typed rows of every run."""
+    from selfrescue_mj.sweeps.backends import make_backend
+    from selfrescue_mj.sweeps.engine import run_sweep
+    from selfrescue_mj.sweeps.tables import typed
+
+    backend = make_backend(args.backend, jobs=args.jobs, address=args.address, dashboard=args.dashboard)
+    def announce(total: int, pending: int) -> None:
+        merged = spec.count() - total
+        print(f"{args.out}: {total} runs" + (f" ({merged} shared by two grids, run once)" if merged else "")
+              + (f", {total - pending} done before" if pending < total else "")
+              + (f"; {pending} to run on {args.backend} with {backend.jobs} workers" if pending else ""), flush=True)
+
+    try:
+        return typed(run_sweep(spec, args.out, backend, progress=not args.quiet, announce=announce))
+    finally:
+        close = getattr(backend, "close", None)
+        if close is not None:
+            close()
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.out.exists() and any(args.out.iterdir()):
-        raise ValueError(f"{args.out} is not empty; choose another --out")
-    base = TrainConfig(env_id=args.env, reward=args.reward, episodes=args.episodes)
-    rng = np.random.default_rng(0)
-    table = []
-    print(f"median trials to the first escape [95% CI] ({args.reward} reward, {args.seeds} seeds, budget {args.episodes}; "
-          f"a run that never escaped counts as {args.episodes + 1})")
-    print(f"{'n':>4} " + " ".join(f"{args.param + '=' + str(v):>20}" for v in args.values))
-    for n in args.bins:
-        cells = []
-        for value in args.values:
-            config = replace(base, bins=(n, n), **{args.param: value})
-            runs = run_seeds(config, range(args.seeds), args.out / f"n{n}_{args.param}{value}", starts=args.starts, jobs=args.jobs)
-            trials = np.array([r["first_escape"] or args.episodes + 1 for r in runs], dtype=float)
-            low, high = bootstrap_median_ci(trials, rng)
-            table.append({"bins": n, args.param: value, "median": float(np.median(trials)), "ci95": [low, high],
-                          "never_escaped": int(np.sum(trials > args.episodes)), "trials": trials.tolist()})
-            cells.append(f"{np.median(trials):>6.1f} [{low:>4.1f}, {high:>5.1f}]")
-        print(f"{n:>4} " + " ".join(f"{c:>20}" for c in cells), flush=True)
+    from selfrescue_mj.files import write_text_atomic
+    from selfrescue_mj.sweeps.tables import cell_summaries, sweep_tables
+
+    spec = spec_from_args(args)
+    rows = execute(spec, args)
+    for line in sweep_tables(spec, rows, args.rows, args.columns):
+        print(line)
     if args.json is not None:
-        args.json.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "table": table}, indent=2) + "\n")
+        write_text_atomic(args.json, json.dumps({"spec": spec.to_json(), "cells": cell_summaries(spec, rows)}, indent=2) + "\n")
     return 0

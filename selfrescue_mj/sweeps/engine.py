@@ -1,0 +1,281 @@
+"""Running a sweep: its runs as tasks on a backend, each finished run a row of DIR/results.csv, resumable after any crash.
+
+A sweep folder holds ``sweep.json`` (the spec it was started with: a folder is one sweep),
+``results.csv`` (a row per finished run, appended whole and fsynced, so a crash never leaves a
+torn row and a re-run skips what is done), and with the spec's options ``trials.jsonl`` (every
+trial of every run) and ``runs/<task>/`` (run folders that ``evaluate`` and ``replay`` read). A
+lock file keeps a second process out while one runs.
+"""
+
+from __future__ import annotations
+
+import csv
+import fcntl
+import io
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import selfrescue_mj
+from selfrescue_mj import runs
+from selfrescue_mj.config import ConfigError, TrainConfig
+from selfrescue_mj.envs import PAPER_ENV_ID
+from selfrescue_mj.files import refuse_symlink, write_text_atomic
+from selfrescue_mj.sweeps.spec import SweepSpec, Task
+
+SPEC_FILE, RESULTS_FILE, TRIALS_FILE, RUNS_DIR, LOCK_FILE = "sweep.json", "results.csv", "trials.jsonl", "runs", ".lock"
+PARAMETER_COLUMNS = ("task", "env_id", "env_kwargs", "reward", "bins_x", "bins_v", "episodes", "alpha", "gamma", "epsilon", "q_init",
+                     "max_steps", "seed", "stop_at_first_escape", "starts")
+"""What a run was: its key, every training option, and what was measured of it."""
+RESULT_COLUMNS = ("first_escape", "escapes", "trials", "steps", "bottom_escaped", "bottom_steps", "success_rate", "mean_steps",
+                  "median_steps", "learner", "wall_seconds", "cpu_seconds", "version")
+"""What came of it: the 1-based trial of its first escape (empty: none), escapes and trials run,
+decisions in all; with evaluation, the greedy policy from the bottom and from the starts; which
+learner ran it ("compiled" or "python"), its wall and CPU seconds, and the code's version."""
+COLUMNS = PARAMETER_COLUMNS + RESULT_COLUMNS
+PAPER_BATCH = 64
+"""Paper-model runs handed to a worker at once: each takes milliseconds compiled, so one task per
+process call would cost more in hand-over than in training."""
+
+
+class SweepError(ValueError):
+    """A sweep folder that does not fit the command: one line, no traceback."""
+
+
+# --- one run -----------------------------------------------------------------------------------
+def code_version() -> str:
+    """The package version, with the git commit when run from a checkout."""
+    version = selfrescue_mj.__version__
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).resolve().parent, capture_output=True,
+                                text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit = ""
+    return f"{version}+{commit}" if commit else version
+
+
+def _parameters(task: Task) -> dict[str, Any]:
+    c = task.config
+    return {"task": task.key, "env_id": c.env_id, "env_kwargs": json.dumps(c.env_kwargs, sort_keys=True), "reward": c.reward,
+            "bins_x": c.bins[0], "bins_v": c.bins[1], "episodes": c.episodes, "alpha": c.alpha, "gamma": c.gamma,
+            "epsilon": c.epsilon, "q_init": c.q_init, "max_steps": c.max_steps, "seed": c.seed,
+            "stop_at_first_escape": int(task.stop_at_first_escape), "starts": task.starts}
+
+
+@dataclass
+class Outcome:
+    """A finished run: its results row, its trials (when kept) and the learner it ended with."""
+
+    row: dict[str, Any]
+    trials: dict[str, list] | None = None
+
+
+def _train(task: Task):
+    """Train one task in memory: the compiled learner for the paper's model where numba is
+    installed, else the training loop. Returns its metrics rows, a function that gives the learner
+    it ended with (built only when evaluation or a run folder needs it), and which learner ran."""
+    config = task.config
+    if config.env_id == PAPER_ENV_ID:
+        from selfrescue_mj import fast
+
+        if fast.available():
+            (result,) = fast.train_runs([config], stop_at_first_escape=task.stop_at_first_escape)
+            rows = [{"episode": i, "steps": s, "escaped": int(e), "return": r, "epsilon": config.epsilon, "wall_seconds": 0.0}
+                    for i, (s, e, r) in enumerate(zip(result.steps.tolist(), result.escaped.tolist(), result.returns.tolist(), strict=True))]
+            return rows, result.learner, "compiled"
+    from selfrescue_mj.training import learn
+
+    learner, rows = learn(config, until_first_escape=task.stop_at_first_escape)
+    return rows, lambda: learner, "python"
+
+
+def run_task(task: Task, out_dir: Path, version: str) -> Outcome:
+    """Train and, if asked, evaluate one task; a run folder under runs/ when the spec keeps them."""
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    rows, learner, learner_kind = _train(task)
+    row = {**_parameters(task), **dict.fromkeys(RESULT_COLUMNS, "")}
+    first = next((r["episode"] + 1 for r in rows if r["escaped"]), None)
+    row.update(first_escape="" if first is None else first, escapes=sum(r["escaped"] for r in rows), trials=len(rows),
+               steps=sum(r["steps"] for r in rows), learner=learner_kind, version=version)
+    if task.save_run:
+        _write_run(out_dir / RUNS_DIR / task.key, task.config, learner(), rows)
+    if task.starts:
+        from selfrescue_mj.evaluation import evaluate_policy
+
+        policy = learner()
+        policy.rng = np.random.default_rng(task.config.seed)  # ties seeded as evaluate_run seeds them
+        report = evaluate_policy(task.config, policy, starts=task.starts, seed=task.config.seed, rocking=False)
+        row.update(bottom_escaped=int(report["bottom_escaped"]), bottom_steps=report["bottom_steps"], success_rate=report["success_rate"],
+                   mean_steps=report["mean_steps"], median_steps=report["median_steps"])
+    row.update(wall_seconds=round(time.perf_counter() - wall0, 4), cpu_seconds=round(time.process_time() - cpu0, 4))
+    trials = None
+    if task.keep_trials:
+        trials = {"task": task.key, "steps": [r["steps"] for r in rows], "escaped": [r["escaped"] for r in rows],
+                  "return": [r["return"] for r in rows]}
+    return Outcome(row, trials)
+
+
+def _write_run(path: Path, config: TrainConfig, learner, rows: list[dict[str, Any]]) -> None:
+    """A run folder as ``train`` leaves it, from a run trained in memory."""
+    if path.exists():  # a run the sweep lost the row of (killed between the two): made anew
+        for name in runs.RUN_FILES:
+            if os.path.lexists(path / name):
+                os.unlink(path / name)
+    path.mkdir(parents=True, exist_ok=True)
+    runs.write_config(path, config)
+    runs.write_metrics(path, rows)
+    runs.save_table(path, learner, config, len(rows))
+
+
+def run_batch(tasks: list[Task], out_dir: str, version: str) -> list[Outcome]:
+    """What a worker does: every task of a batch, in order."""
+    return [run_task(task, Path(out_dir), version) for task in tasks]
+
+
+def batches(tasks: list[Task], jobs: int) -> list[list[Task]]:
+    """Tasks grouped for hand-over: paper-model runs in batches (PAPER_BATCH at most, at least
+    four batches per worker so the cores stay busy to the end), rover runs one by one, longest
+    kinds first."""
+    paper = [t for t in tasks if t.config.env_id == PAPER_ENV_ID]
+    other = [t for t in tasks if t.config.env_id != PAPER_ENV_ID]
+    size = max(1, min(PAPER_BATCH, math.ceil(len(paper) / (4 * max(1, jobs))))) if paper else 1
+    return [[t] for t in other] + [paper[i:i + size] for i in range(0, len(paper), size)]
+
+
+# --- the folder --------------------------------------------------------------------------------
+def _cell(value: Any) -> str:
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def _csv_line(row: dict[str, Any]) -> str:
+    buffer = io.StringIO()
+    csv.writer(buffer, lineterminator="\n").writerow([_cell(row[c]) for c in COLUMNS])
+    return buffer.getvalue()
+
+
+class SweepFolder:
+    """A sweep's folder, locked by this process for as long as it is open."""
+
+    def __init__(self, out_dir: str | os.PathLike, spec: SweepSpec):
+        self.path = Path(out_dir)
+        if self.path.exists() and not self.path.is_dir():
+            raise SweepError(f"{self.path} is a file, not a sweep folder")
+        self.path.mkdir(parents=True, exist_ok=True)
+        for name in (SPEC_FILE, RESULTS_FILE, TRIALS_FILE, LOCK_FILE):
+            try:
+                refuse_symlink(self.path / name)
+            except ValueError as err:
+                raise SweepError(str(err)) from None
+        self._lock = os.open(self.path / LOCK_FILE, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        try:
+            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(self._lock, 32, 0).decode(errors="replace").strip() or "?"
+            os.close(self._lock)
+            raise SweepError(f"{self.path} is in use by another sweep (pid {holder}); wait for it or choose another --out") from None
+        os.ftruncate(self._lock, 0)
+        os.pwrite(self._lock, f"{os.getpid()}\n".encode(), 0)
+        spec_path = self.path / SPEC_FILE
+        if spec_path.is_file():
+            try:
+                saved = SweepSpec.from_dict(json.loads(spec_path.read_text()), str(spec_path))
+            except (json.JSONDecodeError, ConfigError) as err:
+                self.close()
+                raise SweepError(f"{spec_path} is not a sweep spec: {err}") from None
+            if not saved.same_runs(spec):
+                self.close()
+                raise SweepError(f"{self.path} holds another sweep ({spec_path} differs); choose another --out")
+        elif any(self.path.glob("*.csv")) or (self.path / RUNS_DIR).exists():
+            self.close()
+            raise SweepError(f"{self.path} holds files but no {SPEC_FILE}: not a sweep folder; choose another --out")
+        else:
+            write_text_atomic(spec_path, json.dumps(spec.to_json(), indent=2) + "\n")
+        self.spec = spec
+
+    def close(self) -> None:
+        if self._lock is not None:
+            os.close(self._lock)  # releases the lock
+            self._lock = None
+
+    def __enter__(self) -> SweepFolder:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def rows(self) -> list[dict[str, str]]:
+        """The finished runs, as read (strings); a torn last line, from a crash mid-write, is cut off."""
+        return read_results(self.path, repair=True)
+
+    def append(self, outcomes: Iterable[Outcome]) -> None:
+        """Add finished runs: each line whole in one write, fsynced before the next task counts as done."""
+        data = "".join(_csv_line(o.row) for o in outcomes)
+        trials = "".join(json.dumps(o.trials) + "\n" for o in outcomes if o.trials is not None)
+        if trials:
+            _append(self.path / TRIALS_FILE, trials)
+        _append(self.path / RESULTS_FILE, data, header=",".join(COLUMNS) + "\n")
+
+
+def _append(path: Path, data: str, header: str = "") -> None:
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    try:
+        if header and os.fstat(fd).st_size == 0:
+            data = header + data
+        os.write(fd, data.encode())
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def read_results(out_dir: str | os.PathLike, *, repair: bool = False) -> list[dict[str, str]]:
+    """The rows of a sweep's results.csv ([] before the first run ends). A last line without its
+    newline is a torn write: left out, and with ``repair`` cut from the file."""
+    path = Path(out_dir) / RESULTS_FILE
+    if not path.is_file():
+        return []
+    data = path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        cut = data.rfind(b"\n") + 1
+        data = data[:cut]
+        if repair:
+            os.truncate(path, cut)
+    reader = csv.DictReader(io.StringIO(data.decode()))
+    if data and tuple(reader.fieldnames or ()) != COLUMNS:
+        raise SweepError(f"{path} has other columns than this version writes; start a new sweep folder")
+    return list(reader)
+
+
+# --- running -----------------------------------------------------------------------------------
+def run_sweep(spec: SweepSpec, out_dir: str | os.PathLike, backend, *, progress: bool = True, announce=None) -> list[dict[str, str]]:
+    """Run every task of ``spec`` not yet in ``out_dir``'s results on ``backend``; the rows of all.
+    ``announce(runs, pending)`` is called once the folder is known to fit, before any run."""
+    with SweepFolder(out_dir, spec) as folder:
+        done = {row["task"] for row in folder.rows()}
+        tasks = spec.tasks()
+        pending = [t for t in tasks if t.key not in done]
+        if announce is not None:
+            announce(len(tasks), len(pending))
+        bar = _progress(len(tasks), len(tasks) - len(pending), progress)
+        try:
+            version = code_version()
+            for outcomes in backend.run(batches(pending, backend.jobs), str(folder.path), version):
+                folder.append(outcomes)
+                bar.update(len(outcomes))
+        finally:
+            bar.close()
+        return folder.rows()
+
+
+def _progress(total: int, done: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=done, unit="run", file=sys.stderr, disable=not enabled, dynamic_ncols=True, smoothing=0.1)
