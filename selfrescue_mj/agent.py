@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
+import zlib
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -133,25 +135,37 @@ class QLearner:
     def load(cls, path: str | os.PathLike) -> tuple[QLearner, dict[str, Any]]:
         """The learner saved at ``path`` (generator state included) and its metadata.
 
-        Raises ValueError with a one-line reason when the file is not a saved table.
+        Raises ValueError with a one-line reason when the file is not a whole saved table: not a
+        zip, truncated, a member whose CRC fails (a flipped bit), a table of the wrong shape or
+        with non-finite values, or a header that does not say what this version writes.
         """
         try:
             with np.load(path, allow_pickle=False) as data:
                 q = data["q"]
                 header = json.loads(str(data["header"]))
                 rng_state = json.loads(str(data["rng_state"]))
-        except (OSError, KeyError, ValueError, EOFError) as err:
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as err:
             raise ValueError(f"{path} is not a saved Q-table: {err}") from None
-        if header.get("format_version") != FORMAT_VERSION:
-            raise ValueError(f"{path} has format version {header.get('format_version')}, expected {FORMAT_VERSION}")
+        if not isinstance(header, dict) or header.get("format_version") != FORMAT_VERSION:
+            version = header.get("format_version") if isinstance(header, dict) else None
+            raise ValueError(f"{path} has format version {version}, expected {FORMAT_VERSION}")
+        if q.ndim != 2 or q.dtype.kind != "f" or not np.isfinite(q).all():
+            raise ValueError(f"{path} holds no table of finite values (shape {q.shape}, dtype {q.dtype})")
         name = rng_state.get("bit_generator") if isinstance(rng_state, dict) else None
         if name not in _BIT_GENERATORS:
             raise ValueError(f"{path} has an unknown random generator {name!r}")
-        bit_generator = _BIT_GENERATORS[name]()
-        bit_generator.state = rng_state
-        learner = cls(q.shape[0], q.shape[1], QLearningConfig(**header["hyperparameters"]), np.random.Generator(bit_generator))
+        try:
+            bit_generator = _BIT_GENERATORS[name]()
+            bit_generator.state = rng_state
+            config = QLearningConfig(**header["hyperparameters"])
+            metadata = header["metadata"]
+        except (KeyError, TypeError, ValueError) as err:
+            raise ValueError(f"{path} has a damaged header: {err}") from None
+        if not isinstance(metadata, dict):
+            raise ValueError(f"{path} has a damaged header: its metadata is not a JSON object")
+        learner = cls(q.shape[0], q.shape[1], config, np.random.Generator(bit_generator))
         learner.q = q
-        return learner, header["metadata"]
+        return learner, metadata
 
 
 def metadata_mismatch(saved: dict[str, Any], expected: dict[str, Any]) -> list[str]:

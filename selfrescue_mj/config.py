@@ -81,12 +81,17 @@ class TrainConfig:
     """The env's physical options (for the rover: scale)."""
 
     def __post_init__(self):
+        for name in ("alpha", "gamma", "epsilon", "q_init"):  # types first: a string compares with nothing
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ConfigError(f"{name} must be a finite number, got {value!r}")
         try:
+            env_options = env_class(self.env_id).check_options
             object.__setattr__(self, "bins", PaperGrid(self.bins).shape)
             get_reward(self.reward)
             if not isinstance(self.env_kwargs, dict):
                 raise ValueError(f"env_kwargs must be a mapping of option names to values, got {self.env_kwargs!r}")
-            object.__setattr__(self, "env_kwargs", env_class(self.env_id).check_options(self.env_kwargs))
+            object.__setattr__(self, "env_kwargs", env_options(self.env_kwargs))
             self.learning()
         except ConfigError:
             raise
@@ -96,10 +101,6 @@ class TrainConfig:
         _whole("episodes", self.episodes, 1, MAX_EPISODES)
         _whole("max_steps", self.max_steps, 1, MAX_STEPS_PER_EPISODE)
         _whole("checkpoint_every", self.checkpoint_every, 1, MAX_EPISODES)
-        for name in ("alpha", "gamma", "epsilon", "q_init"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ConfigError(f"{name} must be a finite number, got {value!r}")
 
     def learning(self) -> QLearningConfig:
         """The learner's hyperparameters."""

@@ -16,6 +16,20 @@ def refuse_symlink(path: str | os.PathLike) -> None:
         raise ValueError(f"{path} is a symbolic link; refusing to follow it")
 
 
+def check_writable(path: str | os.PathLike) -> Path:
+    """Before any work: ``path`` can be written (an OSError or ValueError names why not): not a
+    folder, not a symlink, in a folder that exists and this process may write."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{path} is a folder; give a file name")
+    refuse_symlink(path)
+    if not path.parent.is_dir():
+        raise FileNotFoundError(f"no folder {path.parent} to write {path.name} in")
+    if not os.access(path.parent, os.W_OK):
+        raise PermissionError(f"cannot write in {path.parent}")
+    return path
+
+
 def write_atomic(path: str | os.PathLike, write: Callable[[BinaryIO], None]) -> None:
     """Write ``path`` through ``write(file)``: all of it or, if anything fails, none of it.
 

@@ -18,7 +18,30 @@ from selfrescue_mj.terrain import START_RANGE, X_BOTTOM
 from selfrescue_mj.trajectory import TrajectoryRecorder, load_trajectory
 
 REPLAY_FILE = "replay.rrd"
-"""Default output, inside the run folder."""
+"""Default output, inside the run folder: replay.rrd, then replay.1.rrd, replay.2.rrd, ... (never overwritten)."""
+
+
+def fresh_path(folder: Path, name: str) -> Path:
+    """``folder/name``, or with .1, .2, ... before its suffix: the first that does not exist."""
+    stem, suffix = name.rsplit(".", 1)
+    path, n = folder / name, 0
+    while os.path.lexists(path):
+        n += 1
+        path = folder / f"{stem}.{n}.{suffix}"
+    return path
+
+
+def check_output(path: Path, force: bool = False) -> Path:
+    """Check, before any work, that a recording can be written at ``path``: not a folder, not an
+    existing file unless ``force``, in a folder (made if missing) this process may write."""
+    if path.is_dir():
+        raise ValueError(f"{path} is a folder; give a file name (.rrd)")
+    if os.path.lexists(path) and not force:
+        raise ValueError(f"{path} exists; choose another --save, or pass --force to overwrite it")
+    path.parent.mkdir(parents=True, exist_ok=True)  # under a file: its OSError says so
+    if not os.access(path.parent, os.W_OK):
+        raise PermissionError(f"cannot write in {path.parent}")
+    return path
 
 
 @dataclass
@@ -49,7 +72,13 @@ class Replay:
     episodes: list[Episode] = field(default_factory=list)
 
 
-def _check_fits(arrays: dict[str, np.ndarray], scene: Scene, path: Path, config: TrainConfig) -> None:
+def _check_fits(arrays: dict[str, np.ndarray], meta: dict, scene: Scene, path: Path, config: TrainConfig) -> None:
+    """ValueError unless a saved episode can be drawn in this run's scene: the same env, its model's qpos, its grid."""
+    saved_env = meta.get("config", {}).get("env_id") if isinstance(meta.get("config"), dict) else None
+    if saved_env is not None and saved_env != config.env_id:
+        raise ValueError(f"{path} is an episode of {saved_env}, but the run is of {config.env_id}")
+    if not scene.is_mujoco and "qpos" in arrays:
+        raise ValueError(f"{path} holds a MuJoCo episode (qpos), but {config.env_id} has no model")
     if scene.is_mujoco and "qpos" not in arrays:
         raise ValueError(f"{path} holds no qpos, but {config.env_id} is a MuJoCo env")
     if scene.is_mujoco and arrays["qpos"].shape[1] != scene.model.nq:
@@ -91,7 +120,7 @@ def plan_replay(run_dir: str | os.PathLike, *, starts: int = 0, seed: int = 0, n
         if npz is not None:
             for path in npz_files(run_dir, list(npz)):
                 arrays, meta = load_trajectory(path)
-                _check_fits(arrays, scene, path, config)
+                _check_fits(arrays, meta, scene, path, config)
                 q = arrays.pop("q", None)
                 replay.episodes.append(
                     Episode(arrays, int(meta.get("episode", len(replay.episodes))), meta.get("step0"), q, str(path),
@@ -113,17 +142,21 @@ def plan_replay(run_dir: str | os.PathLike, *, starts: int = 0, seed: int = 0, n
         env.close()
 
 
-def record_replay(replay: Replay, path: str | os.PathLike, *extra_sinks) -> Path:
-    """Write the replay to ``path`` (.rrd) and to ``extra_sinks``; returns the path."""
+def record_replay(replay: Replay, path: str | os.PathLike, *extra_sinks, force: bool = False) -> Path:
+    """Write the replay to ``path`` (.rrd) and to ``extra_sinks``; returns the path.
+
+    The file is written under a temporary name and moved to ``path`` once complete (its footer
+    written), so a killed replay leaves no half file; an existing ``path`` is replaced only with
+    ``force``."""
     config = replay.config
     env = config.make_env()
     try:
         scene = Scene.for_env(env, config.grid())
     finally:
         env.close()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    rec = new_recording(path, *extra_sinks, scale=scene.scale)
+    path = check_output(Path(path), force)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    rec = new_recording(tmp, *extra_sinks, scale=scene.scale)
     scene.log_static(rec)
     outcomes = Outcomes()
     logged = []
@@ -138,6 +171,14 @@ def record_replay(replay: Replay, path: str | os.PathLike, *extra_sinks) -> Path
     outcomes.send(rec)
     rec.flush()
     rec.disconnect()
+    try:
+        if force:
+            os.replace(tmp, path)
+        else:
+            os.link(tmp, path)  # never over a file that appeared meanwhile
+    finally:
+        if os.path.lexists(tmp):
+            os.unlink(tmp)
     return path
 
 

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import csv
+import fcntl
 import io
 import json
 import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +17,11 @@ from selfrescue_mj.config import ConfigError, TrainConfig
 from selfrescue_mj.files import refuse_symlink, write_text_atomic
 
 CONFIG_FILE, METRICS_FILE, TABLE_FILE = "config.json", "metrics.csv", "q_table.npz"
-RUN_FILES = (CONFIG_FILE, METRICS_FILE, TABLE_FILE)
+PREVIOUS_TABLE_FILE = "q_table.prev.npz"
+"""The checkpoint before the last: what a resume falls back to if the last cannot be read."""
+LOCK_FILE = ".lock"
+"""Held (flock) by the one process that writes into a run folder; it holds that process's pid."""
+RUN_FILES = (CONFIG_FILE, METRICS_FILE, TABLE_FILE, PREVIOUS_TABLE_FILE)
 METRICS_COLUMNS = ("episode", "steps", "escaped", "return", "epsilon", "wall_seconds")
 """One row per trial: its index from 0, decisions, 1 if it escaped, return, exploration, and the
 run's wall-clock seconds when it ended (counted across resumes)."""
@@ -32,6 +38,44 @@ def _checked(path: Path) -> Path:
     except ValueError as err:
         raise RunError(str(err)) from None
     return path
+
+
+class RunLock:
+    """The exclusive right to write into a run folder, for as long as it is held.
+
+    ``flock`` on the folder's lock file, taken before anything else is written there: a second
+    process (a second ``train --out`` or ``--resume`` of the same folder) is refused in one line
+    naming the holder's pid, and the lock goes with its holder, however that process ends. The
+    folder is made if it does not exist (and left empty if the lock is refused).
+    """
+
+    def __init__(self, run_dir: str | os.PathLike):
+        self.path = Path(run_dir)
+        if self.path.exists() and not self.path.is_dir():
+            raise RunError(f"{self.path} is a file, not a run folder")
+        self.path.mkdir(parents=True, exist_ok=True)
+        lock = _checked(self.path / LOCK_FILE)
+        self._fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        try:
+            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(self._fd, 32, 0).decode(errors="replace").strip() or "?"
+            os.close(self._fd)
+            self._fd = None
+            raise RunError(f"{self.path} is in use by another process (pid {holder}); wait for it to finish") from None
+        os.ftruncate(self._fd, 0)
+        os.pwrite(self._fd, f"{os.getpid()}\n".encode(), 0)
+
+    def release(self) -> None:
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self) -> RunLock:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.release()
 
 
 def check_new_run_dir(out: str | os.PathLike) -> None:
@@ -88,15 +132,36 @@ def read_metrics(run_dir: str | os.PathLike) -> list[dict[str, Any]]:
 
 
 def save_table(out: Path, learner: QLearner, config: TrainConfig, episodes_done: int) -> None:
-    """q_table.npz: the learner, its generator and what it was trained on."""
-    learner.save(_checked(out / TABLE_FILE), {**config.table_metadata(), "episodes_done": episodes_done})
+    """q_table.npz: the learner, its generator and what it was trained on. The table it replaces
+    becomes q_table.prev.npz (a rename, atomic), the checkpoint a resume falls back to."""
+    table, previous = _checked(out / TABLE_FILE), _checked(out / PREVIOUS_TABLE_FILE)
+    if table.is_file():
+        os.replace(table, previous)
+    learner.save(table, {**config.table_metadata(), "episodes_done": episodes_done})
 
 
-def load_table(run_dir: str | os.PathLike, config: TrainConfig) -> tuple[QLearner, dict[str, Any]]:
-    """A run's Q-table, checked against its config; RunError says what differs."""
-    path = _checked(Path(run_dir) / TABLE_FILE)
-    if not path.is_file():
-        raise RunError(f"{run_dir} has no {TABLE_FILE} yet")
+def load_table(run_dir: str | os.PathLike, config: TrainConfig, *, fall_back: bool = False) -> tuple[QLearner, dict[str, Any]]:
+    """A run's Q-table, checked against its config; RunError says what differs or what is wrong
+    with the file. With ``fall_back`` a table that cannot be read (truncated, corrupt, missing
+    after a crash between the two renames of a checkpoint) gives way to the previous checkpoint,
+    with a line on stderr: a resume from it ends with the same table, since every trial is
+    determined by the seed."""
+    run_dir = Path(run_dir)
+    path, previous = _checked(run_dir / TABLE_FILE), _checked(run_dir / PREVIOUS_TABLE_FILE)
+    try:
+        if not path.is_file():
+            raise RunError(f"{run_dir} has no {TABLE_FILE} yet")
+        return _fitting_table(path, config)
+    except RunError as err:
+        if not (fall_back and previous.is_file()):
+            if previous.is_file():
+                raise RunError(f"{err} ({previous.name} holds the checkpoint before it; train --resume falls back to it)") from None
+            raise
+        print(f"warning: {err}; falling back to the checkpoint before it, {previous}", file=sys.stderr)
+        return _fitting_table(previous, config)
+
+
+def _fitting_table(path: Path, config: TrainConfig) -> tuple[QLearner, dict[str, Any]]:
     try:
         learner, meta = QLearner.load(path)
     except ValueError as err:

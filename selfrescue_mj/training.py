@@ -34,6 +34,10 @@ def episode_seed(seed: int, episode: int) -> int:
 class EpisodeObserver(Protocol):
     """Watches training, e.g. to log chosen episodes to Rerun."""
 
+    def begin(self, done: list[dict[str, Any]]) -> None:
+        """Called once before the first trial with the metrics rows of the trials already done
+        (a resumed run's), so that what it counts goes on from them."""
+
     def wants_trajectory(self, episode: int) -> bool:
         """Whether to record ``episode`` step by step (recording costs time)."""
 
@@ -64,24 +68,37 @@ def train(
     resume: bool = False,
     progress: bool = True,
     observer: EpisodeObserver | None = None,
+    lock: runs.RunLock | None = None,
 ) -> TrainResult:
     """Train, writing config.json, metrics.csv and q_table.npz to ``out_dir``.
 
     Checkpoints (metrics, then table, each written atomically) every ``checkpoint_every``
-    episodes and at the end. With ``resume``, continues from the last checkpoint: the table holds
-    the generator state and every episode's reset seed depends only on (seed, episode), so the
-    result equals an uninterrupted run. The first Ctrl-C finishes the current episode, saves and
-    returns with ``interrupted`` set.
+    episodes and at the end. With ``resume``, continues from the last checkpoint (or, if that
+    cannot be read, the one before it): the table holds the generator state and every episode's
+    reset seed depends only on (seed, episode), so the result equals an uninterrupted run. The
+    first Ctrl-C finishes the current episode, saves and returns with ``interrupted`` set.
+
+    The folder is held (``runs.RunLock``) for the whole run: by ``lock`` if the caller took it
+    already (to make files there first), else by a lock of train's own.
     """
     out = Path(out_dir)
+    if lock is not None:
+        return _train(config, out, resume, progress, observer)
+    if not resume:
+        runs.check_new_run_dir(out)  # before the lock file: a refused folder gains nothing
+    with runs.RunLock(out):
+        return _train(config, out, resume, progress, observer)
+
+
+def _train(config: TrainConfig, out: Path, resume: bool, progress: bool, observer: EpisodeObserver | None) -> TrainResult:
     start, rows = 0, []
     learner = None
     if resume:
         saved = runs.load_config(out)
         if saved.differences(replace(config, episodes=saved.episodes)):
             raise runs.RunError(f"{out} was started with other settings: " + "; ".join(saved.differences(config)))
-        if os.path.lexists(out / runs.TABLE_FILE):
-            learner, meta = runs.load_table(out, config)
+        if os.path.lexists(out / runs.TABLE_FILE) or os.path.lexists(out / runs.PREVIOUS_TABLE_FILE):
+            learner, meta = runs.load_table(out, config, fall_back=True)
             start = int(meta["episodes_done"])
             rows = runs.read_metrics(out)[:start]
             if len(rows) < start:
@@ -92,7 +109,6 @@ def train(
             runs.write_config(out, config)
     else:
         runs.check_new_run_dir(out)
-        out.mkdir(parents=True, exist_ok=True)
         runs.write_config(out, config)
     env = config.make_env()
     grid = config.grid()
@@ -114,6 +130,8 @@ def train(
     # Signal handlers can only be set from the main thread; elsewhere Ctrl-C is the caller's business.
     in_main_thread = threading.current_thread() is threading.main_thread()
     previous_handler = signal.signal(signal.SIGINT, request_stop) if in_main_thread else None
+    if observer is not None:
+        observer.begin(rows)
     wall_offset = rows[-1]["wall_seconds"] if rows else 0.0
     t0 = time.perf_counter()
     recent = deque((row["escaped"] for row in rows), maxlen=ESCAPE_RATE_WINDOW)

@@ -122,7 +122,7 @@ def test_info_carries_the_paper_state_and_the_episode_outcome(env):
 
 
 def test_reaching_the_goal_terminates_as_a_rescue_with_the_standard_reward_zero(env):
-    env.reset(options={"x": 0.3, "v": 0.04})
+    env.reset(options={"x": 0.3, "v": 0.03})  # as fast as the crest lets a start be (|v| <= 0.0326 there)
     for _ in range(100):
         _, reward, terminated, truncated, info = env.step(PUSH_RIGHT)
         if terminated:

@@ -28,7 +28,6 @@ from selfrescue_mj.rollout import run_episode
 from selfrescue_mj.terrain import START_RANGE, X_BOTTOM
 from selfrescue_mj.trajectory import TrajectoryRecorder, load_trajectory
 
-
 pytestmark = pytest.mark.subprocess  # replay.py run as a user does
 
 
@@ -104,7 +103,7 @@ def test_bad_input_gives_one_clear_line_and_exit_2(script, run_dir, tmp_path, ar
 
 # --- serving -------------------------------------------------------------------------------------
 def _serve(run_dir):
-    proc = start_script("replay.py", run_dir, "--serve", "--web-port", 0, "--grpc-port", 0, "--save", run_dir / "served.rrd",
+    proc = start_script("replay.py", run_dir, "--serve", "--web-port", 0, "--grpc-port", 0,  # the .rrd: replay.N.rrd, each anew
                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     for line in proc.stdout:
         match = SERVE_URL.search(line)

@@ -54,6 +54,17 @@ def test_a_bad_spec_is_refused_naming_what_is_wrong(tmp_path, text, message):
         load_spec(str(path))
 
 
+def test_a_tasks_key_is_its_content_and_only_that():
+    from selfrescue_mj.sweeps.spec import Task
+
+    config = TrainConfig(env_id=PAPER, seed=3)
+    assert Task(config).key == Task(TrainConfig(env_id=PAPER, seed=3)).key
+    others = [Task(TrainConfig(env_id=PAPER, seed=4)), Task(config, starts=5), Task(config, stop_at_first_escape=True),
+              Task(TrainConfig(env_id=PAPER, seed=3, epsilon=0.3))]
+    assert len({Task(config).key, *(t.key for t in others)}) == 5
+    assert Task(config, save_run=True).key == Task(config).key  # keeping a folder changes no result
+
+
 def test_a_spec_reads_the_same_from_toml_and_json(tmp_path):
     (tmp_path / "s.toml").write_text('seeds = 3\n[base]\nenv_id = "selfrescue_mj/PaperMountainCar-v0"\n[grid]\nbins = [10, 20]\n')
     (tmp_path / "s.json").write_text(json.dumps({"seeds": 3, "base": {"env_id": PAPER}, "grid": {"bins": [10, 20]}}))
@@ -197,7 +208,7 @@ def test_compare_command_reports_both_rewards_and_keeps_run_folders(script, tmp_
     assert summary["minimum_time_bottom_steps"] == 103
     folders = sorted((tmp_path / "runs" / engine.RUNS_DIR).iterdir())
     assert len(folders) == 6
-    proc = script("evaluate.py", folders[0], "--starts", 2)
+    proc = script("evaluate.py", folders[0], "--starts", 2, "--json", "-")
     assert json.loads(proc.stdout)["episodes_trained"] == 8
 
 

@@ -38,7 +38,7 @@ def test_smoke_run_writes_config_metrics_and_table_and_escapes_quickly(script, t
     rows = list(csv.DictReader(open(out / "metrics.csv")))
     assert [int(r["episode"]) for r in rows] == list(range(50))
     assert set(rows[0]) == {"episode", "steps", "escaped", "return", "epsilon", "wall_seconds"}
-    report = json.loads(script("evaluate.py", out, "--starts", 20).stdout)
+    report = json.loads(script("evaluate.py", out, "--starts", 20, "--json", "-").stdout)
     assert report["bottom_escaped"] and report["bottom_steps"] <= 130
     for key in ("success_rate", "mean_steps", "median_steps"):
         assert key in report
@@ -167,7 +167,7 @@ def test_default_run_trains_the_rover_through_the_paper_state_grid(script, tmp_p
     assert config["env_id"] == "selfrescue_mj/PitEscape-v0" and config["env_kwargs"] == {"scale": 3.5}
     with np.load(out / "q_table.npz", allow_pickle=False) as data:
         assert data["q"].shape == (400, 3) and np.any(data["q"] != 0)
-    report = json.loads(script("evaluate.py", out, "--starts", 2).stdout)
+    report = json.loads(script("evaluate.py", out, "--starts", 2, "--json", "-").stdout)
     assert report["env_id"] == "selfrescue_mj/PitEscape-v0" and report["rocking"]["bottom_escaped"]
 
 
@@ -189,12 +189,12 @@ def test_rerun_on_resume_writes_a_new_recording_and_never_overwrites(script, tmp
 def test_resume_refuses_settings_that_differ_from_the_run_and_changes_nothing(script, tmp_path):
     out = tmp_path / "run"
     paper_run(script, out, "--episodes", 12)
-    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.name != ".lock"}
     proc = script("train.py", "--resume", out, "--reward", "standard", "--alpha", "0.3", "--episodes", 20, check=False)
     assert_one_line_error(proc, "was started with other settings")
     assert "reward: 'heuristic' -> 'standard'" in proc.stderr and "alpha: 0.5 -> 0.3" in proc.stderr
     proc = script("train.py", "--resume", out, "--episodes", 5, check=False)
     assert_one_line_error(proc, "has 12 episodes done; 5 would shorten it")
-    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.name != ".lock"} == before
     proc = script("train.py", "--resume", out, "--reward", "heuristic", "--episodes", 14, "--quiet")  # the same settings are fine
     assert "done: 14 episodes" in proc.stdout

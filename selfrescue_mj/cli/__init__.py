@@ -11,6 +11,8 @@ import importlib
 import sys
 from collections.abc import Sequence
 
+from selfrescue_mj.errors import SetupError
+
 COMMANDS = {
     "train": "selfrescue_mj.cli.train",
     "evaluate": "selfrescue_mj.cli.evaluate",
@@ -19,6 +21,7 @@ COMMANDS = {
     "sweep": "selfrescue_mj.cli.sweep",
     "bench": "selfrescue_mj.cli.bench",
     "fidelity": "selfrescue_mj.cli.fidelity",
+    "soak": "selfrescue_mj.cli.soak",
     "view": "selfrescue_mj.cli.view",
 }
 """Subcommand name -> the module that implements it."""
@@ -65,9 +68,9 @@ def _execute(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> Non
     except KeyboardInterrupt:
         print(f"{parser.prog}: interrupted", file=sys.stderr)
         status = INTERRUPTED
-    except (ValueError, OSError) as err:
+    except (ValueError, OSError, SetupError) as err:
         # A user's mistake (a bad value, a run folder that does not fit, a path that cannot be
-        # written): one line naming it, no traceback.
+        # written) or a machine that lacks what the command needs: one line naming it, no traceback.
         print(f"{parser.prog}: error: {err}", file=sys.stderr)
         status = USAGE_ERROR
     sys.exit(status)

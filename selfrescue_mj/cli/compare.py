@@ -32,11 +32,13 @@ def run(args: argparse.Namespace) -> int:
     from selfrescue_mj.cli.options import config_from_args
     from selfrescue_mj.envs import PAPER_ENV_ID
     from selfrescue_mj.evaluation import evaluate_policy
-    from selfrescue_mj.files import write_text_atomic
+    from selfrescue_mj.files import check_writable, write_text_atomic
     from selfrescue_mj.rewards import get_reward
     from selfrescue_mj.sweeps.spec import SweepSpec
     from selfrescue_mj.sweeps.tables import compare_rewards, group, seed_table
 
+    if args.json is not None:
+        check_writable(args.json)  # now, not after the runs
     if args.starts < 1:
         raise ValueError(f"--starts must be at least 1: compare evaluates every run, got {args.starts}")
     if len(set(args.rewards)) != len(args.rewards):

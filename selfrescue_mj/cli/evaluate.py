@@ -1,4 +1,12 @@
-"""Evaluate a trained run's greedy policy from the valley bottom and from spread starts; prints JSON (--json writes it with every start)."""
+"""Evaluate a trained run's greedy policy from the valley bottom and from spread starts, beside the rocking reference.
+
+Prints a summary; --json PATH writes the whole report (every start included), --json - prints it.
+The report's keys: env_id, episodes_trained; bottom_escaped and bottom_steps (the greedy policy
+from the bottom at rest); success_rate, mean_steps and median_steps over the starts (a start that
+did not escape counts its full step cap); start_range and seed (where the starts were drawn);
+rocking (the same for the hand-made policy u = sign(v), the reference every learned policy is
+held against); episodes (each start: x0, escaped, steps, failure).
+"""
 
 from __future__ import annotations
 
@@ -8,25 +16,50 @@ from pathlib import Path
 
 from selfrescue_mj.terrain import START_RANGE
 
-SUMMARY = "the greedy policy of a run from the bottom and from spread starts"
+SUMMARY = "the greedy policy of a run from the bottom and from spread starts, beside rocking"
 STARTS = 100
 """Default number of evaluation starts."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("run_dir", type=Path, help="a folder written by train")
-    p.add_argument("--starts", type=int, default=STARTS, help=f"starts drawn uniformly in [{START_RANGE[0]}, {START_RANGE[1]}] at rest")
+    p.add_argument("--starts", type=int, default=STARTS, help=f"starts drawn uniformly in [{START_RANGE[0]}, {START_RANGE[1]}) at rest")
     p.add_argument("--seed", type=int, default=0, help="seeds the starts and tie-breaking")
-    p.add_argument("--json", type=Path, default=None, metavar="PATH", help="also write the report, every start included, here")
+    p.add_argument("--json", type=Path, default=None, metavar="PATH", help="write the whole report here as JSON (- prints it instead of the summary)")
+
+
+def summary(report: dict) -> list[str]:
+    """The report in a few lines."""
+    def bottom(part: dict) -> str:
+        return f"escaped in {part['bottom_steps']} steps" if part["bottom_escaped"] else f"did not escape in {part['bottom_steps']} steps"
+
+    starts = len(report["episodes"])
+    low, high = report["start_range"]
+    rocking = report["rocking"]
+    return [
+        f"{report['run_dir']}: {report['env_id']}, {report['episodes_trained']} episodes trained",
+        f"greedy policy from the bottom at rest: {bottom(report)}",
+        f"from {starts} starts x in [{low}, {high}) at rest (seed {report['seed']}): {report['success_rate']:.0%} escaped, "
+        f"mean {report['mean_steps']:.1f} steps, median {report['median_steps']:g} (a start that fails counts its step cap)",
+        f"rocking u = sign(v), for reference: from the bottom {bottom(rocking)}; from the same starts {rocking['success_rate']:.0%} "
+        f"escaped, mean {rocking['mean_steps']:.1f} steps",
+    ]
 
 
 def run(args: argparse.Namespace) -> int:
     from selfrescue_mj.evaluation import evaluate_run
-    from selfrescue_mj.files import write_text_atomic
+    from selfrescue_mj.files import check_writable, write_text_atomic
 
+    to_stdout = args.json is not None and str(args.json) == "-"
+    if args.json is not None and not to_stdout:
+        check_writable(args.json)
     report = evaluate_run(args.run_dir, starts=args.starts, seed=args.seed)
+    text = json.dumps(report, indent=2) + "\n"
+    if to_stdout:
+        print(text, end="")
+        return 0
     if args.json is not None:
-        write_text_atomic(args.json, json.dumps(report, indent=2) + "\n")
-    # The per-start list goes to --json only; the terminal gets the summary.
-    print(json.dumps({key: value for key, value in report.items() if key != "episodes"}, indent=2))
+        write_text_atomic(args.json, text)
+    for line in summary(report):
+        print(line)
     return 0

@@ -28,6 +28,17 @@ VS = (-0.04, -0.02, 0.0, 0.02, 0.04)
 """Start velocities, paper units per step (|v| reaches about 0.06 while rocking out)."""
 
 
+def grounded(x: float, v: float) -> bool:
+    """Whether the rover can start at (x, v) on the ground (``check_grounded_start``)."""
+    from selfrescue_mj.envs.pit_escape import check_grounded_start
+
+    try:
+        check_grounded_start(x, v)
+    except ValueError:
+        return False
+    return True
+
+
 def errors(env, x: float, v: float, action: int) -> tuple[float, float]:
     """(x' error, v' error) of one rover decision from (x, v) with ``action``, rover minus paper."""
     env.reset(options={"x": x, "v": v})
@@ -47,12 +58,15 @@ def run(args: argparse.Namespace) -> int:
 
     env = PitEscapeEnv(scale=args.scale)
     print(f"One rover decision against one step of equation (1), S = {env.scale:g} m, dt = {env.dt * 1000:.2f} ms;")
-    print(f"{len(VS)} velocities {VS} x 3 throttles per row; errors are rover - paper, paper units.\n")
+    states = [(x, v) for x in XS for v in VS if grounded(x, v)]
+    skipped = len(XS) * len(VS) - len(states)
+    print(f"{len(VS)} velocities {VS} x 3 throttles per row, less {skipped} starts too fast to stay on the ground there "
+          f"({3 * len(states)} decisions); errors are rover - paper, paper units.\n")
     print(f"| x | slope | mean v error | max abs v error | max abs v error / {terrain.GRAVITY:g} | max abs x error |")
     print("|---|---|---|---|---|---|")
     all_ex, all_ev = [], []
     for x in XS:
-        ex, ev = zip(*(errors(env, x, v, a) for v in VS for a in range(len(THROTTLE))), strict=True)
+        ex, ev = zip(*(errors(env, x, v, a) for v in VS if (x, v) in states for a in range(len(THROTTLE))), strict=True)
         ex, ev = np.array(ex), np.array(ev)
         all_ex.extend(ex)
         all_ev.extend(ev)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from selfrescue_mj.errors import SetupError
 from selfrescue_mj.terrain import START_RANGE
 
 SUMMARY = "replay a run to Rerun (.rrd, the web viewer on 127.0.0.1, or the native viewer)"
@@ -19,7 +20,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="seeds the starts and tie-breaking")
     p.add_argument("--from-npz", type=Path, nargs="*", default=None, metavar="NPZ",
                    help=f"replay saved episodes exactly, from their qpos (files or folders; none: RUN_DIR/{EPISODES_DIR})")
-    p.add_argument("--save", type=Path, default=None, metavar="PATH", help="the .rrd to write (default: RUN_DIR/replay.rrd)")
+    p.add_argument("--save", type=Path, default=None, metavar="PATH", help="the .rrd to write (default: RUN_DIR/replay.rrd, or replay.1.rrd, ... if it exists)")
+    p.add_argument("--force", action="store_true", help="let --save overwrite an existing file")
     p.add_argument("--serve", action="store_true", help="serve Rerun's web viewer on 127.0.0.1 until Ctrl-C")
     p.add_argument("--web-port", type=int, default=9090, help="web viewer port with --serve; 0 picks a free one")
     p.add_argument("--grpc-port", type=int, default=9876, help="data port with --serve; 0 picks a free one")
@@ -31,17 +33,23 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--starts must be at least 1, got {args.starts}")
     if args.from_npz is not None and args.starts:
         raise ValueError("--starts and --from-npz exclude each other")
+    for name in ("web_port", "grpc_port"):
+        if not 0 <= getattr(args, name) <= 65535:
+            raise ValueError(f"--{name.replace('_', '-')} must be a port number in [0, 65535] (0: a free one), got {getattr(args, name)}")
     # Rerun is imported here, after the arguments are known good.
-    from selfrescue_mj.replay import REPLAY_FILE, plan_replay, record_replay, summary
+    from selfrescue_mj.replay import REPLAY_FILE, check_output, fresh_path, plan_replay, record_replay, summary
     from selfrescue_mj.rerun_log.server import NO_DISPLAY, ViewerServer, has_display, spawn_native_viewer, wait_until_interrupted
 
     if args.spawn and not has_display():
-        raise ValueError(NO_DISPLAY)
+        raise SetupError(NO_DISPLAY)
+    from selfrescue_mj import runs
+
+    runs.load_config(args.run_dir)  # a folder that holds no run is named before anything else
+    save = check_output(args.save if args.save is not None else fresh_path(args.run_dir, REPLAY_FILE), force=args.force)
     replay = plan_replay(args.run_dir, starts=args.starts, seed=args.seed, npz=args.from_npz)
-    save = args.save or args.run_dir / REPLAY_FILE
     server = ViewerServer(args.web_port, args.grpc_port) if args.serve else None
     try:
-        record_replay(replay, save, *([server.sink()] if server else []))
+        record_replay(replay, save, *([server.sink()] if server else []), force=args.force)
         for line in summary(replay):
             print(line)
         print(f"wrote {save}")

@@ -86,9 +86,11 @@ def execute(spec, args: argparse.Namespace) -> list[dict]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from selfrescue_mj.files import write_text_atomic
+    from selfrescue_mj.files import check_writable, write_text_atomic
     from selfrescue_mj.sweeps.tables import cell_summaries, sweep_tables
 
+    if args.json is not None:
+        check_writable(args.json)  # now, not after the runs
     spec = spec_from_args(args)
     rows = execute(spec, args)
     for line in sweep_tables(spec, rows, args.rows, args.columns):

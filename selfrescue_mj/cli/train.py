@@ -55,6 +55,9 @@ def _resumed(args: argparse.Namespace):
     conflicts = config.differences(replace(asked, episodes=config.episodes))
     if conflicts:
         raise ValueError(f"{args.resume} was started with other settings; --resume continues it as it was ({'; '.join(conflicts)})")
+    done = len(runs.read_metrics(args.resume))
+    if episodes < done:
+        raise ValueError(f"{args.resume} has {done} episodes done; {episodes} would shorten it (ask for more than {done})")
     return replace(config, episodes=episodes), args.resume
 
 
@@ -77,16 +80,25 @@ def run(args: argparse.Namespace) -> int:
     else:
         config = config_from_args(args)
         out = args.out or Path("logs") / config.run_name()
-        runs.check_new_run_dir(out)  # before the Rerun logger makes files in it
-    observer = None
-    if args.rerun is not None:
-        from selfrescue_mj.rerun_log.logger import TrainingLogger  # Rerun is imported only when asked for
+        runs.check_new_run_dir(out)  # before anything is made in it
+    with runs.RunLock(out) as lock:  # before the Rerun logger makes files in it
+        if args.resume is not None:
+            done = len(runs.read_metrics(out))
+            if done == config.episodes and (out / runs.TABLE_FILE).is_file():
+                print(f"{out} already has its {done} episodes; nothing to do (--episodes N goes on to N)")
+                return 0
+        observer = None
+        if args.rerun is not None:
+            from selfrescue_mj.rerun_log.logger import TrainingLogger  # Rerun is imported only when asked for
 
-        observer = TrainingLogger(rerun_path(args.rerun, out), config, every=args.rerun_every, episodes_dir=out / "episodes")
-    result = train(config, out, resume=args.resume is not None, progress=not args.quiet, observer=observer)
+            observer = TrainingLogger(rerun_path(args.rerun, out), config, every=args.rerun_every, episodes_dir=out / "episodes")
+        result = train(config, out, resume=args.resume is not None, progress=not args.quiet, observer=observer, lock=lock)
     escaped = sum(row["escaped"] for row in result.rows)
     state = "interrupted" if result.interrupted else "done"
     print(f"{state}: {result.episodes_done} episodes, {escaped} escaped, first escape at trial {result.first_escape}; "
           f"run folder {result.out_dir}")
+    print(f"next: selfrescue-mj evaluate {out}    # the greedy policy from the bottom and 100 starts\n"
+          f"      selfrescue-mj replay {out} --serve    # watch it in Rerun's web viewer\n"
+          f"      selfrescue-mj train --resume {out} --episodes {max(result.episodes_done, config.episodes) + config.episodes}"
+          f"    # {'finish' if result.interrupted else 'go on with'} the run")
     return 130 if result.interrupted else 0
-

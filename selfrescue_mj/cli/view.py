@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from selfrescue_mj import terrain
+from selfrescue_mj.errors import SetupError
 
 SUMMARY = "the scene in MuJoCo's interactive viewer (needs a display)"
 
@@ -17,7 +18,7 @@ def run(args: argparse.Namespace) -> int:
     from selfrescue_mj.rerun_log.server import has_display
 
     if not has_display():
-        raise ValueError("no display: MuJoCo's viewer needs one (DISPLAY or WAYLAND_DISPLAY is unset; headless, use replay --serve)")
+        raise SetupError("no display: MuJoCo's viewer needs one (DISPLAY or WAYLAND_DISPLAY is unset; headless, use replay --serve)")
     import mujoco
     import mujoco.viewer
 

@@ -12,6 +12,7 @@ from gymnasium import spaces
 from selfrescue_mj import assets, rewards, terrain
 from selfrescue_mj.envs.actions import THROTTLE, throttle
 from selfrescue_mj.envs.starts import start_state
+from selfrescue_mj.errors import SetupError
 
 N_SUBSTEPS = 8
 """Physics steps per decision: timestep = decision_period(S) / N_SUBSTEPS (3.99 ms at S = 4)."""
@@ -43,6 +44,21 @@ physics state instead of settling again (0.5 s of physics), to the last bit the 
 # reset() does not pass options to reset_model(), and its do_simulation() checks the action and
 # runs mj_rnePostConstraint every step. Overriding those would leave only its renderer, which
 # mujoco.Renderer gives in a few lines.
+def check_grounded_start(x0: float, v0: float) -> None:
+    """ValueError unless the rover can start at paper (x0, v0) on the ground.
+
+    Where the terrain is convex (height'' < 0, past the valley's inflection at x = 0) the rover
+    keeps contact only while gravity's normal component can bend its path: speed^2 * curvature
+    <= g cos(theta). With the track speed sqrt(1 + h'^2) |v|, the curvature -h'' / (1 + h'^2)^1.5
+    and cos(theta) = 1 / sqrt(1 + h'^2), the slope terms cancel: v^2 * (-h'') <= GRAVITY, paper units.
+    """
+    bend = -terrain.pit_curvature(x0)
+    if v0 * v0 * bend > terrain.GRAVITY:
+        limit = math.sqrt(terrain.GRAVITY / bend)
+        raise ValueError(f"start (x={x0}, v={v0}) is faster than the terrain there can hold the rover to (|v| <= {limit:.4f} at "
+                         f"x = {x0}): it would leave the ground at once")
+
+
 class PitEscapeEnv(gymnasium.Env):
     r"""A wheeled rover in the paper's cosine pit, simulated by MuJoCo.
 
@@ -124,6 +140,14 @@ class PitEscapeEnv(gymnasium.Env):
     cancelled and its X held by a damped spring, so its tyres carry their load; then every
     velocity is zeroed (a start at rest is at rest) and the chassis and wheels are given the
     rolling speed whose dX/dt is v0 S / dt.
+
+    A start the rover could not hold on the ground is refused (ValueError): on the convex part of
+    the pit, past x = 0, following the terrain takes a normal acceleration of speed^2 times its
+    curvature, and gravity supplies only g cos(theta); in paper units that is the condition
+    ``v0^2 * (-height''(x0)) <= 0.0025`` (``check_grounded_start``), |v0| <= 0.029 near the crest.
+    From faster starts the rover left the ground at once and landed on the 45-degree wall nose
+    first: in a soak of random starts over the whole box every flip came from such a start
+    (x0 >= 0.3, v0 <= -0.04 moving left), none from a start this test accepts.
 
     ## Episode End
     Termination: *rescue*, paper x >= 0.5 (``info["rescued"]``); or *failure*
@@ -260,6 +284,7 @@ class PitEscapeEnv(gymnasium.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         x0, v0 = start_state(options, self.np_random)
+        check_grounded_start(x0, v0)
         self._place(x0, v0)
         return self._get_obs(), self._get_reset_info()
 
@@ -269,7 +294,11 @@ class PitEscapeEnv(gymnasium.Env):
             return None
         if self._renderer is None:
             width, height = self._render_size
-            self._renderer = mujoco.Renderer(self.model, height=height, width=width)
+            try:
+                self._renderer = mujoco.Renderer(self.model, height=height, width=width)
+            except mujoco.FatalError as err:
+                raise SetupError(f"MuJoCo cannot render here ({err}); on a machine without a display set MUJOCO_GL=egl "
+                                 "(software Mesa is enough) or MUJOCO_GL=osmesa (Debian's libosmesa6)") from None
         self._renderer.update_scene(self.data, camera=self._camera)
         return self._renderer.render()
 

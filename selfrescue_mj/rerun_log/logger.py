@@ -78,6 +78,11 @@ class TrainingLogger:
         else:
             self._outbox.send(encode_message("episode", {"episode": episode, "step0": step0, "metadata": metadata}, {**arrays, Q_KEY: q}))
 
+    def begin(self, done: list[dict[str, Any]]) -> None:
+        """Go on from the trials a resumed run has done: their steps on the timeline, their escapes."""
+        self.escaped_once = any(row["escaped"] for row in done)
+        self.next_step = sum(row["steps"] + 1 for row in done)
+
     def scheduled(self, episode: int) -> bool:
         """Logged whatever happens: the first, every k-th and the last episode."""
         return episode % self.every == 0 or episode == self.config.episodes - 1

@@ -15,6 +15,8 @@ from urllib.parse import quote
 
 import rerun as rr
 
+from selfrescue_mj.errors import SetupError
+
 LOOPBACK = "127.0.0.1"
 """The only address the served viewer listens on: a replay is for this machine, not the network."""
 DEFAULT_WEB_PORT, DEFAULT_GRPC_PORT = 9090, 9876
@@ -149,5 +151,5 @@ def has_display() -> bool:
 def spawn_native_viewer(path: Path) -> subprocess.Popen:
     """Open ``path`` in the native viewer, detached; it needs a display."""
     if not has_display():
-        raise ValueError(NO_DISPLAY)
+        raise SetupError(NO_DISPLAY)
     return subprocess.Popen([str(rerun_binary()), str(path)], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, start_new_session=True)

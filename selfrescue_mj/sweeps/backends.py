@@ -9,6 +9,7 @@ import signal
 from collections.abc import Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 
+from selfrescue_mj.errors import SetupError
 from selfrescue_mj.sweeps.engine import Outcome, run_batch
 from selfrescue_mj.sweeps.spec import Task
 
@@ -78,7 +79,7 @@ class RayBackend:
             import ray
             from ray._private import ray_constants
         except ImportError:
-            raise ValueError("--backend ray needs Ray: pip install 'selfrescue_mj[ray]'") from None
+            raise SetupError("--backend ray needs Ray: pip install 'selfrescue_mj[ray]'") from None
         self._ray = ray
         self._started = not ray.is_initialized()
         if self._started:
