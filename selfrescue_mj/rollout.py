@@ -68,13 +68,14 @@ def run_episode(
     ``learn``, else greedy without updates; ended by the env (termination) or after ``max_steps``.
 
     The state is the grid cell of the env's ``paper_state()``, as ``GridObservation(PaperState(env))``
-    would observe it. The loop steps the unwrapped env and counts the steps itself, as TimeLimit
-    would: on the paper's car the wrapper chain costs more than the step. The update bootstraps
-    on truncation and not on termination.
+    would observe it. The loop drives the unwrapped env's ``advance`` (``step`` without building
+    the observation, which the grid does not use) and counts the steps itself, as TimeLimit would:
+    on the paper's car the wrapper chain costs more than the step. The update bootstraps on
+    truncation and not on termination.
     """
     base = env.unwrapped
     base.reset(seed=seed, options=options)
-    paper_state, step, cell = base.paper_state, base.step, grid.cell
+    paper_state, advance, cell = base.paper_state, base.advance, grid.cell
     if recorder is not None:
         recorder.begin(base)
     state = cell(*paper_state())
@@ -83,7 +84,7 @@ def run_episode(
     steps = 0
     while steps < max_steps:
         action = policy.act(state) if learn else policy.greedy(state)
-        _, reward, terminated, _, info = step(action)
+        reward, terminated, info = advance(action)
         next_state = cell(*paper_state())
         if learn:
             policy.update(state, action, reward, next_state, terminated)

@@ -151,3 +151,13 @@ def test_integer_actions_of_python_or_numpy_type_are_taken(action):
     env = make().unwrapped
     env.reset()
     env.step(action)
+
+
+def test_advance_is_step_without_the_observation():
+    stepped, advanced = make().unwrapped, make().unwrapped
+    for env in (stepped, advanced):
+        env.reset(options={"x": -0.4, "v": 0.01})
+    for action in np.random.default_rng(0).integers(0, 3, size=200):
+        obs, reward, terminated, _, info = stepped.step(int(action))
+        assert advanced.advance(int(action)) == (reward, terminated, info)
+        assert tuple(obs) == tuple(np.float32(advanced.paper_state()))

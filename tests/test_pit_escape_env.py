@@ -214,3 +214,13 @@ def test_a_reset_to_a_start_seen_before_restores_the_same_physics_to_the_bit():
     fresh = rollout(PitEscapeEnv(), -0.5)
     np.testing.assert_array_equal(first, fresh)
     assert -0.5 in reused._settled
+
+
+def test_advance_is_step_without_the_observation():
+    stepped, advanced = PitEscapeEnv(), PitEscapeEnv()
+    for env in (stepped, advanced):
+        env.reset(options={"x": -0.4, "v": 0.01})
+    for action in np.random.default_rng(0).integers(0, 3, size=40):
+        _, reward, terminated, _, info = stepped.step(int(action))
+        assert advanced.advance(int(action)) == (reward, terminated, info)
+    np.testing.assert_array_equal(stepped.data.qpos, advanced.data.qpos)

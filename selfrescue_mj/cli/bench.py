@@ -32,7 +32,8 @@ SUMMARY = "speed ratios measured in one run: envs, training, the compiled learne
 TARGETS = {
     "paper_train_over_reference": (3.0, "train() on the paper model, over the wrapper-and-numpy loop it replaced"),
     "kernel_over_train": (300.0, "the compiled learner's steps/s over train()'s, paper model"),
-    "rover_train_over_physics_bound": (0.75, "train() on the rover over the raw mj_step bound"),
+    "kernel_over_reference_train": (300.0, "the same over the loop train() was when the target was set"),
+    "rover_train_over_physics_bound": (0.75, "train() on the rover over the raw mj_step bound of the same decisions"),
     "fig4_paper_cold_wall_s": (10.0, "the paper-model Fig. 4, JIT compilation included (at most)"),
     "rover_sweep_parallel_efficiency": (0.85, "a rover sweep on 2 workers over 1"),
     "fig4_rover_projected_wall_s": (1800.0, "the rover Fig. 4, projected from a measured fraction (at most)"),
@@ -80,6 +81,42 @@ def physics_decisions_per_second(steps: int, seed: int = 0) -> float:
     elapsed = time.process_time() - t0
     env.close()
     return steps / elapsed
+
+
+class _TimedPhysics:
+    """Stands in for the ``mujoco`` module inside the rover env and adds up the CPU time of its
+    ``mj_step`` calls: the physics of the very decisions a training run takes."""
+
+    def __init__(self, module):
+        self._module = module
+        self.seconds = 0.0
+
+    def __getattr__(self, name):
+        return getattr(self._module, name)
+
+    def mj_step(self, model, data, nstep: int = 1) -> None:
+        t0 = time.process_time()
+        self._module.mj_step(model, data, nstep=nstep)
+        self.seconds += time.process_time() - t0
+
+
+def rover_training_physics_share(config: TrainConfig) -> float:
+    """The share of a rover ``train()`` run's CPU time spent in ``mj_step``: its rate over the
+    rate of the same decisions' physics alone."""
+    import mujoco
+
+    from selfrescue_mj.envs import pit_escape
+
+    timed = _TimedPhysics(mujoco)
+    pit_escape.mujoco = timed
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.process_time()
+            train(config, Path(tmp) / "run", progress=False)
+            elapsed = time.process_time() - t0
+    finally:
+        pit_escape.mujoco = mujoco
+    return timed.seconds / elapsed
 
 
 def training_steps_per_second(config: TrainConfig) -> float:
@@ -164,17 +201,18 @@ def fig4_rover_fraction_spec(fraction: float, seed: int = 0):
     return [tasks[i] for i in sorted(chosen)], len(tasks)
 
 
-def run_tasks_wall_seconds(tasks, jobs: int) -> float:
-    """Wall seconds to run ``tasks`` on ``jobs`` local workers."""
+def run_tasks(tasks, jobs: int) -> tuple[float, int]:
+    """Wall seconds to run ``tasks`` on ``jobs`` local workers, and the decisions they took."""
     from selfrescue_mj.sweeps.backends import LocalBackend
     from selfrescue_mj.sweeps.engine import batches, code_version
 
     backend = LocalBackend(jobs)
+    decisions = 0
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        for _ in backend.run(batches(list(tasks), jobs), tmp, code_version()):
-            pass
-        return time.perf_counter() - t0
+        for outcomes in backend.run(batches(list(tasks), jobs), tmp, code_version()):
+            decisions += sum(o.row["steps"] for o in outcomes)
+        return time.perf_counter() - t0, decisions
 
 
 def training_wall_seconds(config: TrainConfig, rerun_every: int | None) -> float:
@@ -254,6 +292,7 @@ def run(args: argparse.Namespace) -> int:
         (kernel,) = median_of(args.repeats, lambda: kernel_steps_per_second(kernel_configs))
         report["kernel_steps_per_s"] = kernel
         report["kernel_over_train"] = kernel / new
+        report["kernel_over_reference_train"] = kernel / old
         with tempfile.TemporaryDirectory() as cache:  # a cache of its own: nothing compiled yet
             report["fig4_paper_cold_wall_s"] = sweep_wall_seconds(["--spec", "fig4_paper"], {"NUMBA_CACHE_DIR": cache})
             report["fig4_paper_warm_wall_s"] = sweep_wall_seconds(["--spec", "fig4_paper"], {"NUMBA_CACHE_DIR": cache})
@@ -271,27 +310,33 @@ def run(args: argparse.Namespace) -> int:
         report["rover_physics_bound_decisions_per_s"] = bound
         report["rover_substeps_per_decision"] = substeps
         report["rover_env_over_physics_bound"] = env_rate / bound
-        rover_training = TrainConfig(env_id=ROVER, reward="heuristic", episodes=20, seed=0)
+        rover_training = TrainConfig(env_id=ROVER, reward="heuristic", episodes=200, seed=0)  # the main job
         rover_rate, bound = median_of(max(1, args.repeats // 2), lambda: training_steps_per_second(rover_training),
                                       lambda: physics_decisions_per_second(args.rover_steps))
         report["rover_training_steps_per_s"] = rover_rate
-        report["rover_train_over_physics_bound"] = rover_rate / bound
+        report["rover_train_over_random_throttle_bound"] = rover_rate / bound
+        # Random throttle near the bottom is cheaper physics than rocking out (fewer solver
+        # iterations): the bound of the same model on the same decisions is the time in mj_step.
+        (share,) = median_of(max(1, args.repeats // 2), lambda: rover_training_physics_share(rover_training))
+        report["rover_train_over_physics_bound"] = share
         from selfrescue_mj.sweeps.spec import SweepSpec
 
         # Eight runs of 1 to 5 s each: long enough that the workers' start (an interpreter, the
         # model compiled) is what it is in a real sweep, a small part of the whole.
         sample = SweepSpec(base={"env_id": ROVER, "episodes": 20}, grid=({"reward": ("standard", "heuristic")},), seeds=4).tasks()
         report["rover_sweep_load_average"] = os.getloadavg()[0]
-        one, two = run_tasks_wall_seconds(sample, 1), run_tasks_wall_seconds(sample, 2)
+        (one, _), (two, _) = run_tasks(sample, 1), run_tasks(sample, 2)
         report["rover_sweep_1_worker_wall_s"] = one
         report["rover_sweep_2_workers_wall_s"] = two
         report["rover_sweep_parallel_efficiency"] = one / (2 * two)
         if args.fig4_rover_fraction > 0:
             tasks, total = fig4_rover_fraction_spec(args.fig4_rover_fraction)
-            wall = run_tasks_wall_seconds(tasks, os.cpu_count() or 1)
+            wall, decisions = run_tasks(tasks, os.cpu_count() or 1)
             report["fig4_rover_runs_measured"] = f"{len(tasks)} of {total}"
             report["fig4_rover_measured_wall_s"] = wall
             report["fig4_rover_projected_wall_s"] = wall * total / len(tasks)
+            report["fig4_rover_projected_decisions"] = float(decisions * total / len(tasks))
+            report["fig4_rover_at_the_physics_bound_wall_s"] = decisions * total / len(tasks) / (bound * (os.cpu_count() or 1))
 
     if not args.skip_rerun:
         import selfrescue_mj.rerun_log.writer  # noqa: F401  (Rerun's import is a one-off, not a per-run cost)

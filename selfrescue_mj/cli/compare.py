@@ -10,7 +10,7 @@ import argparse
 import json
 
 from selfrescue_mj.cli.options import add_config_arguments, given_options
-from selfrescue_mj.cli.sweep import add_engine_arguments, execute
+from selfrescue_mj.cli.sweep import add_engine_arguments, execute, out_dir
 
 SUMMARY = "the paper's claim over many seeds: trials to the first escape under each reward, and the greedy policies"
 REWARDS = ("heuristic", "standard")
@@ -25,7 +25,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rewards", nargs="+", default=list(REWARDS), help=f"the rewards to compare, of: {', '.join(ALL)}")
     add_config_arguments(p, skip=("reward", "seed"))
     p.add_argument("--starts", type=int, default=STARTS, help="evaluation starts per run, drawn in [-0.6, -0.4] at rest")
-    add_engine_arguments(p, "logs/compare")
+    add_engine_arguments(p, "compare")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -50,6 +50,7 @@ def run(args: argparse.Namespace) -> int:
     base.update(base_config.env_kwargs)
     spec = SweepSpec(base=base, grid=({"reward": tuple(args.rewards)},), seeds=20 if args.seeds is None else args.seeds,
                      first_seed=args.first_seed or 0, starts=args.starts, save_runs=True)
+    args.out = out_dir(spec, args, "compare")
     rows = execute(spec, args)
     rocking = evaluate_policy(base_config, None, starts=1, seed=0)["rocking"]["bottom_steps"]
     for (reward,), runs in group(rows, ("reward",)).items():

@@ -18,13 +18,14 @@ from selfrescue_mj.cli.options import add_config_arguments, given_options
 SUMMARY = "a grid of training runs times seeds (the paper's Fig. 4: --spec fig4_paper), resumable, on local cores or Ray"
 
 
-def add_engine_arguments(p: argparse.ArgumentParser, default_out: str) -> None:
+def add_engine_arguments(p: argparse.ArgumentParser, command: str) -> None:
     """The flags every command over the sweep engine takes: where, on what, how many seeds."""
     from selfrescue_mj.sweeps.backends import BACKENDS
 
     p.add_argument("--seeds", type=int, default=None, help="seeds per grid point (default: the spec's, else 20)")
     p.add_argument("--first-seed", type=int, default=None, help="seeds run from this one, e.g. 100 for seeds held out from tuning (default: the spec's, else 0)")
-    p.add_argument("--out", type=Path, default=Path(default_out), help="the sweep's folder; the same command again resumes it")
+    p.add_argument("--out", type=Path, default=None,
+                   help=f"the sweep's folder; the same command again resumes it (default: logs/{command}/<name of the runs>, printed first)")
     p.add_argument("--backend", choices=BACKENDS, default="local", help="local processes, or Ray (pip install 'selfrescue_mj[ray]')")
     p.add_argument("--jobs", type=int, default=None, help="parallel runs (default: every core here; with Ray, the cluster's CPUs)")
     p.add_argument("--address", default=None, help="with --backend ray: the cluster to join (auto, or ray://host:10001); none starts one on 127.0.0.1")
@@ -42,7 +43,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--save-runs", action="store_true", help="keep each run's folder under runs/ (to evaluate or replay it)")
     p.add_argument("--rows", default=None, metavar="OPTION", help="the table's rows (default: the spec's view, e.g. bins)")
     p.add_argument("--columns", default=None, metavar="OPTION", help="the table's columns (default: the last swept option)")
-    add_engine_arguments(p, "logs/sweep")
+    add_engine_arguments(p, "sweep")
 
 
 def spec_from_args(args: argparse.Namespace):
@@ -62,6 +63,15 @@ def spec_from_args(args: argparse.Namespace):
                      starts=args.starts or 0, stop_at_first_escape=args.stop_at_first_escape, keep_trials=args.keep_trials,
                      save_runs=args.save_runs, view={k: v for k, v in (("rows", args.rows), ("columns", args.columns)) if v})
     return spec
+
+
+def out_dir(spec, args: argparse.Namespace, command: str) -> Path:
+    """--out, or by default a folder that the runs name, so the same command finds its runs again
+    and another command gets a folder of its own."""
+    if args.out is not None:
+        return args.out
+    name = spec.digest() if getattr(args, "spec", None) is None else f"{Path(args.spec).stem}-{spec.digest()}"
+    return Path("logs") / command / name
 
 
 def execute(spec, args: argparse.Namespace) -> list[dict]:
@@ -92,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
     if args.json is not None:
         check_writable(args.json)  # now, not after the runs
     spec = spec_from_args(args)
+    args.out = out_dir(spec, args, "sweep")
     rows = execute(spec, args)
     for line in sweep_tables(spec, rows, args.rows, args.columns):
         print(line)

@@ -123,6 +123,12 @@ class PaperMountainCarEnv(gym.Env):
         return dict(options)
 
     def step(self, action):
+        reward, rescued, info = self.advance(action)
+        return np.array((self._x, self._v), dtype=np.float32), reward, rescued, False, info
+
+    def advance(self, action) -> tuple[float, bool, dict]:
+        """One step without the observation: ``step``'s reward, termination and info (the training
+        loop reads ``paper_state()``)."""
         x, v = self._x, self._v
         u = throttle(action)
         x_next, v_next = paper_step(x, v, u)
@@ -130,7 +136,7 @@ class PaperMountainCarEnv(gym.Env):
         reward, terms = self._reward(x, v, u, x_next, v_next)
         rescued = x_next >= X_GOAL
         info = {**terms, "rescued": rescued}
-        return np.array((x_next, v_next), dtype=np.float32), reward, rescued, False, info
+        return reward, rescued, info
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)

@@ -153,7 +153,8 @@ class PitEscapeEnv(gymnasium.Env):
     Termination: *rescue*, paper x >= 0.5 (``info["rescued"]``); or *failure*
     (``info["failure"]``): ``"flipped"`` when the chassis' up axis is more than 90 degrees from
     the terrain's normal, ``"off_terrain"`` when the chassis leaves the heightfield's extent or
-    falls below its base. Neither failure has been seen with the trench's walls in place.
+    falls below its base. Neither has been seen from a start ``reset`` accepts: 10^6 decisions of
+    random throttle from random accepted starts gave none (``selfrescue-mj soak``).
     Truncation: none here; ``gymnasium.make`` adds TimeLimit (``max_episode_steps=1000``).
 
     ## Arguments
@@ -161,8 +162,9 @@ class PitEscapeEnv(gymnasium.Env):
     scale=4.0, width=480, height=480, camera_name="side")``: ``render_mode`` None or
     ``"rgb_array"`` (MuJoCo's offscreen renderer; headless machines need ``MUJOCO_GL=egl`` or
     ``osmesa``); ``reward`` as above (an unknown name raises ValueError); ``scale`` S in metres
-    per paper unit (the rover keeps its size, so keep S >= 2: the pit's bottom and crest have
-    radius S/3); ``camera_name`` ``"side"`` (fixed, whole pit) or ``"track"`` (follows the rover).
+    per paper unit, in [2, 8] (``SCALE_RANGE``: the rover keeps its size, and the pit's bottom and
+    crest have radius S/3; the timestep grows as sqrt(S)); anything else raises ValueError, as does
+    an action other than 0, 1 or 2; ``camera_name`` ``"side"`` (fixed, whole pit) or ``"track"`` (follows the rover).
     ``env.unwrapped.paper_state()``, ``.scale`` and ``.dt`` give the calibration.
 
     ## Version History
@@ -270,6 +272,13 @@ class PitEscapeEnv(gymnasium.Env):
 
     # --- what the task is --------------------------------------------------------------------
     def step(self, action):
+        reward, terminated, info = self.advance(action)
+        return self._get_obs(), reward, terminated, False, info
+
+    def advance(self, action) -> tuple[float, bool, dict]:
+        """One decision without the observation: ``step``'s reward, termination and info. The
+        training loop reads ``paper_state()`` instead, and building the 7 numbers would cost it
+        more than the rest of the decision's Python."""
         u = throttle(action)
         x, v = self.paper_state()
         self.data.ctrl[0] = u
@@ -279,7 +288,7 @@ class PitEscapeEnv(gymnasium.Env):
         failure = self.failure()
         rescued = failure is None and x_next >= terrain.X_GOAL  # an upturned rover past the line is not rescued
         info = {"paper_x": x_next, "paper_v": v_next, "rescued": rescued, "failure": failure, **terms}
-        return self._get_obs(), reward, rescued or failure is not None, False, info
+        return reward, rescued or failure is not None, info
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

@@ -159,13 +159,20 @@ class SweepSpec:
             "view": self.view,
         }
 
-    def same_runs(self, other: SweepSpec) -> bool:
-        """Whether two specs make the same runs and measure the same (the description and view aside)."""
-        mine, theirs = self.to_json(), other.to_json()
+    def _runs_json(self) -> dict[str, Any]:
+        """What decides the runs and what is measured of them: the spec less its description and view."""
+        data = self.to_json()
         for key in ("description", "view"):
-            mine.pop(key)
-            theirs.pop(key)
-        return json.loads(json.dumps(mine)) == json.loads(json.dumps(theirs))
+            data.pop(key)
+        return json.loads(json.dumps(data))
+
+    def same_runs(self, other: SweepSpec) -> bool:
+        """Whether two specs make the same runs and measure the same."""
+        return self._runs_json() == other._runs_json()
+
+    def digest(self) -> str:
+        """A short name for the runs this spec makes: the same runs, the same name."""
+        return hashlib.sha1(json.dumps(self._runs_json(), sort_keys=True).encode()).hexdigest()[:10]
 
     @classmethod
     def from_dict(cls, data: Any, where: str = "the spec") -> SweepSpec:
