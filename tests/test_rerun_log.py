@@ -153,7 +153,7 @@ def test_wants_trajectory_for_every_episode_until_the_first_escape_then_only_sch
 
 
 def _train_until_logged(out, count):
-    proc = start_script("train.py", "--env", PAPER, "--reward", "standard", "--episodes", 400, "--seed", 3,
+    proc = start_script("train.py", "--env", PAPER, "--reward", "standard", "--epsilon", 1, "--episodes", 400, "--seed", 3,
                         "--out", out, "--quiet", "--rerun", "--rerun-every", 2, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 60
     while len(list((out / rn.EPISODES_DIR).glob("*.npz"))) < count:
@@ -201,7 +201,7 @@ def test_killing_training_and_writer_leaves_every_flushed_episode_readable(tmp_p
 @pytest.mark.subprocess
 def test_ctrl_c_during_training_leaves_a_complete_rrd(tmp_path):
     out = tmp_path / "run"
-    proc = start_script("train.py", "--env", PAPER, "--reward", "standard", "--episodes", 400, "--seed", 3,
+    proc = start_script("train.py", "--env", PAPER, "--reward", "standard", "--epsilon", 1, "--episodes", 400, "--seed", 3,
                         "--out", out, "--quiet", "--rerun", stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     while len(list((out / rn.EPISODES_DIR).glob("*.npz"))) < 2:

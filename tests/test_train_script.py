@@ -60,8 +60,9 @@ def test_same_seed_gives_identical_table_and_metrics(script, tmp_path):
 
 
 def _start_long_run(out, episodes):
-    # The standard reward rarely escapes early, so each of these trials runs ~1000 steps.
-    return start_script("train.py", "--env", PAPER, "--reward", "standard", "--bins", "20", "--seed", "3", "--episodes", episodes,
+    # Random actions (epsilon 1) rarely escape, so each of these trials runs its 1000 steps: about
+    # 4 ms each, a run long enough to be stopped part-way however fast training has become.
+    return start_script("train.py", "--env", PAPER, "--reward", "standard", "--epsilon", 1, "--bins", "20", "--seed", "3", "--episodes", episodes,
                         "--checkpoint-every", "5", "--out", out, "--quiet", stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -112,6 +113,25 @@ def test_ctrl_c_saves_and_exits_cleanly_and_the_run_resumes(script, tmp_path):
         assert json.loads(str(data["header"]))["metadata"]["episodes_done"] == rows
     proc = script("train.py", "--resume", out, "--episodes", rows + 3, "--quiet")
     assert f"done: {rows + 3} episodes" in proc.stdout
+
+
+@pytest.mark.slow
+def test_a_second_ctrl_c_abandons_the_trial_in_one_line_and_the_last_checkpoint_stands(script, tmp_path):
+    out = tmp_path / "run"
+    # Trials of up to 10^6 random steps (seconds each), so the second Ctrl-C falls inside one.
+    proc = start_script("train.py", "--env", PAPER, "--reward", "standard", "--epsilon", 1, "--max-steps", 1_000_000, "--seed", 3,
+                        "--episodes", 100, "--checkpoint-every", 1, "--out", out, "--quiet", stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                        text=True)
+    _wait_for_rows(out, 1, proc)
+    proc.send_signal(signal.SIGINT)
+    time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "Traceback" not in stderr, stderr
+    assert stderr.strip().splitlines()[-1] == "train.py: interrupted"
+    done = len(list(csv.DictReader(open(out / "metrics.csv"))))
+    with np.load(out / "q_table.npz", allow_pickle=False) as data:  # the last checkpoint, whole
+        assert json.loads(str(data["header"]))["metadata"]["episodes_done"] == done >= 1
 
 
 @pytest.mark.parametrize(

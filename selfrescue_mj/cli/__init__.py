@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
+import signal
 import sys
 from collections.abc import Sequence
 
@@ -68,11 +70,16 @@ def _execute(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> Non
     except KeyboardInterrupt:
         print(f"{parser.prog}: interrupted", file=sys.stderr)
         status = INTERRUPTED
+    except BrokenPipeError:
+        # Output piped into a reader that stopped (``| head``): nothing more to say to it.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        status = 1
     except (ValueError, OSError, SetupError) as err:
         # A user's mistake (a bad value, a run folder that does not fit, a path that cannot be
         # written) or a machine that lacks what the command needs: one line naming it, no traceback.
         print(f"{parser.prog}: error: {err}", file=sys.stderr)
         status = USAGE_ERROR
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the command is over: a late Ctrl-C cannot cut the exit short
     sys.exit(status)
 
 
