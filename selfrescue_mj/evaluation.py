@@ -65,3 +65,20 @@ def evaluate_run(run_dir: str | os.PathLike, starts: int = 100, seed: int = 0, s
     learner.rng = np.random.default_rng(seed)
     report = evaluate_policy(config, learner, starts=starts, seed=seed, start_range=start_range)
     return {"run_dir": str(run_dir), "episodes_trained": int(meta["episodes_done"]), **report}
+
+
+def evaluate_open_loop(path: str | os.PathLike) -> dict[str, Any]:
+    """An open-loop policy file (``policies.OpenLoopPolicy``) replayed from its start: whether and
+    in how many decisions it escapes, and in simulated seconds."""
+    from selfrescue_mj.optimal import escape_decisions
+    from selfrescue_mj.policies import OpenLoopPolicy
+
+    policy = OpenLoopPolicy.load(path)
+    env = policy.make_env()
+    try:
+        steps = escape_decisions(env, policy.actions, policy.start)
+        dt = float(env.unwrapped.dt)
+    finally:
+        env.close()
+    return {"policy": str(path), "env_id": policy.env_id, "start": list(policy.start), "actions": len(policy.actions),
+            "escaped": steps is not None, "steps": steps, "seconds": None if steps is None else steps * dt, "note": policy.note}

@@ -1,7 +1,18 @@
-"""Minimum-time escapes on equation (1), found by a pruned breadth-first search over real trajectories."""
+"""Minimum-time escapes: on equation (1) by a pruned breadth-first search over real trajectories; on any env by a search over bang-bang switching times.
+
+The rover's dynamics are deterministic but have no closed form, so its fastest escape is searched
+for directly in the env: time-optimal control of a push-limited system is bang-bang (full push
+one way, then the other), so a candidate is the first push's direction and the decisions at which
+the push reverses. On equation (1) the switching search from rocking finds the breadth-first
+search's 103 steps (tests/test_optimal.py), the check that it is not merely a local answer there.
+"""
 
 from __future__ import annotations
 
+import itertools
+from dataclasses import dataclass
+
+import gymnasium as gym
 import numpy as np
 
 from selfrescue_mj.dynamics import paper_step_array
@@ -40,3 +51,98 @@ def minimum_time_escape(x0: float, v0: float = 0.0, cells: int = 2000, max_steps
         parents.append((origin[first], u[first]))
         xs, vs = x_next[first], v_next[first]
     raise ValueError(f"no escape from ({x0}, {v0}) within {max_steps} steps")
+
+
+PUSH_LEFT, PUSH_RIGHT = 0, 2
+"""The two actions of a bang-bang control (coasting is never time-optimal for a push-limited car)."""
+SHIFTS = (-8, -5, -3, -2, -1, 1, 2, 3, 5, 8)
+"""How far the local search moves one switch at a time, in decisions."""
+
+
+@dataclass(frozen=True)
+class BangBang:
+    """A bang-bang control from a start: the first push and the decisions at which it reverses."""
+
+    first: int
+    """PUSH_RIGHT or PUSH_LEFT."""
+    switches: tuple[int, ...]
+    """Increasing decision indices (from 0) at which the push reverses."""
+
+    def actions(self, length: int) -> list[int]:
+        """The control's first ``length`` actions."""
+        out, action, switches = [], self.first, set(self.switches)
+        for t in range(length):
+            if t in switches:
+                action = PUSH_LEFT + PUSH_RIGHT - action
+            out.append(action)
+        return out
+
+
+def escape_decisions(env: gym.Env, actions, start: tuple[float, float]) -> int | None:
+    """Decisions until ``actions`` (a sequence) escapes from ``start`` in ``env``, or None if
+    they run out, or the env fails, first."""
+    base = env.unwrapped
+    base.reset(options={"x": start[0], "v": start[1]})
+    for t, action in enumerate(actions):
+        _, terminated, info = base.advance(action)
+        if terminated:
+            return t + 1 if info["rescued"] else None
+    return None
+
+
+def rocking(env: gym.Env, start: tuple[float, float], cap: int) -> tuple[BangBang, int | None]:
+    """Pushing along the motion, u = sign(v), from ``start`` as a bang-bang control, and its escape decisions."""
+    base = env.unwrapped
+    base.reset(options={"x": start[0], "v": start[1]})
+    actions = []
+    for t in range(cap):
+        actions.append(PUSH_RIGHT if base.paper_state()[1] >= 0.0 else PUSH_LEFT)
+        _, terminated, info = base.advance(actions[-1])
+        if terminated:
+            break
+    switches = tuple(t for t in range(1, len(actions)) if actions[t] != actions[t - 1])
+    steps = len(actions) if terminated and info["rescued"] else None
+    return BangBang(actions[0], switches), steps
+
+
+def fastest_bang_bang(env: gym.Env, start: tuple[float, float], cap: int = 1000, grid_step: int = 4) -> tuple[BangBang, int]:
+    """The fastest bang-bang escape from ``start`` the search finds, and its decisions.
+
+    Candidates: rocking's own switches, and every pair of switches on a grid of ``grid_step``
+    decisions up to rocking's escape (the paper model's fastest escape reverses twice, as does
+    the rover's best found); each is refined by moving one switch at a time (SHIFTS), dropping
+    one, or adding one between two, and kept while it escapes sooner. An upper bound on the
+    minimum time, and exact wherever the true optimum is a local optimum the moves reach.
+    """
+    seed, rocking_steps = rocking(env, start, cap)
+    if rocking_steps is None:
+        raise ValueError(f"pushing along the motion does not escape from {start} within {cap} decisions: no seed to search from")
+
+    def cost(control: BangBang) -> int:
+        steps = escape_decisions(env, control.actions(min(cap, best_steps)), start)
+        return steps if steps is not None else cap + 1
+
+    best, best_steps = seed, rocking_steps
+    for t1, t2 in itertools.combinations(range(grid_step, rocking_steps, grid_step), 2):
+        for first in (PUSH_RIGHT, PUSH_LEFT):
+            candidate = BangBang(first, (t1, t2))
+            steps = cost(candidate)
+            if steps < best_steps:
+                best, best_steps = candidate, steps
+    improved = True
+    while improved:
+        improved = False
+        switches = list(best.switches)
+        moves = [[*switches[:i], switches[i] + d, *switches[i + 1:]] for i in range(len(switches)) for d in SHIFTS]
+        moves += [switches[:i] + switches[i + 1:] for i in range(len(switches))]
+        moves += [[*switches[:i + 1], (switches[i] + switches[i + 1]) // 2, *switches[i + 1:]] for i in range(len(switches) - 1)]
+        for move in moves:
+            if move != sorted(set(move)) or (move and move[0] <= 0):
+                continue
+            candidate = BangBang(best.first, tuple(move))
+            steps = cost(candidate)
+            # Sooner, or as soon with fewer reversals (a reversal after the escape is decided does nothing).
+            if steps < best_steps or (steps == best_steps and len(move) < len(best.switches)):
+                best, best_steps, improved = candidate, steps, True
+                break
+    return best, best_steps

@@ -31,13 +31,14 @@ def fresh_path(folder: Path, name: str) -> Path:
     return path
 
 
-def check_output(path: Path, force: bool = False) -> Path:
-    """Check, before any work, that a recording can be written at ``path``: not a folder, not an
-    existing file unless ``force``, in a folder (made if missing) this process may write."""
+def check_output(path: Path, force: bool = False, flag: str = "--save") -> Path:
+    """Check, before any work, that an output can be written at ``path``: not a folder, not an
+    existing file unless ``force``, in a folder (made if missing) this process may write. ``flag``
+    is the option that named it, for the message."""
     if path.is_dir():
-        raise ValueError(f"{path} is a folder; give a file name (.rrd)")
+        raise ValueError(f"{path} is a folder; give a file name")
     if os.path.lexists(path) and not force:
-        raise ValueError(f"{path} exists; choose another --save, or pass --force to overwrite it")
+        raise ValueError(f"{path} exists; choose another {flag}, or pass --force to overwrite it")
     path.parent.mkdir(parents=True, exist_ok=True)  # under a file: its OSError says so
     if not os.access(path.parent, os.W_OK):
         raise PermissionError(f"cannot write in {path.parent}")
@@ -68,7 +69,8 @@ class Replay:
 
     run_dir: Path
     config: TrainConfig
-    q: np.ndarray
+    q: np.ndarray | None
+    """The run's table, drawn under its episodes (None for an open-loop policy, which has none)."""
     episodes: list[Episode] = field(default_factory=list)
 
 
@@ -101,6 +103,31 @@ def npz_files(run_dir: Path, paths: list[Path]) -> list[Path]:
     if not files:
         raise ValueError(f"no saved trajectories (.npz) in {', '.join(map(str, named))}")
     return files
+
+
+def plan_policy_replay(path: Path) -> Replay:
+    """An open-loop policy file's action sequence, from its start, as a one-episode replay."""
+    from selfrescue_mj.policies import OpenLoopPolicy
+
+    policy = OpenLoopPolicy.load(path)
+    config = TrainConfig(env_id=policy.env_id, env_kwargs=dict(policy.env_kwargs), max_steps=len(policy.actions))
+    env = policy.make_env()
+    try:
+        base = env.unwrapped
+        base.reset(options={"x": policy.start[0], "v": policy.start[1]})
+        recorder = TrajectoryRecorder()
+        recorder.begin(base)
+        ret, info = 0.0, {}
+        for action in policy.actions:
+            reward, terminated, info = base.advance(action)
+            recorder.record(base, action, reward, info)
+            ret += reward
+            if terminated:
+                break
+    finally:
+        env.close()
+    episode = Episode(recorder.arrays(), 0, None, None, path.name, bool(info.get("rescued")), ret, info.get("failure"))
+    return Replay(path.parent, config, None, [episode])
 
 
 def plan_replay(run_dir: str | os.PathLike, *, starts: int = 0, seed: int = 0, npz: list[Path] | None = None) -> Replay:
@@ -142,21 +169,28 @@ def plan_replay(run_dir: str | os.PathLike, *, starts: int = 0, seed: int = 0, n
         env.close()
 
 
-def record_replay(replay: Replay, path: str | os.PathLike, *extra_sinks, force: bool = False) -> Path:
+def record_replay(replay: Replay, path: str | os.PathLike, *extra_sinks, force: bool = False, video: bool = False) -> Path:
     """Write the replay to ``path`` (.rrd) and to ``extra_sinks``; returns the path.
 
     The file is written under a temporary name and moved to ``path`` once complete (its footer
     written), so a killed replay leaves no half file; an existing ``path`` is replaced only with
-    ``force``."""
+    ``force``. ``video`` also logs each state's frame from the side camera, rendered offscreen
+    (``animation.log_camera_frames``: the rover's env only, and it needs Pillow and OpenGL)."""
     config = replay.config
     env = config.make_env()
     try:
         scene = Scene.for_env(env, config.grid())
     finally:
         env.close()
+    if video and not scene.is_mujoco:
+        raise ValueError(f"--video films the MuJoCo rover's model; {config.env_id} has none (its replay draws the car in the 3D view)")
     path = check_output(Path(path), force)
+    if video:
+        from selfrescue_mj.animation import VIDEO_SIZE, SideCamera, log_camera_frames
+
+        camera = SideCamera(scene.model, scene.scale, *VIDEO_SIZE)  # before the recording: no OpenGL, no file made
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    rec = new_recording(tmp, *extra_sinks, scale=scene.scale)
+    rec = new_recording(tmp, *extra_sinks, scale=scene.scale, video=video)
     scene.log_static(rec)
     outcomes = Outcomes()
     logged = []
@@ -168,6 +202,15 @@ def record_replay(replay: Replay, path: str | os.PathLike, *extra_sinks, force: 
         outcomes.add(ep.episode, step0 + steps, (step0 + steps) * scene.dt, steps, ep.escaped, ep.ret, ep.epsilon, ep.failure)
         next_step = max(next_step, step0 + steps + 1)
     scene.log_episodes(rec, logged)
+    if video:
+        try:
+            with camera:
+                log_camera_frames(rec, camera, scene, logged)
+        except BaseException:  # rendering takes seconds an episode: a Ctrl-C in it leaves no temporary file
+            rec.disconnect()
+            if os.path.lexists(tmp):
+                os.unlink(tmp)
+            raise
     outcomes.send(rec)
     rec.flush()
     rec.disconnect()

@@ -49,3 +49,24 @@ def test_the_heuristic_reward_ranks_rocking_above_the_minimum_time_escape():
     rock_steps, rock_total, rock_discounted = rollout(lambda i, v: 1 if v >= 0 else -1, reward="heuristic")
     assert (steps, rock_steps) == (103, 119)
     assert rock_total > total and rock_discounted > discounted
+
+
+def test_the_switching_search_from_rocking_finds_the_breadth_first_minimum_on_the_papers_model():
+    from selfrescue_mj.optimal import PUSH_RIGHT, fastest_bang_bang, rocking
+
+    env = gym.make("selfrescue_mj/PaperMountainCar-v0")
+    seed, steps = rocking(env, (X_BOTTOM, 0.0), 1000)
+    assert steps == 119 and seed.first == PUSH_RIGHT and len(seed.switches) == 2
+    control, best = fastest_bang_bang(env, (X_BOTTOM, 0.0))
+    assert best == len(minimum_time_escape(X_BOTTOM, cells=2000)) == 103
+    assert steps_to_escape([a - 1 for a in control.actions(best)], X_BOTTOM) == 103
+
+
+@pytest.mark.slow
+def test_the_rovers_fastest_escape_found_pushes_left_first_and_beats_rocking():
+    from selfrescue_mj.optimal import PUSH_LEFT, escape_decisions, fastest_bang_bang
+
+    env = gym.make("selfrescue_mj/PitEscape-v0")
+    control, steps = fastest_bang_bang(env, (X_BOTTOM, 0.0), grid_step=8)
+    assert control.first == PUSH_LEFT and steps <= 110  # 105 with the finer default grid
+    assert escape_decisions(env, control.actions(steps), (X_BOTTOM, 0.0)) == steps  # replayed: the same escape

@@ -22,6 +22,9 @@ COMMANDS = {
     "compare": "selfrescue_mj.cli.compare",
     "sweep": "selfrescue_mj.cli.sweep",
     "bench": "selfrescue_mj.cli.bench",
+    "min-time": "selfrescue_mj.cli.min_time",
+    "reproduce": "selfrescue_mj.cli.reproduce",
+    "animate": "selfrescue_mj.cli.animate",
     "fidelity": "selfrescue_mj.cli.fidelity",
     "soak": "selfrescue_mj.cli.soak",
     "view": "selfrescue_mj.cli.view",
@@ -38,7 +41,8 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
 
     def _get_help_string(self, action: argparse.Action) -> str:
         text = action.help or ""
-        if "(default" in text or action.default in (None, False, argparse.SUPPRESS):
+        default = action.default
+        if "(default" in text or default is None or default is False or default is argparse.SUPPRESS:  # identity: 0 == False
             return text
         return f"{text} (default: %(default)s)"
 

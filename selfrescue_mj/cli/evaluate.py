@@ -22,7 +22,7 @@ STARTS = 100
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("run_dir", type=Path, help="a folder written by train")
+    p.add_argument("run_dir", type=Path, help="a folder written by train, or an open-loop policy file (.json, from min-time)")
     p.add_argument("--starts", type=int, default=STARTS, help=f"starts drawn uniformly in [{START_RANGE[0]}, {START_RANGE[1]}) at rest")
     p.add_argument("--seed", type=int, default=0, help="seeds the starts and tie-breaking")
     p.add_argument("--json", type=Path, default=None, metavar="PATH", help="write the whole report here as JSON (- prints it instead of the summary)")
@@ -47,12 +47,24 @@ def summary(report: dict) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from selfrescue_mj.evaluation import evaluate_run
+    from selfrescue_mj.evaluation import evaluate_open_loop, evaluate_run
     from selfrescue_mj.files import check_writable, write_text_atomic
+    from selfrescue_mj.policies import is_policy_file
 
     to_stdout = args.json is not None and str(args.json) == "-"
     if args.json is not None and not to_stdout:
         check_writable(args.json)
+    if is_policy_file(args.run_dir):
+        report = evaluate_open_loop(args.run_dir)
+        text = json.dumps(report, indent=2) + "\n"
+        if to_stdout:
+            print(text, end="")
+            return 0
+        if args.json is not None:
+            write_text_atomic(args.json, text)
+        outcome = f"escapes in {report['steps']} decisions ({report['seconds']:.2f} s)" if report["escaped"] else "does not escape"
+        print(f"{args.run_dir}: {report['env_id']}, from (x, v) = {tuple(report['start'])}: {outcome}; {report['note']}")
+        return 0
     report = evaluate_run(args.run_dir, starts=args.starts, seed=args.seed)
     text = json.dumps(report, indent=2) + "\n"
     if to_stdout:

@@ -14,7 +14,7 @@ SUMMARY = "replay a run to Rerun (.rrd, the web viewer on 127.0.0.1, or the nati
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from selfrescue_mj.rerun_log.names import EPISODES_DIR
 
-    p.add_argument("run_dir", type=Path, help="a folder written by train")
+    p.add_argument("run_dir", type=Path, help="a folder written by train, or an open-loop policy file (.json, from min-time)")
     p.add_argument("--starts", type=int, default=0,
                    help=f"replay from N starts drawn in [{START_RANGE[0]}, {START_RANGE[1]}] at rest (0: one, from the bottom)")
     p.add_argument("--seed", type=int, default=0, help="seeds the starts and tie-breaking")
@@ -26,6 +26,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--web-port", type=int, default=9090, help="web viewer port with --serve; 0 picks a free one")
     p.add_argument("--grpc-port", type=int, default=9876, help="data port with --serve; 0 picks a free one")
     p.add_argument("--spawn", action="store_true", help="open the native viewer (needs a display)")
+    p.add_argument("--video", action="store_true",
+                   help="also log the side camera's rendered frames (JPEG, one a step) on the same timelines as the 3D view; "
+                        "the rover only, needs Pillow and OpenGL (MUJOCO_GL=egl, set where there is no display)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -36,6 +39,10 @@ def run(args: argparse.Namespace) -> int:
     for name in ("web_port", "grpc_port"):
         if not 0 <= getattr(args, name) <= 65535:
             raise ValueError(f"--{name.replace('_', '-')} must be a port number in [0, 65535] (0: a free one), got {getattr(args, name)}")
+    if args.video:  # before MuJoCo is imported: its OpenGL platform is chosen then
+        from selfrescue_mj.cli.animate import load_animation
+
+        load_animation()
     # Rerun is imported here, after the arguments are known good.
     from selfrescue_mj.replay import REPLAY_FILE, check_output, fresh_path, plan_replay, record_replay, summary
     from selfrescue_mj.rerun_log.server import NO_DISPLAY, ViewerServer, has_display, spawn_native_viewer, wait_until_interrupted
@@ -43,13 +50,24 @@ def run(args: argparse.Namespace) -> int:
     if args.spawn and not has_display():
         raise SetupError(NO_DISPLAY)
     from selfrescue_mj import runs
+    from selfrescue_mj.policies import is_policy_file
+    from selfrescue_mj.replay import plan_policy_replay
 
-    runs.load_config(args.run_dir)  # a folder that holds no run is named before anything else
-    save = check_output(args.save if args.save is not None else fresh_path(args.run_dir, REPLAY_FILE), force=args.force)
-    replay = plan_replay(args.run_dir, starts=args.starts, seed=args.seed, npz=args.from_npz)
+    if is_policy_file(args.run_dir):
+        if args.starts or args.from_npz is not None:
+            raise ValueError("an open-loop policy replays from its own start: drop --starts and --from-npz")
+        default = fresh_path(args.run_dir.parent, f"{args.run_dir.stem}.rrd")
+    else:
+        runs.load_config(args.run_dir)  # a folder that holds no run is named before anything else
+        default = fresh_path(args.run_dir, REPLAY_FILE)
+    save = check_output(args.save if args.save is not None else default, force=args.force)
+    if is_policy_file(args.run_dir):
+        replay = plan_policy_replay(args.run_dir)
+    else:
+        replay = plan_replay(args.run_dir, starts=args.starts, seed=args.seed, npz=args.from_npz)
     server = ViewerServer(args.web_port, args.grpc_port) if args.serve else None
     try:
-        record_replay(replay, save, *([server.sink()] if server else []), force=args.force)
+        record_replay(replay, save, *([server.sink()] if server else []), force=args.force, video=args.video)
         for line in summary(replay):
             print(line)
         print(f"wrote {save}")

@@ -50,6 +50,8 @@ EPISODE_RETURN = "episodes/return"
 EPISODE_EPSILON = "episodes/epsilon"
 OUTCOMES = "log/outcomes"
 """One text line per episode."""
+CAMERA = "camera/side"
+"""The side camera's rendered frames (``replay --video``), one per state."""
 
 EPISODES_DIR = "episodes"
 """Folder, in the run folder, of the logged episodes as .npz: the data each .rrd is made from."""

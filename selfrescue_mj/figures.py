@@ -1,0 +1,170 @@
+"""The figures of docs/RESULTS.md, drawn with matplotlib (Agg, no display) in one style, axes in the paper's units, each saved as PNG and SVG."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only, never a window: this runs headless
+import matplotlib.pyplot as plt
+import numpy as np
+
+from selfrescue_mj.terrain import V_MAX, X_BOTTOM, X_GOAL, X_MIN
+
+STYLE = {
+    "figure.dpi": 110,
+    "savefig.dpi": 110,
+    "font.size": 9,
+    "axes.titlesize": 9,
+    "axes.labelsize": 9,
+    "legend.fontsize": 8,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+}
+"""One look for every figure: small type, light grid, no top or right frame."""
+REWARD_COLORS = {"standard": "#1f77b4", "heuristic": "#d62728", "energy": "#9467bd", "energy_progress": "#2ca02c"}
+REFERENCE_STYLES = {"minimum time": dict(color="black", linestyle="--", linewidth=1.0),
+                    "rocking u = sign(v)": dict(color="0.45", linestyle=":", linewidth=1.2)}
+"""The two references every trajectory figure draws: the fastest escape found, and pushing along the motion."""
+FORMATS = ("png", "svg")
+
+
+def save(fig, folder: str | os.PathLike, name: str) -> list[Path]:
+    """``fig`` as folder/name.png and .svg (closed afterwards); the paths written."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for fmt in FORMATS:
+        path = folder / f"{name}.{fmt}"
+        fig.savefig(path, bbox_inches="tight", metadata={"Date": None} if fmt == "svg" else None)
+        paths.append(path)
+    plt.close(fig)
+    return paths
+
+
+def _style():
+    return plt.rc_context(STYLE)
+
+
+def trajectories(curves: dict[str, dict[str, np.ndarray]], title: str, time_unit: str) -> plt.Figure:
+    """Fig. 3 (a, b): x(t), v(t) and the (x, v) phase path of each named trajectory.
+
+    ``curves`` maps a label to {"t", "x", "v"} arrays (paper units; t in ``time_unit``); labels in
+    REFERENCE_STYLES are drawn as references, the others in their reward's colour.
+    """
+    with _style():
+        fig, axes = plt.subplots(1, 3, figsize=(11, 3.2))
+        for label, c in curves.items():
+            style = REFERENCE_STYLES.get(label, dict(color=REWARD_COLORS.get(label.split()[0]), linewidth=1.5))
+            axes[0].plot(c["t"], c["x"], label=label, **style)
+            axes[1].plot(c["t"], c["v"], **style)
+            axes[2].plot(c["x"], c["v"], **style)
+        axes[0].axhline(X_GOAL, color="green", linewidth=0.8)
+        axes[0].text(0, X_GOAL, " goal", va="bottom", fontsize=7, color="green")
+        axes[0].axhline(X_BOTTOM, color="0.6", linewidth=0.6)
+        axes[0].set(xlabel=f"time ({time_unit})", ylabel="x (paper units)", ylim=(X_MIN, X_GOAL + 0.05))
+        axes[1].set(xlabel=f"time ({time_unit})", ylabel="v (paper units per step)", ylim=(-V_MAX, V_MAX))
+        axes[2].set(xlabel="x", ylabel="v", xlim=(X_MIN, X_GOAL + 0.05), ylim=(-V_MAX, V_MAX), title="phase path")
+        axes[2].axvline(X_GOAL, color="green", linewidth=0.8)
+        axes[0].legend(loc="lower right")
+        fig.suptitle(title)
+        fig.tight_layout()
+    return fig
+
+
+def learning_curves(curves: dict[str, np.ndarray], title: str, cap: int) -> plt.Figure:
+    """Steps per trial against the trial, per reward: the median over seeds and the band from the
+    25th to the 75th percentile. ``curves`` maps a reward to an array (seeds, trials)."""
+    with _style():
+        fig, ax = plt.subplots(figsize=(6, 3.2))
+        for reward, steps in curves.items():
+            trials = np.arange(1, steps.shape[1] + 1)
+            low, median, high = np.percentile(steps, [25, 50, 75], axis=0)
+            color = REWARD_COLORS.get(reward)
+            ax.plot(trials, median, color=color, label=f"{reward} (median of {steps.shape[0]} seeds)")
+            ax.fill_between(trials, low, high, color=color, alpha=0.2, linewidth=0)
+        ax.axhline(cap, color="0.6", linewidth=0.6)
+        ax.set(xlabel="trial", ylabel="decisions in the trial", yscale="log", title=title)
+        ax.legend()
+        fig.tight_layout()
+    return fig
+
+
+def _n_positions(ns: Sequence[int]) -> dict[int, float]:
+    return {n: float(i) for i, n in enumerate(sorted(ns))}
+
+
+def fig4(panels: dict[tuple[str, str], list[dict[str, Any]]], budget: int, title: str) -> plt.Figure:
+    """Fig. 4: trials to the first escape against the grid resolution n, one panel per (reward,
+    swept parameter), one colour per value of it: every seed a dot (a run that never escaped an
+    open triangle at budget + 1, censored), the median a line with its 95% bootstrap interval.
+
+    ``panels`` maps (reward, parameter) to cells {"n", "value", "trials", "median", "ci95"}.
+    """
+    rewards = sorted({r for r, _ in panels}, key=lambda r: list(REWARD_COLORS).index(r) if r in REWARD_COLORS else 9)
+    parameters = sorted({p for _, p in panels})
+    with _style():
+        fig, axes = plt.subplots(len(rewards), len(parameters), figsize=(5.2 * len(parameters), 3.3 * len(rewards)), squeeze=False)
+        cmap = plt.get_cmap("viridis")
+        rng = np.random.default_rng(0)  # jitter only: where the dots of one cell sit side by side
+        for i, reward in enumerate(rewards):
+            for j, parameter in enumerate(parameters):
+                ax = axes[i][j]
+                cells = panels.get((reward, parameter), [])
+                values = sorted({c["value"] for c in cells})
+                ns = sorted({c["n"] for c in cells})
+                pos = _n_positions(ns)
+                for k, value in enumerate(values):
+                    color = cmap(k / max(1, len(values) - 1) * 0.85)
+                    offset = (k - (len(values) - 1) / 2) * 0.17
+                    mine = sorted((c for c in cells if c["value"] == value), key=lambda c: c["n"])
+                    for c in mine:
+                        trials = np.asarray(c["trials"], dtype=float)
+                        x = pos[c["n"]] + offset + rng.uniform(-0.05, 0.05, trials.size)
+                        censored = trials > budget
+                        ax.scatter(x[~censored], trials[~censored], s=6, color=color, alpha=0.6, linewidths=0)
+                        ax.scatter(x[censored], trials[censored], s=14, marker="^", facecolors="none", edgecolors=color, linewidths=0.7)
+                    xs = [pos[c["n"]] + offset for c in mine]
+                    med = [c["median"] for c in mine]
+                    err = np.array([[c["median"] - c["ci95"][0], c["ci95"][1] - c["median"]] for c in mine]).T
+                    ax.errorbar(xs, med, yerr=err, color=color, marker="o", markersize=3, linewidth=1.2, capsize=2,
+                                label=f"{parameter} {value:g}")
+                ax.axhline(budget + 1, color="0.5", linewidth=0.6, linestyle=":")
+                ax.set_xticks([pos[n] for n in ns], [str(n) for n in ns])
+                ax.set(xlabel="grid resolution n (n x n cells)", ylabel="trials to the first escape", yscale="log",
+                       title=f"{reward} reward, {parameter} swept")
+                ax.legend(loc="upper left", ncol=2)
+        fig.suptitle(f"{title} (triangles: never escaped within {budget} trials)")
+        fig.tight_layout()
+    return fig
+
+
+def single_life(decisions: dict[str, np.ndarray], references: dict[str, float], title: str, unit: str, cap: int) -> plt.Figure:
+    """How long a robot stuck for the first time needs to get out, learning in one unbroken attempt:
+    per reward, every seed's decisions (a run that never escaped at the cap, a triangle), with the
+    references (the learned policy's escape after training, the minimum time) as lines."""
+    with _style():
+        fig, ax = plt.subplots(figsize=(6, 3.4))
+        rng = np.random.default_rng(0)
+        for k, (reward, values) in enumerate(decisions.items()):
+            values = np.asarray(values, dtype=float)
+            x = k + rng.uniform(-0.12, 0.12, values.size)
+            censored = values >= cap
+            color = REWARD_COLORS.get(reward)
+            ax.scatter(x[~censored], values[~censored], s=14, color=color, alpha=0.7, linewidths=0)
+            ax.scatter(x[censored], values[censored], s=20, marker="^", facecolors="none", edgecolors=color)
+            ax.hlines(np.median(values), k - 0.3, k + 0.3, color=color, linewidth=2)
+        for label, value in references.items():
+            ax.axhline(value, linewidth=0.9, **{k: v for k, v in REFERENCE_STYLES.get(label, {"color": "0.3", "linestyle": "-."}).items()
+                                                if k != "linewidth"})
+            ax.text(len(decisions) - 0.5, value, f" {label}", va="bottom", fontsize=7)
+        ax.set_xticks(range(len(decisions)), list(decisions))
+        ax.set(ylabel=f"{unit} until the first escape", yscale="log", title=title, xlim=(-0.6, len(decisions) - 0.4 + 0.9))
+        fig.tight_layout()
+    return fig

@@ -1,0 +1,263 @@
+"""docs/RESULTS.md as text: the tables filled from the experiments' rows, each figure with its caption and command, and what agrees with the paper and what does not."""
+
+from __future__ import annotations
+
+import itertools
+import time
+from pathlib import Path
+
+import numpy as np
+
+from selfrescue_mj.files import write_text_atomic
+from selfrescue_mj.grid import PaperGrid
+from selfrescue_mj.stats import bootstrap_median_ci, permutation_p_value
+from selfrescue_mj.sweeps.tables import SUMMARY_SEED, censored_trials, group, summarise
+from selfrescue_mj.terrain import X_BOTTOM, X_GOAL, decision_period
+
+ENV_WORDS = {"paper": "the paper's model (PaperMountainCar-v0)", "rover": "the MuJoCo rover (PitEscape-v0)"}
+
+
+def _g(x: float) -> str:
+    return f"{x:.3g}" if abs(x) < 1000 else f"{x:,.0f}"
+
+
+def _median_ci(values) -> str:
+    values = np.asarray(values, dtype=float)
+    if values.size == 0:
+        return "-"
+    low, high = bootstrap_median_ci(values, np.random.default_rng(SUMMARY_SEED))
+    return f"{_g(float(np.median(values)))} [{_g(low)}, {_g(high)}]"
+
+
+def _p(a, b) -> str:
+    return f"{permutation_p_value(a, b, np.random.default_rng(SUMMARY_SEED)):.2g}"
+
+
+def _figure(drawn: dict, name: str, alt: str) -> str:
+    if name not in drawn:
+        return f"*({name} was not drawn in this run.)*"
+    return f"![{alt}](figures/{name}.png) ([SVG](figures/{name}.svg))"
+
+
+def _claim(claim) -> list[str]:
+    rows = claim.rows
+    rng = np.random.default_rng(SUMMARY_SEED)
+    lines = ["| reward | median trials to the first escape [95% CI] | greedy policies escaping from the bottom | median greedy steps from the bottom | median success from the starts |",
+             "|---|---|---|---|---|"]
+    by = group(rows, ("reward",))
+    for (reward,), runs in by.items():
+        s = summarise(runs, rng)
+        lines.append(f"| {reward} | {_median_ci(s['trials'])} | {s['greedy_escapes_from_bottom']} of {len(runs)} | "
+                     f"{_g(s['median_greedy_bottom_steps'])} | {s['median_success_rate']:.2f} |")
+    trials = {reward: censored_trials(runs) for (reward,), runs in by.items()}
+    steps = {reward: [r["bottom_steps"] for r in runs] for (reward,), runs in by.items()}
+    lines += ["", f"p = {_p(trials['heuristic'], trials['standard'])} that the heuristic reward needs fewer trials than the standard one; "
+              f"p = {_p(steps['energy_progress'], steps['heuristic'])} that energy_progress's greedy policies escape in fewer steps than the "
+              "heuristic's (permutation tests on the Mann-Whitney U)."]
+    return lines
+
+
+def _fig3_table(fig3, minimum) -> list[str]:
+    lines = ["| env | reward | median trials to the first escape [95% CI] | greedy policies escaping from the bottom | "
+             "median greedy decisions from the bottom [95% CI] | over the minimum time | rocking u = sign(v) |", "|---|---|---|---|---|---|---|"]
+    for env, section in fig3.items():
+        for (reward,), runs in group(section.rows, ("reward",)).items():
+            escaped = [r["bottom_steps"] for r in runs if r["bottom_escaped"]]
+            over = f"{np.median(escaped) / minimum[env]['steps'] - 1:+.0%}" if escaped else "-"
+            lines.append(f"| {env} | {reward} | {_median_ci(censored_trials(runs))} | {len(escaped)} of {len(runs)} | {_median_ci(escaped)} | "
+                         f"{over} | {minimum[env]['rocking']} |")
+    return lines
+
+
+def _fig4_tables(spec, rows) -> list[str]:
+    rng = np.random.default_rng(SUMMARY_SEED)
+    lines = []
+    for options in spec.grid:
+        swept = next(name for name in ("alpha", "epsilon") if len(options.get(name, ())) > 1)
+        fixed = {name: values[0] for name, values in options.items() if len(values) == 1}
+        for reward in options["reward"]:
+            title = ", ".join(f"{k} {v}" for k, v in fixed.items() if k != "env_id")
+            lines += ["", f"{reward} reward, {swept} swept ({title}): median trials [95% CI] (runs that never escaped)", "",
+                      "| n | " + " | ".join(f"{swept} {v:g}" for v in options[swept]) + " |", "|---" * (len(options[swept]) + 1) + "|"]
+            for n in options["bins"]:
+                cells = []
+                for value in options[swept]:
+                    cell = [r for r in rows if r["reward"] == reward and r["bins"] == n and r[swept] == value
+                            and all(r[k] == v for k, v in fixed.items())]
+                    if not cell:
+                        cells.append("-")
+                        continue
+                    s = summarise(cell, rng)
+                    never = f" ({s['never_escaped']})" if s["never_escaped"] else ""
+                    cells.append(f"{_g(s['median_trials_to_first_escape'])} [{_g(s['ci95'][0])}, {_g(s['ci95'][1])}]{never}")
+                lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _grid_analysis(minimum) -> list[str]:
+    """What each grid makes of the rocking escape on the paper's model: cell sizes against the
+    car's step, how long it stays in a cell, and whether "push along the motion" is a function of
+    the cell at all (a policy the table could hold)."""
+    from selfrescue_mj.dynamics import paper_step
+
+    x, v = X_BOTTOM, 0.0
+    path = [(x, v)]
+    while x < X_GOAL:
+        x, v = paper_step(x, v, 1 if v >= 0 else -1)
+        path.append((x, v))
+    dx = np.median(np.abs(np.diff([p[0] for p in path])))
+    lines = ["| n | cell dx, dv | rocking's cells | steps staying in a cell | cells where rocking pushes both ways | the cell-wise majority of rocking escapes |",
+             "|---|---|---|---|---|---|"]
+    for n in (5, 10, 20, 40, 80):
+        grid = PaperGrid(n)
+        cells = [grid.cell(a, b) for a, b in path]
+        votes: dict[int, list[int]] = {}
+        for (_, b), c in zip(path[:-1], cells[:-1], strict=True):
+            votes.setdefault(c, []).append(1 if b >= 0 else -1)
+        policy = {c: 1 if sum(vs) >= 0 else -1 for c, vs in votes.items()}
+        x, v, escaped = X_BOTTOM, 0.0, None
+        for t in range(1000):
+            x, v = paper_step(x, v, policy.get(grid.cell(x, v), 0))
+            if x >= X_GOAL:
+                escaped = t + 1
+                break
+        lines.append(f"| {n} | {1.7 / n:.3f}, {0.14 / n:.4f} | {len(set(cells))} | {np.mean([a == b for a, b in itertools.pairwise(cells)]):.0%} | "
+                     f"{sum(len(set(vs)) > 1 for vs in votes.values())} | {'yes, in ' + str(escaped) + ' steps' if escaped else 'no'} |")
+    return [f"The car moves a median {dx:.3f} in x per step while rocking out, and v changes by at most 0.0035 a step.", "", *lines]
+
+
+def write_results(docs: Path, *, claim, minimum, fig3, fig4, single, drawn, quick: bool, seconds: float, machine: str) -> Path:
+    """Write docs/RESULTS.md from the experiments' outcomes; its path."""
+    dt = decision_period()
+    flag = " --quick" if quick else ""
+    when = time.strftime("%Y-%m-%d")
+    paper, rover = minimum["paper"], minimum["rover"]
+    L: list[str] = [
+        "# Results",
+        "",
+        f"Everything on this page was made by `selfrescue-mj reproduce{flag}` (or `python scripts/reproduce.py{flag}`) on {when}, on "
+        f"{machine}, in {seconds / 60:.1f} minutes{' (this is the --quick version: few seeds and small grids, for the test)' if quick else ''}. "
+        "A second run resumes every experiment from its results file and only redraws. The full version takes about 70 minutes here "
+        "(55 of them the rover's Fig. 4), `--quick` under two minutes. The commands are the project's; the paper is described in "
+        "[PAPER.md](PAPER.md). Medians come with 95% percentile-bootstrap intervals over seeds; p-values are one-sided permutation "
+        "tests of the Mann-Whitney U; a run that never escaped within its budget counts as the budget + 1 (censored).",
+        "",
+        "## The paper's claim on its own model",
+        "",
+        f"Each reward trained for {claim.rows[0]['episodes']} trials per seed over {len({r['seed'] for r in claim.rows})} seeds, then its "
+        f"greedy policy run from the bottom at rest and from {claim.rows[0]['starts']} starts in [-0.6, -0.4]:",
+        "",
+        *_claim(claim),
+        "",
+        "**Agrees with the paper.** The heuristic reward escapes in its first trial, the standard reward needs tens of trials: the "
+        "heuristic's prior knowledge does keep the search pointed the right way.",
+        "",
+        "## The minimum time, on both envs",
+        "",
+        "| env | fastest escape from the bottom found | decisions (simulated s) | rocking u = sign(v) |",
+        "|---|---|---|---|",
+        f"| paper | {paper['how']} | {paper['steps']} | {paper['rocking']} |",
+        f"| rover | {rover['how']} | {rover['steps']} ({rover['steps'] * dt:.2f} s) | {rover['rocking']} ({rover['rocking'] * dt:.2f} s) |",
+        "",
+        "`selfrescue-mj min-time --env ENV` finds each, replays it through a fresh env and saves it as an open-loop policy that "
+        "`evaluate` and `replay` take. On the paper's model the switching-time search started from rocking finds the same 103 steps "
+        "as the breadth-first search. **Beyond the paper:** the rover's fastest escape pushes *left* first and needs a single reversal: "
+        "its motor pushes along the track, so on the steep walls it does more work per unit of x than equation (1)'s, which pushes "
+        "along x, and one swing back stores enough. Equation (1) cannot escape that way (its fastest is right, left, right). Rocking "
+        f"from rest pushes right first and takes {rover['rocking']} decisions, {rover['rocking'] / rover['steps'] - 1:.0%} more than the "
+        "minimum.",
+        "",
+        "## Fig. 3: the learned escapes, and how fast they are learned",
+        "",
+        _figure(drawn, "fig3_paper", "Fig. 3 on the paper's model: x(t), v(t) and the phase path of the greedy policies"),
+        "",
+        _figure(drawn, "fig3_rover", "Fig. 3 on the rover"),
+        "",
+        f"*The greedy policy of seed 0 after {fig3['paper'].rows[0]['episodes']} trials under each reward, run from the bottom at rest, "
+        "against the minimum-time escape (dashed) and rocking u = sign(v) (dotted): x(t), v(t) and the (x, v) phase path, paper units "
+        "(the rover's time in simulated seconds). Command: `selfrescue-mj reproduce`.*",
+        "",
+        _figure(drawn, "learning_paper", "Learning curves on the paper's model"),
+        "",
+        _figure(drawn, "learning_rover", "Learning curves on the rover"),
+        "",
+        "*Decisions per trial against the trial: median over seeds, band from the 25th to the 75th percentile; the line at the top is "
+        "the step cap. Command: `selfrescue-mj reproduce`.*",
+        "",
+        *_fig3_table(fig3, minimum),
+        "",
+        "**Agrees with the paper:** under the heuristic reward the car rocks out from the first trial on both envs, under the standard "
+        "reward late; the learning curves show the standard reward's long failures before its first escape. **Beyond it:** the "
+        "heuristic's learned policies are slower than the minimum time on both envs, most of all on the rover, where the fastest "
+        "escape starts the other way.",
+        "",
+        "## Fig. 4: trials to the first escape against the grid",
+        "",
+        _figure(drawn, "fig4_paper", "Fig. 4 on the paper's model"),
+        "",
+        _figure(drawn, "fig4_rover", "Fig. 4 on the rover"),
+        "",
+        "*Every seed a dot (a triangle when it never escaped within the budget), the median with its 95% interval a line; one panel per "
+        "reward and swept parameter, alpha at epsilon 0.1 and epsilon at alpha 0.5. Command: `selfrescue-mj sweep --spec fig4_paper` "
+        "(and `fig4_rover`).*",
+    ]
+    for env, (spec, section) in fig4.items():
+        L += ["", f"### {ENV_WORDS[env]}", "", f"{len(section.rows)} runs in {section.seconds / 60:.1f} minutes.", *_fig4_tables(spec, section.rows)]
+    L += [
+        "",
+        "**Which parameter the paper swept.** The copy states alpha = 0.5 and gamma = 0.95 as the algorithm's settings and lost "
+        "epsilon; a figure over four values of alpha would contradict a single stated alpha, while epsilon is just the value a figure "
+        "over it would leave out of the text. So epsilon is the better reading (an inference: the copy does not say). On the "
+        "heuristic reward neither matters: its first escape is trial 1 or 2 almost everywhere. On the standard reward both do, and not "
+        "as the paper's panels suggest: the number of trials is not monotone in n.",
+        "",
+        "**Why n matters as it does.** With Q initialised to 0 and the standard reward's -1 a step, every untried action looks best, "
+        "so the first escape comes from systematic optimistic exploration, not from luck: a uniformly random policy escapes in 1 of "
+        "2,000 trials. The more cells, the more there is to try (n = 80 at alpha 0.1 mostly never escapes within 100 trials). What "
+        "each grid makes of the rocking escape on the paper's model:",
+        "",
+        *_grid_analysis(minimum),
+        "",
+        "n = 5 cannot even hold rocking (a cell covers both signs of v), yet its first escape comes within about 10 trials: there is "
+        "little to explore. So \"the coarsest grid aliases the states the car must tell apart\" does not explain Fig. 4: the aliased "
+        "grid is the fast one. n = 10 holds rocking exactly, yet is slow and its per-seed values fall into clusters (see the figure): "
+        "the one case these measurements do not explain.",
+        "",
+        "## Single life: getting out the first time",
+        "",
+        _figure(drawn, "single_life_paper", "Single life on the paper's model"),
+        "",
+        _figure(drawn, "single_life_rover", "Single life on the rover"),
+        "",
+        "*A robot stuck for the first time learns from scratch in one unbroken attempt: no reset, no step cap below "
+        f"{single['paper'].rows[0]['max_steps']:,} decisions (paper) or {single['rover'].rows[0]['max_steps']:,} (rover). Every seed a dot, the "
+        "median a bar; the lines are the learned greedy policy's escape after Fig. 3's training and the minimum time. Command: "
+        "`selfrescue-mj reproduce`.*",
+        "",
+        "| env | reward | median decisions to the first escape [95% CI] | simulated time | never escaped |",
+        "|---|---|---|---|---|",
+    ]
+    for env, section in single.items():
+        for reward, values in section.extra["decisions"].items():
+            cap = section.rows[0]["max_steps"]
+            seconds = f"{np.median(values) * dt:.1f} s" if env == "rover" else "-"
+            L.append(f"| {env} | {reward} | {_median_ci(values)} | {seconds} | {sum(v >= cap for v in values)} of {len(values)} |")
+    L += [
+        "",
+        "**Beyond the paper:** in a single life the heuristic's robot is out after a few hundred decisions on both envs, the standard "
+        "reward's after tens of thousands (minutes of simulated rocking for the rover). The paper counts trials; for a robot that cannot "
+        "be reset this is the figure that matters, and the heuristic's advantage is larger in it.",
+        "",
+        "## Where this agrees with the paper, and where it does not",
+        "",
+        "- **Agrees:** the heuristic reward learns self-rescue in far fewer trials than the standard reward, on the paper's model and "
+        "on the rover, for every grid, alpha and epsilon tried.",
+        "- **Does not:** trials to the first escape under the standard reward are not a smooth function of n; the coarsest grid is fast "
+        "and n = 10 slow. The paper's panels cannot be checked against numbers (the copy keeps none).",
+        "- **Beyond it:** the heuristic's policies settle slower than the minimum time (the README explains why equation (4) prefers "
+        "rocking), and the rover's minimum time needs a strategy, left first, that the paper's model does not allow.",
+        "",
+    ]
+    path = Path(docs) / "RESULTS.md"
+    write_text_atomic(path, "\n".join(L))
+    return path

@@ -1,0 +1,39 @@
+"""reproduce --quick makes every figure of docs/RESULTS.md, as PNG and SVG, and every table with its rows; a second run only redraws."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+from conftest import run_script
+
+pytestmark = [pytest.mark.slow, pytest.mark.subprocess]
+
+FIGURES = ("fig3_paper", "fig3_rover", "learning_paper", "learning_rover", "fig4_paper", "fig4_rover", "single_life_paper", "single_life_rover")
+
+
+def test_reproduce_quick_writes_every_figure_and_table_and_resumes(tmp_path):
+    docs, out = tmp_path / "docs", tmp_path / "out"
+    run_script("reproduce.py", "--quick", "--docs", docs, "--out", out, "--quiet", timeout=600)
+    for name in FIGURES:
+        png, svg = docs / "figures" / f"{name}.png", docs / "figures" / f"{name}.svg"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000, name
+        assert svg.read_text().lstrip().startswith("<?xml") and "<svg" in svg.read_text()[:2000], name
+    text = (docs / "RESULTS.md").read_text()
+    for name in FIGURES:
+        assert f"figures/{name}.png" in text
+    # Every table has its rows: the claim's four rewards, Fig. 3's two rewards on two envs, the
+    # single life's, Fig. 4's per grid, the minimum times'.
+    assert len(re.findall(r"^\| (heuristic|standard|energy|energy_progress) \|", text, re.M)) == 4
+    assert len(re.findall(r"^\| (paper|rover) \| (standard|heuristic) \| [0-9]", text, re.M)) == 8
+    assert len(re.findall(r"^\| (5|10) \| ", text, re.M)) >= 16
+    assert re.search(r"^\| rover \| bang-bang: push (left|right) first", text, re.M)
+    first = docs / "figures" / "fig4_paper.png"
+    mtime = first.stat().st_mtime
+    results = {p: p.read_bytes() for p in out.rglob("results.csv")}
+    searches = {p: p.read_bytes() for p in out.glob("min_time_*.json")}
+    assert len(results) == 7 and len(searches) == 2
+    proc = run_script("reproduce.py", "--quick", "--docs", docs, "--out", out, "--quiet", timeout=600)
+    assert first.stat().st_mtime > mtime and "wrote" in proc.stdout  # redrawn ...
+    assert {p: p.read_bytes() for p in out.rglob("results.csv")} == results  # ... from the same runs, none trained again
+    assert {p: p.read_bytes() for p in out.glob("min_time_*.json")} == searches
