@@ -80,6 +80,12 @@ class QLearner:
             raise ValueError(f"a table of shape {table.shape} does not fit {len(self._rows)} states x {self._n_actions} actions")
         self._rows = table.tolist()
 
+    def table(self, grid) -> np.ndarray:
+        """Q over the cells of ``grid``: the table itself (its states are the grid's cells). The
+        same call on a Sarsa(lambda) learner evaluates its features at the cells' centres, so logs
+        and replays draw either the same way."""
+        return self.q
+
     def values(self, state: int) -> list[float]:
         """Q(state, a) for every action (the row itself: read, do not change)."""
         return self._rows[state]
@@ -100,6 +106,11 @@ class QLearner:
         if epsilon > 0.0 and self.rng.random() < epsilon:
             return int(self.rng.integers(self._n_actions))
         return self.greedy(state)
+
+    def learn(self, state: int, action: int, reward: float, next_state: int, terminated: bool) -> None:
+        """The training loop's call (``rollout.Policy``): the update, and no next action chosen (the
+        loop asks ``act`` for it, as equation (2) is off-policy)."""
+        self.update(state, action, reward, next_state, terminated)
 
     def update(self, state: int, action: int, reward: float, next_state: int, terminated: bool) -> None:
         """Equation (2): Q(s,a) <- (1 - alpha) Q(s,a) + alpha (r + gamma max_a' Q(s',a')).

@@ -16,6 +16,22 @@ from selfrescue_mj.envs import ENV_IDS
 from selfrescue_mj.grid import PAPER_HIGH, PAPER_LOW, PaperGrid
 from selfrescue_mj.rewards import get_reward
 
+LEARNERS = ("q_learning", "sarsa_lambda")
+"""The learners a run can use: the paper's tabular Q-learning, and Sutton & Barto's Sarsa(lambda)
+with tile coding (selfrescue_mj.sarsa)."""
+ADDED_FIELDS = {"learner": "q_learning", "lam": 0.9}
+"""Fields added after the first runs, with their defaults: a config writes them only when it sets
+them otherwise, so the config.json of an earlier run, and the key of an earlier sweep's task,
+stay what they were."""
+PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {"learner": "q_learning", "reward": "heuristic", "bins": (20, 20), "alpha": 0.5, "gamma": 0.95, "epsilon": 0.1, "q_init": 0.0,
+              "max_steps": 1000},
+    "sarsa_lambda": {"learner": "sarsa_lambda", "reward": "standard", "alpha": 1.5, "lam": 0.9, "gamma": 1.0, "epsilon": 0.0, "q_init": 0.0},
+}
+"""Named sets of training options (``train --preset NAME``; flags given with it win):
+``paper``, the paper's settings as this project reads them (docs/PAPER.md); ``sarsa_lambda``,
+Sutton & Barto's mountain-car learner (2nd edition, sections 10.1 and 12.7: replacing traces,
+lambda 0.9, alpha 1.5 over 8 tilings, no exploration, Q 0, undiscounted, the -1 reward)."""
 MAX_EPISODES = 10_000_000
 """The most trials a run may ask for: far beyond any experiment here, short of a typo's 1e12."""
 MAX_STEPS_PER_EPISODE = 1_000_000
@@ -79,9 +95,15 @@ class TrainConfig:
     """Trials between checkpoints of the table and the metrics."""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     """The env's physical options (for the rover: scale)."""
+    learner: str = "q_learning"
+    """The learner: the paper's tabular Q-learning on the grid, or Sutton & Barto's sarsa_lambda with tile coding (8 tilings of 8 x 8; alpha is then the step size times the tilings, the book's best 1.5)."""
+    lam: float = 0.9
+    """Sarsa(lambda)'s trace decay lambda, in [0, 1] (sarsa_lambda only)."""
 
     def __post_init__(self):
-        for name in ("alpha", "gamma", "epsilon", "q_init"):  # types first: a string compares with nothing
+        if self.learner not in LEARNERS:
+            raise ConfigError(f"unknown learner {self.learner!r}; choose one of: {', '.join(LEARNERS)}")
+        for name in ("alpha", "gamma", "epsilon", "q_init", "lam"):  # types first: a string compares with nothing
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ConfigError(f"{name} must be a finite number, got {value!r}")
@@ -102,8 +124,12 @@ class TrainConfig:
         _whole("max_steps", self.max_steps, 1, MAX_STEPS_PER_EPISODE)
         _whole("checkpoint_every", self.checkpoint_every, 1, MAX_EPISODES)
 
-    def learning(self) -> QLearningConfig:
-        """The learner's hyperparameters."""
+    def learning(self):
+        """The learner's hyperparameters: a QLearningConfig, or a SarsaLambdaConfig."""
+        if self.learner == "sarsa_lambda":
+            from selfrescue_mj.sarsa import SarsaLambdaConfig
+
+            return SarsaLambdaConfig(alpha=self.alpha, lam=self.lam, gamma=self.gamma, epsilon=self.epsilon, q_init=self.q_init)
         return QLearningConfig(alpha=self.alpha, gamma=self.gamma, epsilon=self.epsilon, q_init=self.q_init)
 
     def grid(self) -> PaperGrid:
@@ -117,6 +143,7 @@ class TrainConfig:
     def table_metadata(self) -> dict[str, Any]:
         """What a saved table must match to be used on an env: JSON-normalised for comparison."""
         meta = {
+            **({"learner": self.learner} if self.learner != ADDED_FIELDS["learner"] else {}),
             "env_id": self.env_id,
             "env_kwargs": self.env_kwargs,
             "reward": self.reward,
@@ -129,7 +156,11 @@ class TrainConfig:
         return json.loads(json.dumps(meta))
 
     def to_json(self) -> dict[str, Any]:
-        return json.loads(json.dumps(asdict(self)))
+        data = json.loads(json.dumps(asdict(self)))
+        for name, default in ADDED_FIELDS.items():
+            if data[name] == default:
+                del data[name]
+        return data
 
     @classmethod
     def from_json(cls, data: Any) -> TrainConfig:

@@ -425,6 +425,8 @@ def train_runs(configs: Sequence[TrainConfig], *, stop_at_first_escape: bool = F
     for config in configs:
         if config.env_id != PAPER_ENV_ID:
             raise ValueError(f"fast.train_runs runs only {PAPER_ENV_ID}, not {config.env_id}")
+        if config.learner != "q_learning":
+            raise ValueError(f"fast.train_runs runs only tabular Q-learning, not {config.learner}")
     if compiled is None:
         compiled = available()
     elif compiled and not available():

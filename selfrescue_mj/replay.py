@@ -143,7 +143,7 @@ def plan_replay(run_dir: str | os.PathLike, *, starts: int = 0, seed: int = 0, n
     env, grid = config.make_env(), config.grid()
     try:
         scene = Scene.for_env(env, grid)
-        replay = Replay(run_dir, config, learner.q.copy())
+        replay = Replay(run_dir, config, learner.table(grid))
         if npz is not None:
             for path in npz_files(run_dir, list(npz)):
                 arrays, meta = load_trajectory(path)

@@ -33,13 +33,20 @@ def describe_outcome(steps: int, escaped: bool, failure: str | None = None) -> s
 
 
 class Policy(Protocol):
-    """What the loop asks of a policy; ``QLearner`` is one. ``act`` and ``update`` only when learning."""
+    """What the loop asks of a policy; ``QLearner`` and ``sarsa.SarsaLambda`` are ones.
 
-    def greedy(self, state: int) -> int: ...
+    ``act``, ``learn`` and ``begin_episode`` only when learning. ``learn`` does the learner's
+    update for one transition and returns the action it has chosen for the next state (Sarsa
+    chooses it to update with) or None (Q-learning: the loop then asks ``act``). A policy with
+    ``observe(x, v)`` acts on its own view of the state (tile coding's active tiles); without it,
+    on the grid's cell.
+    """
 
-    def act(self, state: int) -> int: ...
+    def greedy(self, state) -> int: ...
 
-    def update(self, state: int, action: int, reward: float, next_state: int, terminated: bool) -> None: ...
+    def act(self, state) -> int: ...
+
+    def learn(self, state, action: int, reward: float, next_state, terminated: bool) -> int | None: ...
 
 
 class RockingPolicy:
@@ -64,30 +71,37 @@ def run_episode(
     options: dict[str, Any] | None = None,
     recorder: TrajectoryRecorder | None = None,
 ) -> EpisodeResult:
-    """One trial from ``env.reset(seed, options)``: epsilon-greedy with an update per step when
-    ``learn``, else greedy without updates; ended by the env (termination) or after ``max_steps``.
+    """One trial from ``env.reset(seed, options)``: the learner's own exploration and an update per
+    step when ``learn``, else greedy without updates; ended by the env (termination) or after
+    ``max_steps``.
 
     The state is the grid cell of the env's ``paper_state()``, as ``GridObservation(PaperState(env))``
-    would observe it. The loop drives the unwrapped env's ``advance`` (``step`` without building
+    would observe it (or the policy's own ``observe`` of it). The loop drives the unwrapped env's ``advance`` (``step`` without building
     the observation, which the grid does not use) and counts the steps itself, as TimeLimit would:
     on the paper's car the wrapper chain costs more than the step. The update bootstraps on
     truncation and not on termination.
     """
     base = env.unwrapped
     base.reset(seed=seed, options=options)
-    paper_state, advance, cell = base.paper_state, base.advance, grid.cell
+    paper_state, advance = base.paper_state, base.advance
+    observe = getattr(policy, "observe", None) or grid.cell
+    if learn and hasattr(policy, "begin_episode"):
+        policy.begin_episode()
     if recorder is not None:
         recorder.begin(base)
-    state = cell(*paper_state())
+    state = observe(*paper_state())
     ret = 0.0
     info: dict[str, Any] = {}
     steps = 0
+    chosen = None
     while steps < max_steps:
-        action = policy.act(state) if learn else policy.greedy(state)
+        if chosen is not None:
+            action = chosen
+        else:
+            action = policy.act(state) if learn else policy.greedy(state)
         reward, terminated, info = advance(action)
-        next_state = cell(*paper_state())
-        if learn:
-            policy.update(state, action, reward, next_state, terminated)
+        next_state = observe(*paper_state())
+        chosen = policy.learn(state, action, reward, next_state, terminated) if learn else None
         if recorder is not None:
             recorder.record(base, action, reward, info)
         steps += 1

@@ -163,13 +163,20 @@ def load_table(run_dir: str | os.PathLike, config: TrainConfig, *, fall_back: bo
 
 def _fitting_table(path: Path, config: TrainConfig) -> tuple[QLearner, dict[str, Any]]:
     try:
-        learner, meta = QLearner.load(path)
+        if config.learner == "sarsa_lambda":
+            from selfrescue_mj.sarsa import SarsaLambda
+
+            learner, meta = SarsaLambda.load(path)
+        else:
+            learner, meta = QLearner.load(path)
     except ValueError as err:
         raise RunError(str(err)) from None
     problems = metadata_mismatch(meta, config.table_metadata())
     cells = config.bins[0] * config.bins[1]
-    if learner.q.shape != (cells, 3):
+    if config.learner == "q_learning" and learner.q.shape != (cells, 3):
         problems.append(f"the table has shape {learner.q.shape}, the grid needs {(cells, 3)}")
+    if config.learner == "sarsa_lambda" and learner.config != config.learning():
+        problems.append(f"its hyperparameters {learner.config} are not the config's {config.learning()}")
     if problems:
         raise RunError(f"{path} does not fit this env: " + "; ".join(problems))
     return learner, meta

@@ -169,9 +169,15 @@ def _progress_bar(total: int, initial: int, enabled: bool):
     return tqdm(total=total, initial=initial, unit="ep", file=sys.stderr, disable=not enabled, dynamic_ncols=True)
 
 
-def new_learner(config: TrainConfig) -> QLearner:
-    """A fresh learner for ``config``: its grid's cells, the three actions, its seed."""
-    return QLearner(config.grid().n, len(THROTTLE), config.learning(), np.random.default_rng(config.seed))
+def new_learner(config: TrainConfig):
+    """A fresh learner for ``config``: Q-learning over its grid's cells, or Sarsa(lambda) over its
+    tiles; the three actions; the generator of its seed."""
+    rng = np.random.default_rng(config.seed)
+    if config.learner == "sarsa_lambda":
+        from selfrescue_mj.sarsa import SarsaLambda
+
+        return SarsaLambda(config.learning(), rng, len(THROTTLE))
+    return QLearner(config.grid().n, len(THROTTLE), config.learning(), rng)
 
 
 def trial(env, grid, learner: QLearner, config: TrainConfig, episode: int, recorder: TrajectoryRecorder | None = None) -> EpisodeResult:

@@ -218,3 +218,20 @@ def test_resume_refuses_settings_that_differ_from_the_run_and_changes_nothing(sc
     assert {p.name: p.read_bytes() for p in out.iterdir() if p.name != ".lock"} == before
     proc = script("train.py", "--resume", out, "--reward", "heuristic", "--episodes", 14, "--quiet")  # the same settings are fine
     assert "done: 14 episodes" in proc.stdout
+
+
+def test_sarsa_lambda_trains_through_the_same_command_and_resumes_to_the_same_weights(script, tmp_path):
+    common = ("--env", PAPER, "--preset", "sarsa_lambda", "--seed", 4, "--quiet")
+    script("train.py", *common, "--episodes", 12, "--out", tmp_path / "part")
+    script("train.py", "--resume", tmp_path / "part", "--episodes", 25, "--quiet")
+    script("train.py", *common, "--episodes", 25, "--out", tmp_path / "whole")
+    part, whole = table_arrays(tmp_path / "part" / "q_table.npz"), table_arrays(tmp_path / "whole" / "q_table.npz")
+    assert part.keys() == whole.keys()
+    for key in part:
+        np.testing.assert_array_equal(part[key], whole[key])
+    assert metrics_without_wall(tmp_path / "part") == metrics_without_wall(tmp_path / "whole")
+    report = json.loads(script("evaluate.py", tmp_path / "whole", "--starts", 10, "--json", "-").stdout)
+    assert report["bottom_escaped"] and report["bottom_steps"] <= 150 and report["success_rate"] == 1.0
+    config = json.loads((tmp_path / "whole" / "config.json").read_text())["config"]
+    assert config["learner"] == "sarsa_lambda" and config["alpha"] == 1.5 and config["gamma"] == 1.0
+    script("replay.py", tmp_path / "whole", "--save", tmp_path / "whole.rrd")

@@ -11,13 +11,13 @@ import textwrap
 import typing
 from typing import Any
 
-from selfrescue_mj.config import TrainConfig, env_options
+from selfrescue_mj.config import LEARNERS, TrainConfig, env_options
 from selfrescue_mj.envs import ENV_IDS
 from selfrescue_mj.rewards import REWARDS
 
 FLAG_NAMES = {"env_id": "env"}
 """Fields whose flag is not their own name: ``--env`` reads better than ``--env-id``."""
-CHOICES = {"env_id": ENV_IDS, "reward": tuple(REWARDS)}
+CHOICES = {"env_id": ENV_IDS, "reward": tuple(REWARDS), "learner": LEARNERS}
 """Fields whose help lists the valid values (the config itself checks them)."""
 ENV_KWARGS = "env_kwargs"
 """The field whose entries are flags of their own: one per env option (``--scale``)."""
@@ -101,10 +101,22 @@ def given_options(args: argparse.Namespace) -> dict[str, Any]:
     return given
 
 
+def add_preset_argument(parser: argparse.ArgumentParser) -> None:
+    """``--preset NAME``: a named set of training options, under any flag given with it."""
+    from selfrescue_mj.config import PRESETS
+
+    listing = "; ".join(f"{name}: " + " ".join(f"{flag(k)} {'x'.join(map(str, v)) if isinstance(v, tuple) else v}" for k, v in options.items())
+                        for name, options in PRESETS.items())
+    parser.add_argument("--preset", choices=tuple(PRESETS), default=None, help=f"start from a named set of options ({listing})")
+
+
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
-    """The TrainConfig of one run: the given options over the defaults (``--bins`` n or nx nv)."""
-    given = given_options(args)
-    if "bins" in given:
+    """The TrainConfig of one run: the given options over the preset's (``--preset``) over the
+    defaults (``--bins`` n or nx nv)."""
+    from selfrescue_mj.config import PRESETS
+
+    given = {**PRESETS.get(getattr(args, "preset", None) or "", {}), **given_options(args)}
+    if "bins" in given and not isinstance(given["bins"], tuple):
         bins = given["bins"]
         if len(bins) not in (1, 2):
             raise ValueError(f"--bins takes one or two numbers, got {len(bins)}")

@@ -11,7 +11,7 @@ import argparse
 from dataclasses import replace
 from pathlib import Path
 
-from selfrescue_mj.cli.options import add_config_arguments, config_from_args, given_options
+from selfrescue_mj.cli.options import add_config_arguments, add_preset_argument, config_from_args, given_options
 
 SUMMARY = "train the Q-learner (the rover by default), with checkpoints and resume"
 RERUN_EVERY = 10
@@ -19,6 +19,7 @@ RERUN_EVERY = 10
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_preset_argument(p)
     add_config_arguments(p)
     p.add_argument("--out", type=Path, default=None, help="run folder (default: logs/<env>__<reward>__<seed>__<time>/)")
     p.add_argument("--resume", type=Path, default=None, metavar="RUN_DIR", help="continue a stopped run (with --episodes N: to N trials)")
@@ -48,6 +49,8 @@ def _resumed(args: argparse.Namespace):
 
     if args.out is not None:
         raise ValueError("--resume names the run folder itself; drop --out")
+    if args.preset is not None:
+        raise ValueError("--resume continues the run with its own settings; drop --preset")
     config = runs.load_config(args.resume)
     given = given_options(args)
     episodes = given.pop("episodes", config.episodes)

@@ -37,6 +37,7 @@ class TrainingLogger:
             raise ValueError(f"every must be at least 1, got {every}")
         self.path = Path(path)
         self.config = config
+        self._grid = config.grid()  # the cells the learner's values are drawn on
         self.every = every
         self.episodes_dir = Path(episodes_dir) if episodes_dir is not None else self.path.parent / EPISODES_DIR
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -112,7 +113,7 @@ class TrainingLogger:
             "config": self.config.to_json(),
             "q_note": "q is the table when the episode ended",
         }
-        self._send_episode(episode, step0, trajectory.arrays(), learner.q.copy(), metadata)
+        self._send_episode(episode, step0, trajectory.arrays(), learner.table(self._grid), metadata)
         self.logged.append(episode)
 
     def close(self) -> None:
