@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from selfrescue_mj.cli.options import add_config_arguments, given_options
+from selfrescue_mj.cli.options import add_config_arguments, add_preset_argument, given_options
 from selfrescue_mj.cli.sweep import add_engine_arguments, execute, out_dir
 
 SUMMARY = "the paper's claim over many seeds: trials to the first escape under each reward, and the greedy policies"
@@ -23,6 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     from selfrescue_mj.rewards import REWARDS as ALL
 
     p.add_argument("--rewards", nargs="+", default=list(REWARDS), help=f"the rewards to compare, of: {', '.join(ALL)}")
+    add_preset_argument(p)
     add_config_arguments(p, skip=("reward", "seed"))
     p.add_argument("--starts", type=int, default=STARTS, help="evaluation starts per run, drawn in [-0.6, -0.4] at rest")
     add_engine_arguments(p, "compare")
@@ -46,7 +47,10 @@ def run(args: argparse.Namespace) -> int:
     for reward in args.rewards:
         get_reward(reward)
     base_config = config_from_args(args)  # checks every option now
-    base = {name: getattr(base_config, name) for name in given_options(args) if name != "env_kwargs"}
+    from selfrescue_mj.config import PRESETS
+
+    chosen = {**PRESETS.get(args.preset or "", {}), **given_options(args)}
+    base = {name: getattr(base_config, name) for name in chosen if name not in ("env_kwargs", "reward")}
     base.update(base_config.env_kwargs)
     spec = SweepSpec(base=base, grid=({"reward": tuple(args.rewards)},), seeds=20 if args.seeds is None else args.seeds,
                      first_seed=args.first_seed or 0, starts=args.starts, save_runs=True)
