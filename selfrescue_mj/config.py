@@ -12,14 +12,18 @@ import gymnasium
 
 import selfrescue_mj
 from selfrescue_mj.agent import QLearningConfig
-from selfrescue_mj.envs import ENV_IDS
+from selfrescue_mj.envs import ENV_IDS, PAPER_ENV_ID
 from selfrescue_mj.grid import PAPER_HIGH, PAPER_LOW, PaperGrid
 from selfrescue_mj.rewards import get_reward
 
-LEARNERS = ("q_learning", "sarsa_lambda")
-"""The learners a run can use: the paper's tabular Q-learning, and Sutton & Barto's Sarsa(lambda)
-with tile coding (selfrescue_mj.sarsa)."""
-ADDED_FIELDS = {"learner": "q_learning", "lam": 0.9}
+LEARNERS = ("q_learning", "sarsa_lambda", "dqn", "ppo")
+"""The learners a run can use: the paper's tabular Q-learning, Sutton & Barto's Sarsa(lambda)
+with tile coding (selfrescue_mj.sarsa), and Stable-Baselines3's DQN and PPO (selfrescue_mj.baselines)."""
+DEEP_LEARNERS = ("dqn", "ppo")
+"""The learners with their own hyperparameters (the RL Zoo's): the tabular options do not apply."""
+TABULAR_OPTIONS = ("bins", "alpha", "gamma", "epsilon", "q_init", "lam")
+"""The options of the tabular learners alone, which a deep learner's config leaves at their defaults."""
+ADDED_FIELDS = {"learner": "q_learning", "lam": 0.9, "observation": "paper_state", "timesteps": 0}
 """Fields added after the first runs, with their defaults: a config writes them only when it sets
 them otherwise, so the config.json of an earlier run, and the key of an earlier sweep's task,
 stay what they were."""
@@ -27,11 +31,15 @@ PRESETS: dict[str, dict[str, Any]] = {
     "paper": {"learner": "q_learning", "reward": "heuristic", "bins": (20, 20), "alpha": 0.5, "gamma": 0.95, "epsilon": 0.1, "q_init": 0.0,
               "max_steps": 1000},
     "sarsa_lambda": {"learner": "sarsa_lambda", "reward": "standard", "alpha": 1.5, "lam": 0.9, "gamma": 1.0, "epsilon": 0.0, "q_init": 0.0},
+    "dqn": {"learner": "dqn", "reward": "standard"},
+    "ppo": {"learner": "ppo", "reward": "standard"},
 }
 """Named sets of training options (``train --preset NAME``; flags given with it win):
 ``paper``, the paper's settings as this project reads them (docs/PAPER.md); ``sarsa_lambda``,
 Sutton & Barto's mountain-car learner (2nd edition, sections 10.1 and 12.7: replacing traces,
-lambda 0.9, alpha 1.5 over 8 tilings, no exploration, Q 0, undiscounted, the -1 reward)."""
+lambda 0.9, alpha 1.5 over 8 tilings, no exploration, Q 0, undiscounted, the -1 reward);
+``dqn`` and ``ppo``, Stable-Baselines3's with the RL Zoo's MountainCar-v0 hyperparameters on the
+-1 reward they were tuned for (selfrescue_mj.baselines)."""
 MAX_EPISODES = 10_000_000
 """The most trials a run may ask for: far beyond any experiment here, short of a typo's 1e12."""
 MAX_STEPS_PER_EPISODE = 1_000_000
@@ -99,6 +107,10 @@ class TrainConfig:
     """The learner: the paper's tabular Q-learning on the grid, or Sutton & Barto's sarsa_lambda with tile coding (8 tilings of 8 x 8; alpha is then the step size times the tilings, the book's best 1.5)."""
     lam: float = 0.9
     """Sarsa(lambda)'s trace decay lambda, in [0, 1] (sarsa_lambda only)."""
+    observation: str = "paper_state"
+    """What dqn and ppo observe: paper_state, the paper's (x, v), or full, the rover's own 7 numbers (the tabular learners: the grid over paper_state)."""
+    timesteps: int = 0
+    """Environment steps dqn and ppo train for, ending sooner after --episodes trials (0: the RL Zoo's MountainCar budget, 120,000)."""
 
     def __post_init__(self):
         if self.learner not in LEARNERS:
@@ -123,6 +135,25 @@ class TrainConfig:
         _whole("episodes", self.episodes, 1, MAX_EPISODES)
         _whole("max_steps", self.max_steps, 1, MAX_STEPS_PER_EPISODE)
         _whole("checkpoint_every", self.checkpoint_every, 1, MAX_EPISODES)
+        self._check_learner_options()
+
+    def _check_learner_options(self) -> None:
+        """Options that the learner would ignore are refused, so a config.json never claims them."""
+        if self.observation not in ("paper_state", "full"):
+            raise ConfigError(f"unknown observation {self.observation!r}; choose paper_state or full")
+        if self.learner in DEEP_LEARNERS:
+            defaults = {f.name: f.default for f in fields(TrainConfig)}
+            given = [name for name in TABULAR_OPTIONS if getattr(self, name) != defaults[name]]
+            if given:
+                raise ConfigError(f"{self.learner} takes the RL Zoo's hyperparameters (selfrescue_mj.baselines), not {', '.join(given)}")
+            if self.observation == "full" and self.env_id == PAPER_ENV_ID:
+                raise ConfigError("observation full is the rover's own observation; the paper's car has only (x, v)")
+            _whole("timesteps", self.timesteps, 0, MAX_EPISODES * 100)
+        else:
+            if self.observation != "paper_state":
+                raise ConfigError(f"{self.learner} learns on the paper's (x, v): observation full is for dqn and ppo")
+            if self.timesteps != 0:
+                raise ConfigError(f"{self.learner} trains for --episodes trials: timesteps is for dqn and ppo")
 
     def learning(self):
         """The learner's hyperparameters: a QLearningConfig, or a SarsaLambdaConfig."""
@@ -144,6 +175,7 @@ class TrainConfig:
         """What a saved table must match to be used on an env: JSON-normalised for comparison."""
         meta = {
             **({"learner": self.learner} if self.learner != ADDED_FIELDS["learner"] else {}),
+            **({"observation": self.observation} if self.observation != ADDED_FIELDS["observation"] else {}),
             "env_id": self.env_id,
             "env_kwargs": self.env_kwargs,
             "reward": self.reward,

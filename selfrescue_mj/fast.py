@@ -403,7 +403,7 @@ def _run_compiled(config: TrainConfig, stop_at_first_escape: bool) -> FastResult
 
 def _run_python(config: TrainConfig, stop_at_first_escape: bool) -> FastResult:
     """``training.learn``: train()'s own loop without its files, the reference the kernel must match."""
-    learner, rows = learn(config, until_first_escape=stop_at_first_escape)
+    learner, rows, _ = learn(config, until_first_escape=stop_at_first_escape)
     return FastResult(
         config,
         np.array([row["steps"] for row in rows], dtype=np.int64),

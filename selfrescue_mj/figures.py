@@ -96,6 +96,24 @@ def learning_curves(curves: dict[str, np.ndarray], title: str, cap: int) -> plt.
     return fig
 
 
+METHOD_COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf")
+
+
+def learning_by_steps(curves: dict[str, dict[str, np.ndarray]], title: str, cap: int) -> plt.Figure:
+    """Steps per trial against the environment steps trained, per method: median over seeds and the
+    25-75% band (``learners.learning_curves``), so learners with trials of any length share an axis."""
+    with _style():
+        fig, ax = plt.subplots(figsize=(7, 3.6))
+        for color, (name, c) in zip(METHOD_COLORS, curves.items(), strict=False):
+            ax.plot(c["env_steps"], c["median"], color=color, label=name)
+            ax.fill_between(c["env_steps"], c["low"], c["high"], color=color, alpha=0.15, linewidth=0)
+        ax.axhline(cap, color="0.6", linewidth=0.6)
+        ax.set(xlabel="environment steps trained", ylabel="decisions in the trial", yscale="log", title=title)
+        ax.legend(fontsize=7, ncol=2)
+        fig.tight_layout()
+    return fig
+
+
 def _n_positions(ns: Sequence[int]) -> dict[int, float]:
     return {n: float(i) for i, n in enumerate(sorted(ns))}
 

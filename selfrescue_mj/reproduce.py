@@ -187,7 +187,7 @@ def _trials(folder: Path) -> dict[str, dict[str, list]]:
 
 # --- the whole -----------------------------------------------------------------------------------
 def reproduce(out: Path, docs: Path, backend, *, quick: bool = False, progress: bool = True,
-              rover_fig4: bool = True, log: Callable[[str], None] = print) -> Path:
+              rover_fig4: bool = True, learners: bool = True, log: Callable[[str], None] = print) -> Path:
     """Run (or resume) every experiment into ``out``, draw the figures into ``docs/figures`` and
     write ``docs/RESULTS.md``; its path."""
     t_start = time.perf_counter()
@@ -260,11 +260,29 @@ def reproduce(out: Path, docs: Path, backend, *, quick: bool = False, progress: 
             spec, section4 = fig4_rows[env]
             drawn[f"fig4_{env}"] = figures.save(figures.fig4(fig4_panels(spec, section4.rows), spec.base["episodes"],
                                                              f"Fig. 4 on the {_env_words(env)}"), figdir, f"fig4_{env}")
+    compared = {}
+    if learners:
+        from selfrescue_mj import learners as field
+        from selfrescue_mj.errors import SetupError
+
+        try:
+            from selfrescue_mj.baselines import check_installed
+
+            check_installed()
+            deep = True
+        except SetupError as err:
+            log(f"the deep learners are left out: {err}")
+            deep = False
+        for env in ENVS:
+            log(f"the field's learners ({env})")
+            compared[env] = field.compare(env, out / f"learners_{env}", backend, quick=quick, deep=deep, progress=progress,
+                                          figures_dir=figdir, minimum_time=minimum[env]["steps"])
+            drawn[f"learners_{env}"] = compared[env].pop("figure")
     total = time.perf_counter() - t_start
     from selfrescue_mj.results_text import write_results
 
     path = write_results(docs, claim=claim, minimum=minimum, fig3=fig3, fig4=fig4_rows, single=single, drawn=drawn,
-                         quick=quick, seconds=total, machine=machine())
+                         quick=quick, seconds=total, machine=machine(), learners=compared)
     log(f"wrote {path} and {sum(len(p) for p in drawn.values())} figure files in {figdir} ({total:.0f} s)")
     return path
 

@@ -126,7 +126,47 @@ def _grid_analysis(minimum) -> list[str]:
     return [f"The car moves a median {dx:.3f} in x per step while rocking out, and v changes by at most 0.0035 a step.", "", *lines]
 
 
-def write_results(docs: Path, *, claim, minimum, fig3, fig4, single, drawn, quick: bool, seconds: float, machine: str) -> Path:
+def _learners(learners: dict, drawn: dict) -> list[str]:
+    """The comparison of the field's learners: per env its table, its figure, and which method led."""
+    from selfrescue_mj.baselines import DEFAULT_TIMESTEPS
+    from selfrescue_mj.learners import DEEP_SEEDS, TABULAR_SEEDS, TRIALS
+
+    L = ["## The field's learners on the same benchmark", "",
+         f"Every method trains for {TRIALS} trials of at most 1000 decisions from the same reset seeds, is probed during training "
+         "(its greedy policy from the bottom at rest, after every trial, every 1000 steps at most for the deep learners) and is "
+         "evaluated alike after it (from the bottom, and from 100 starts in [-0.6, -0.4] at rest). The tabular methods run "
+         f"{TABULAR_SEEDS} seeds: the paper's Q-learner (20 x 20, alpha 0.5, gamma 0.95, epsilon 0.1) under three rewards, and "
+         "Sutton & Barto's Sarsa(lambda) with 8 tilings of 8 x 8 (alpha 1.5 / 8, lambda 0.9, gamma 1, epsilon 0, the -1 reward). "
+         f"Stable-Baselines3's DQN and PPO run {DEEP_SEEDS} seeds on the -1 reward with the RL Zoo's MountainCar-v0 hyperparameters "
+         f"unchanged, tuned for nothing here, and stop at {DEFAULT_TIMESTEPS:,} environment steps if the trials last that long (the "
+         "Zoo's DQN budget; PPO's own entry asks for 1,000,000 over 16 envs, which this 2-core machine cannot give 10 seeds of). "
+         "On the rover they also learn on its full 7-number observation. Medians with 95% bootstrap intervals; a run that never "
+         "did a thing counts its whole budget + 1 (and \"never\" says how many); the minimum time is the search's above. Command: "
+         "`selfrescue-mj learners --env paper` (and `--env rover`).", ""]
+    for env, result in learners.items():
+        summaries = result["summaries"]
+        L += [f"### {ENV_WORDS[env]}", "", *result["table"], "", _figure(drawn, f"learners_{env}", f"Learning curves of the field's learners on the {env} env"),
+              "", "*Decisions per trial against environment steps trained: median over seeds and the 25-75% band.*", ""]
+        if not summaries:
+            continue
+        first = min(summaries, key=lambda s: s["steps_to_first_escape"][0])
+        escaping = [s for s in summaries if s["greedy_bottom_escapes"] * 2 > s["runs"]]
+        fastest = min(escaping, key=lambda s: s["greedy_bottom_steps"][0]) if escaping else None
+        median, low, high = first["steps_to_first_escape"]
+        L.append(f"Fastest to a first escape: **{first['method']}**, a median {median:,.0f} environment steps [{low:,.0f}, {high:,.0f}].")
+        if fastest is not None:
+            m, lo, hi = fastest["greedy_bottom_steps"]
+            L.append(f" Fastest greedy escape from the bottom among the methods whose policies mostly escape: **{fastest['method']}**, "
+                     f"{m:,.0f} decisions [{lo:,.0f}, {hi:,.0f}], {m / result['minimum_time'] - 1:+.0%} over the minimum "
+                     f"{result['minimum_time']}.")
+        if not result.get("deep", True):
+            L.append(" The deep learners were left out of this run (the baselines extra was not installed).")
+        L.append("")
+    return L
+
+
+def write_results(docs: Path, *, claim, minimum, fig3, fig4, single, drawn, quick: bool, seconds: float, machine: str,
+                  learners: dict | None = None) -> Path:
     """Write docs/RESULTS.md from the experiments' outcomes; its path."""
     dt = decision_period()
     flag = " --quick" if quick else ""
@@ -248,6 +288,7 @@ def write_results(docs: Path, *, claim, minimum, fig3, fig4, single, drawn, quic
         "reward's after tens of thousands (minutes of simulated rocking for the rover). The paper counts trials; for a robot that cannot "
         "be reset this is the figure that matters, and the heuristic's advantage is larger in it.",
         "",
+        *(_learners(learners, drawn) if learners else []),
         "## Where this agrees with the paper, and where it does not",
         "",
         "- **Agrees:** the heuristic reward learns self-rescue in far fewer trials than the standard reward, on the paper's model and "

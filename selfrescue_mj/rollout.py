@@ -38,8 +38,9 @@ class Policy(Protocol):
     ``act``, ``learn`` and ``begin_episode`` only when learning. ``learn`` does the learner's
     update for one transition and returns the action it has chosen for the next state (Sarsa
     chooses it to update with) or None (Q-learning: the loop then asks ``act``). A policy with
-    ``observe(x, v)`` acts on its own view of the state (tile coding's active tiles); without it,
-    on the grid's cell.
+    ``observe(x, v)`` acts on its own view of the state (tile coding's active tiles), one with
+    ``observe_env(env)`` on what it reads of the unwrapped env (``baselines.DeepPolicy`` on the
+    rover's full observation); without either, on the grid's cell.
     """
 
     def greedy(self, state) -> int: ...
@@ -85,6 +86,9 @@ def run_episode(
     base.reset(seed=seed, options=options)
     paper_state, advance = base.paper_state, base.advance
     observe = getattr(policy, "observe", None) or grid.cell
+    observe_env = getattr(policy, "observe_env", None)
+    if observe_env is not None:  # a policy on the env's own observation (a network on the rover's 7 numbers)
+        observe = lambda x, v: observe_env(base)
     if learn and hasattr(policy, "begin_episode"):
         policy.begin_episode()
     if recorder is not None:

@@ -13,7 +13,7 @@ from typing import Any
 
 import selfrescue_mj
 from selfrescue_mj.agent import QLearner, metadata_mismatch
-from selfrescue_mj.config import ConfigError, TrainConfig
+from selfrescue_mj.config import DEEP_LEARNERS, ConfigError, TrainConfig
 from selfrescue_mj.files import refuse_symlink, write_text_atomic
 
 CONFIG_FILE, METRICS_FILE, TABLE_FILE = "config.json", "metrics.csv", "q_table.npz"
@@ -167,6 +167,10 @@ def _fitting_table(path: Path, config: TrainConfig) -> tuple[QLearner, dict[str,
             from selfrescue_mj.sarsa import SarsaLambda
 
             learner, meta = SarsaLambda.load(path)
+        elif config.learner in DEEP_LEARNERS:
+            from selfrescue_mj.baselines import DeepPolicy
+
+            learner, meta = DeepPolicy.load(path, config)
         else:
             learner, meta = QLearner.load(path)
     except ValueError as err:

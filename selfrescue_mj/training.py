@@ -16,9 +16,10 @@ import numpy as np
 
 from selfrescue_mj import runs
 from selfrescue_mj.agent import QLearner
-from selfrescue_mj.config import TrainConfig
+from selfrescue_mj.config import DEEP_LEARNERS, TrainConfig
 from selfrescue_mj.envs.actions import THROTTLE
 from selfrescue_mj.rollout import EpisodeResult, run_episode
+from selfrescue_mj.terrain import X_BOTTOM
 from selfrescue_mj.trajectory import TrajectoryRecorder
 
 ESCAPE_RATE_WINDOW = 50
@@ -91,6 +92,8 @@ def train(
 
 
 def _train(config: TrainConfig, out: Path, resume: bool, progress: bool, observer: EpisodeObserver | None) -> TrainResult:
+    if config.learner in DEEP_LEARNERS:
+        return _train_deep(config, out, resume, progress, observer)
     start, rows = 0, []
     learner = None
     if resume:
@@ -163,6 +166,41 @@ def _train(config: TrainConfig, out: Path, resume: bool, progress: bool, observe
     return TrainResult(out, len(rows), stop["requested"] and len(rows) < config.episodes, rows)
 
 
+def _train_deep(config: TrainConfig, out: Path, resume: bool, progress: bool, observer: EpisodeObserver | None) -> TrainResult:
+    """A DQN or PPO run (selfrescue_mj.baselines): SB3's own loop, the run folder written at its
+    end (or at a Ctrl-C, with the trials done). No resume: SB3's replay buffer and optimiser
+    state would have to be saved for a resumed run to equal an uninterrupted one."""
+    if resume:
+        raise runs.RunError(f"{out}: a {config.learner} run cannot be resumed (its replay buffer and optimiser are not saved); start it anew")
+    if observer is not None:
+        raise runs.RunError(f"--rerun logs the tabular learners' training; replay a {config.learner} run once it is trained")
+    from selfrescue_mj import baselines
+
+    baselines.check_installed()  # before anything is written
+    runs.check_new_run_dir(out)
+    runs.write_config(out, config)
+    stop = {"requested": False}
+
+    def request_stop(signum, frame):
+        if stop["requested"]:
+            raise KeyboardInterrupt
+        stop["requested"] = True
+        print("\nstopping after this step (Ctrl-C again to abandon the run)", file=sys.stderr)
+
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous_handler = signal.signal(signal.SIGINT, request_stop) if in_main_thread else None
+    bar = _progress_bar(config.episodes, 0, enabled=progress)
+    try:
+        policy, rows, _ = baselines.learn(config, should_stop=lambda: stop["requested"], on_trial=lambda row: bar.update(1))
+    finally:
+        if in_main_thread:
+            signal.signal(signal.SIGINT, previous_handler)
+        bar.close()
+    runs.write_metrics(out, rows)
+    runs.save_table(out, policy, config, len(rows))
+    return TrainResult(out, len(rows), stop["requested"], rows)
+
+
 def _progress_bar(total: int, initial: int, enabled: bool):
     from tqdm import tqdm
 
@@ -191,19 +229,43 @@ def metrics_row(config: TrainConfig, episode: int, result: EpisodeResult, wall_s
             "epsilon": config.epsilon, "wall_seconds": round(wall_seconds, 4)}
 
 
-def learn(config: TrainConfig, *, until_first_escape: bool = False) -> tuple[QLearner, list[dict[str, Any]]]:
-    """A whole run in memory, no files: the learner it ends with and its metrics rows, the same
-    as ``train`` would write. ``until_first_escape`` ends it after the trial of its first escape."""
+def learn(config: TrainConfig, *, until_first_escape: bool = False, probe: bool = False) -> tuple[QLearner, list[dict[str, Any]], int | None]:
+    """A whole run in memory, no files: the learner it ends with, its metrics rows (the same as
+    ``train`` would write) and, with ``probe``, the decisions of training before its greedy
+    policy first escapes from the bottom (probed after every trial until it does; None if it
+    never did). ``until_first_escape`` ends it after the trial of its first escape."""
+    if config.learner in DEEP_LEARNERS:
+        from selfrescue_mj import baselines
+
+        return baselines.learn(config, until_first_escape=until_first_escape, probe=probe)
     env, grid = config.make_env(), config.grid()
+    probe_env = config.make_env() if probe else None
     learner = new_learner(config)
-    rows = []
+    rows, trained, greedy_escape = [], 0, None
     t0 = time.perf_counter()
     try:
         for episode in range(config.episodes):
             result = trial(env, grid, learner, config, episode)
             rows.append(metrics_row(config, episode, result, time.perf_counter() - t0))
+            trained += result.steps
+            if probe_env is not None and greedy_escape is None and greedy_escapes_from_bottom(probe_env, grid, learner, config):
+                greedy_escape = trained
             if until_first_escape and result.escaped:
                 break
     finally:
         env.close()
-    return learner, rows
+        if probe_env is not None:
+            probe_env.close()
+    return learner, rows, greedy_escape
+
+
+def greedy_escapes_from_bottom(env, grid, learner, config: TrainConfig) -> bool:
+    """Whether ``learner``'s greedy policy escapes from the bottom at rest within the step cap.
+    Its generator (ties between equal values) is left as it was, so probing changes no training."""
+    rng = getattr(learner, "rng", None)
+    state = None if rng is None else rng.bit_generator.state
+    try:
+        return run_episode(env, grid, learner, max_steps=config.max_steps, learn=False, options={"x": X_BOTTOM, "v": 0.0}).escaped
+    finally:
+        if state is not None:
+            rng.bit_generator.state = state

@@ -197,7 +197,7 @@ def test_without_numba_the_plain_path_runs_and_gives_the_same_runs(monkeypatch):
 def test_the_learner_holds_the_table_and_continues_the_generator_where_training_left_it():
     config = paper(reward="heuristic", bins=10, epsilon=0.1, episodes=5, seed=4)
     (result,) = fast.train_runs([config], compiled=True)
-    reference, _ = learn(config)
+    reference, _, _ = learn(config)
     learner = result.learner()
     assert bits(learner.q) == bits(reference.q) and learner.config == reference.config
     assert learner.rng.random(5).tolist() == reference.rng.random(5).tolist()

@@ -83,7 +83,7 @@ def tiny_spec(**changes) -> SweepSpec:
 def test_each_row_is_the_run_train_makes(tmp_path):
     spec = tiny_spec(starts=5)
     rows = typed(engine.run_sweep(spec, tmp_path / "sweep", LocalBackend(1), progress=False))
-    assert len(rows) == 12 and {r["learner"] for r in rows} <= {"compiled", "python"}
+    assert len(rows) == 12 and {r["engine"] for r in rows} <= {"compiled", "python"} and {r["learner"] for r in rows} == {"q_learning"}
     task = next(t for t in spec.tasks() if t.config.reward == "standard" and t.config.seed == 2)
     result = train(task.config, tmp_path / "reference", progress=False)
     row = next(r for r in rows if r["task"] == task.key)

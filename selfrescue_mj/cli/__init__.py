@@ -24,6 +24,7 @@ COMMANDS = {
     "bench": "selfrescue_mj.cli.bench",
     "min-time": "selfrescue_mj.cli.min_time",
     "reproduce": "selfrescue_mj.cli.reproduce",
+    "learners": "selfrescue_mj.cli.learners",
     "animate": "selfrescue_mj.cli.animate",
     "fidelity": "selfrescue_mj.cli.fidelity",
     "soak": "selfrescue_mj.cli.soak",

@@ -20,6 +20,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=None, help="where the experiments' sweeps go (default: logs/reproduce, or logs/reproduce_quick)")
     p.add_argument("--docs", type=Path, default=Path("docs"), help="where RESULTS.md and figures/ are written")
     p.add_argument("--skip-rover-fig4", action="store_true", help="leave out the rover's Fig. 4 (55 of the full version's 70 minutes)")
+    p.add_argument("--skip-learners", action="store_true", help="leave out the comparison of the field's learners (DQN and PPO the longest part)")
     p.add_argument("--backend", choices=BACKENDS, default="local", help="where the runs go, as for sweep")
     p.add_argument("--jobs", type=int, default=None, help="parallel runs (default: every core here)")
     p.add_argument("--address", default=None, help="with --backend ray: the cluster to join")
@@ -35,6 +36,7 @@ def run(args: argparse.Namespace) -> int:
     backend = make_backend(args.backend, jobs=args.jobs, address=args.address)
     try:
         reproduce(out, args.docs, backend, quick=args.quick, progress=not args.quiet, rover_fig4=not args.skip_rover_fig4,
+                  learners=not args.skip_learners,
                   log=lambda line: print(line, flush=True))
     finally:
         close = getattr(backend, "close", None)

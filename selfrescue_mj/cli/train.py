@@ -100,8 +100,11 @@ def run(args: argparse.Namespace) -> int:
     state = "interrupted" if result.interrupted else "done"
     print(f"{state}: {result.episodes_done} episodes, {escaped} escaped, first escape at trial {result.first_escape}; "
           f"run folder {result.out_dir}")
+    from selfrescue_mj.config import DEEP_LEARNERS
+
     print(f"next: selfrescue-mj evaluate {out}    # the greedy policy from the bottom and 100 starts\n"
-          f"      selfrescue-mj replay {out} --serve    # watch it in Rerun's web viewer\n"
-          f"      selfrescue-mj train --resume {out} --episodes {max(result.episodes_done, config.episodes) + config.episodes}"
-          f"    # {'finish' if result.interrupted else 'go on with'} the run")
+          f"      selfrescue-mj replay {out} --serve    # watch it in Rerun's web viewer")
+    if config.learner not in DEEP_LEARNERS:  # a deep learner's run cannot resume
+        print(f"      selfrescue-mj train --resume {out} --episodes {max(result.episodes_done, config.episodes) + config.episodes}"
+              f"    # {'finish' if result.interrupted else 'go on with'} the run")
     return 130 if result.interrupted else 0

@@ -27,21 +27,28 @@ import numpy as np
 
 import selfrescue_mj
 from selfrescue_mj import runs
-from selfrescue_mj.config import ConfigError, TrainConfig
+from selfrescue_mj.config import ADDED_FIELDS, DEEP_LEARNERS, ConfigError, TrainConfig
 from selfrescue_mj.envs import PAPER_ENV_ID
 from selfrescue_mj.files import refuse_symlink, write_text_atomic
 from selfrescue_mj.sweeps.spec import SweepSpec, Task
 
 SPEC_FILE, RESULTS_FILE, TRIALS_FILE, RUNS_DIR, LOCK_FILE = "sweep.json", "results.csv", "trials.jsonl", "runs", ".lock"
 PARAMETER_COLUMNS = ("task", "env_id", "env_kwargs", "reward", "bins_x", "bins_v", "episodes", "alpha", "gamma", "epsilon", "q_init",
-                     "max_steps", "seed", "stop_at_first_escape", "starts")
+                     "max_steps", "seed", "stop_at_first_escape", "starts", "learner", "observation", "timesteps", "probe")
 """What a run was: its key, every training option, and what was measured of it."""
-RESULT_COLUMNS = ("first_escape", "escapes", "trials", "steps", "bottom_escaped", "bottom_steps", "success_rate", "mean_steps",
-                  "median_steps", "learner", "wall_seconds", "cpu_seconds", "version")
+RESULT_COLUMNS = ("first_escape", "escapes", "trials", "steps", "first_escape_steps", "greedy_escape_steps", "bottom_escaped",
+                  "bottom_steps", "success_rate", "mean_steps", "median_steps", "engine", "wall_seconds", "cpu_seconds", "version")
 """What came of it: the 1-based trial of its first escape (empty: none), escapes and trials run,
-decisions in all; with evaluation, the greedy policy from the bottom and from the starts; which
-learner ran it ("compiled" or "python"), its wall and CPU seconds, and the code's version."""
+decisions in all, decisions up to the end of the first escape and (with ``probe``) decisions of
+training before the greedy policy first escaped from the bottom; with evaluation, the greedy
+policy from the bottom and from the starts; what ran it ("compiled", "python" or "sb3"), its
+wall and CPU seconds, and the code's version."""
 COLUMNS = PARAMETER_COLUMNS + RESULT_COLUMNS
+FIRST_COLUMNS = tuple(c for c in PARAMETER_COLUMNS if c not in ("learner", "observation", "timesteps", "probe")) + tuple(
+    "learner" if c == "engine" else c for c in RESULT_COLUMNS if c not in ("first_escape_steps", "greedy_escape_steps"))
+"""results.csv's columns before the deep learners came (their "learner" is now "engine"): such a
+file is read as the runs of the paper's Q-learner, and rewritten in today's columns when its sweep
+next opens it."""
 PAPER_BATCH = 64
 """Paper-model runs handed to a worker at once: each takes milliseconds compiled, so one task per
 process call would cost more in hand-over than in training."""
@@ -68,7 +75,8 @@ def _parameters(task: Task) -> dict[str, Any]:
     return {"task": task.key, "env_id": c.env_id, "env_kwargs": json.dumps(c.env_kwargs, sort_keys=True), "reward": c.reward,
             "bins_x": c.bins[0], "bins_v": c.bins[1], "episodes": c.episodes, "alpha": c.alpha, "gamma": c.gamma,
             "epsilon": c.epsilon, "q_init": c.q_init, "max_steps": c.max_steps, "seed": c.seed,
-            "stop_at_first_escape": int(task.stop_at_first_escape), "starts": task.starts}
+            "stop_at_first_escape": int(task.stop_at_first_escape), "starts": task.starts, "learner": c.learner,
+            "observation": c.observation, "timesteps": c.timesteps, "probe": int(task.probe)}
 
 
 @dataclass
@@ -84,28 +92,30 @@ def _train(task: Task):
     installed, else the training loop. Returns its metrics rows, a function that gives the learner
     it ended with (built only when evaluation or a run folder needs it), and which learner ran."""
     config = task.config
-    if config.env_id == PAPER_ENV_ID and config.learner == "q_learning":
+    if config.env_id == PAPER_ENV_ID and config.learner == "q_learning" and not task.probe:
         from selfrescue_mj import fast
 
         if fast.available():
             (result,) = fast.train_runs([config], stop_at_first_escape=task.stop_at_first_escape)
             rows = [{"episode": i, "steps": s, "escaped": int(e), "return": r, "epsilon": config.epsilon, "wall_seconds": 0.0}
                     for i, (s, e, r) in enumerate(zip(result.steps.tolist(), result.escaped.tolist(), result.returns.tolist(), strict=True))]
-            return rows, result.learner, "compiled"
+            return rows, result.learner, None, "compiled"
     from selfrescue_mj.training import learn
 
-    learner, rows = learn(config, until_first_escape=task.stop_at_first_escape)
-    return rows, lambda: learner, "python"
+    learner, rows, greedy_escape = learn(config, until_first_escape=task.stop_at_first_escape, probe=task.probe)
+    return rows, lambda: learner, greedy_escape, "sb3" if config.learner in DEEP_LEARNERS else "python"
 
 
 def run_task(task: Task, out_dir: Path, version: str) -> Outcome:
     """Train and, if asked, evaluate one task; a run folder under runs/ when the spec keeps them."""
     wall0, cpu0 = time.perf_counter(), time.process_time()
-    rows, learner, learner_kind = _train(task)
+    rows, learner, greedy_escape, engine = _train(task)
     row = {**_parameters(task), **dict.fromkeys(RESULT_COLUMNS, "")}
     first = next((r["episode"] + 1 for r in rows if r["escaped"]), None)
     row.update(first_escape="" if first is None else first, escapes=sum(r["escaped"] for r in rows), trials=len(rows),
-               steps=sum(r["steps"] for r in rows), learner=learner_kind, version=version)
+               steps=sum(r["steps"] for r in rows), engine=engine, version=version,
+               first_escape_steps="" if first is None else sum(r["steps"] for r in rows[:first]),
+               greedy_escape_steps="" if greedy_escape is None else greedy_escape)
     if task.save_run:
         _write_run(out_dir / RUNS_DIR / task.key, task.config, learner(), rows)
     if task.starts:
@@ -142,11 +152,11 @@ def run_batch(tasks: list[Task], out_dir: str, version: str) -> list[Outcome]:
 
 
 def batches(tasks: list[Task], jobs: int) -> list[list[Task]]:
-    """Tasks grouped for hand-over: paper-model runs in batches (PAPER_BATCH at most, at least
-    four batches per worker so the cores stay busy to the end), rover runs one by one, longest
-    kinds first."""
-    paper = [t for t in tasks if t.config.env_id == PAPER_ENV_ID]
-    other = [t for t in tasks if t.config.env_id != PAPER_ENV_ID]
+    """Tasks grouped for hand-over: the tabular paper-model runs in batches (PAPER_BATCH at most,
+    at least four batches per worker so the cores stay busy to the end), rover and deep-learner
+    runs one by one, longest kinds first."""
+    quick = [t for t in tasks if t.config.env_id == PAPER_ENV_ID and t.config.learner not in DEEP_LEARNERS]
+    paper, other = quick, [t for t in tasks if t not in quick]
     size = max(1, min(PAPER_BATCH, math.ceil(len(paper) / (4 * max(1, jobs))))) if paper else 1
     return [[t] for t in other] + [paper[i:i + size] for i in range(0, len(paper), size)]
 
@@ -200,6 +210,11 @@ class SweepFolder:
         else:
             write_text_atomic(spec_path, json.dumps(spec.to_json(), indent=2) + "\n")
         self.spec = spec
+        results = self.path / RESULTS_FILE
+        if results.is_file():
+            with results.open() as f:
+                if tuple(next(csv.reader(f), ())) == FIRST_COLUMNS:
+                    _rewrite_in_today_columns(results)
 
     def close(self) -> None:
         if self._lock is not None:
@@ -249,9 +264,25 @@ def read_results(out_dir: str | os.PathLike, *, repair: bool = False) -> list[di
         if repair:
             os.truncate(path, cut)
     reader = csv.DictReader(io.StringIO(data.decode()))
-    if data and tuple(reader.fieldnames or ()) != COLUMNS:
+    columns = tuple(reader.fieldnames or ())
+    if data and columns == FIRST_COLUMNS:
+        return [_from_first_columns(row) for row in reader]
+    if data and columns != COLUMNS:
         raise SweepError(f"{path} has other columns than this version writes; start a new sweep folder")
     return list(reader)
+
+
+def _from_first_columns(row: dict[str, str]) -> dict[str, str]:
+    """A row of a results.csv written before the deep learners, in today's columns."""
+    new = {**row, "engine": row["learner"], "learner": ADDED_FIELDS["learner"], "observation": ADDED_FIELDS["observation"],
+           "timesteps": str(ADDED_FIELDS["timesteps"]), "probe": "0", "first_escape_steps": "", "greedy_escape_steps": ""}
+    return {c: new[c] for c in COLUMNS}
+
+
+def _rewrite_in_today_columns(path: Path) -> None:
+    """results.csv in FIRST_COLUMNS rewritten (atomically) in COLUMNS, so that rows appended now fit it."""
+    rows = read_results(path.parent, repair=True)
+    write_text_atomic(path, ",".join(COLUMNS) + "\n" + "".join(_csv_line(row) for row in rows))
 
 
 # --- running -----------------------------------------------------------------------------------

@@ -15,7 +15,8 @@ from selfrescue_mj.config import ConfigError, TrainConfig, env_options
 
 MAX_TASKS = 1_000_000
 """The most runs one sweep may hold: beyond it a typo, not an experiment."""
-SPEC_KEYS = ("description", "base", "grid", "seeds", "first_seed", "stop_at_first_escape", "starts", "save_runs", "keep_trials", "view")
+SPEC_KEYS = ("description", "base", "grid", "seeds", "first_seed", "stop_at_first_escape", "starts", "save_runs", "keep_trials", "probe",
+             "view")
 """The keys a spec file may hold."""
 VIEW_KEYS = ("rows", "columns")
 """The keys of a spec's ``[view]``: the axes of the printed table (e.g. rows = "bins", columns = "epsilon")."""
@@ -51,11 +52,16 @@ class Task:
     """Keep a run folder (config, metrics, table) under the sweep's runs/."""
     keep_trials: bool = False
     """Keep every trial's steps, escape and return in the sweep's trials.jsonl."""
+    probe: bool = False
+    """After every trial (the deep learners: at trial ends, every ``baselines.PROBE_EVERY`` steps at
+    most) try the greedy policy from the bottom, until it escapes: the decisions trained until then."""
     key: str = field(init=False, compare=False)
     """A name for the task that only its content decides: the same task, the same key."""
 
     def __post_init__(self):
         content = {"config": self.config.to_json(), "stop_at_first_escape": self.stop_at_first_escape, "starts": self.starts}
+        if self.probe:  # written only when set, so the tasks of earlier sweeps keep their keys
+            content["probe"] = True
         object.__setattr__(self, "key", hashlib.sha1(json.dumps(content, sort_keys=True).encode()).hexdigest()[:16])
 
 
@@ -80,6 +86,8 @@ class SweepSpec:
     """Keep every run's folder (to evaluate or replay it later)."""
     keep_trials: bool = False
     """Keep every run's per-trial steps, escapes and returns (learning curves)."""
+    probe: bool = False
+    """Measure the decisions of training until each run's greedy policy first escapes from the bottom (``Task.probe``)."""
     description: str = ""
     view: dict[str, str] = field(default_factory=dict)
     """How to print the table: ``rows`` and ``columns`` name axes of the grid."""
@@ -100,6 +108,8 @@ class SweepSpec:
                 axes[name] = values
             grid.append(axes)
         object.__setattr__(self, "grid", tuple(grid) or ({},))
+        if not isinstance(self.probe, bool):
+            raise ConfigError(f"probe must be true or false, got {self.probe!r}")
         for name in ("seeds", "first_seed", "starts"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < (1 if name == "seeds" else 0):
@@ -141,7 +151,8 @@ class SweepSpec:
             for values in itertools.product(*(options[n] for n in names)):
                 point = {**self.base, **dict(zip(names, values, strict=True))}
                 for seed in range(self.first_seed, self.first_seed + self.seeds):
-                    task = Task(_config({**point, "seed": seed}), self.stop_at_first_escape, self.starts, self.save_runs, self.keep_trials)
+                    task = Task(_config({**point, "seed": seed}), self.stop_at_first_escape, self.starts, self.save_runs, self.keep_trials,
+                                self.probe)
                     out.setdefault(task.key, task)
         return list(out.values())
 
@@ -156,6 +167,7 @@ class SweepSpec:
             "starts": self.starts,
             "save_runs": self.save_runs,
             "keep_trials": self.keep_trials,
+            **({"probe": True} if self.probe else {}),  # only when set: earlier sweeps keep their digests
             "view": self.view,
         }
 

@@ -11,7 +11,7 @@ from selfrescue_mj.stats import bootstrap_median_ci, permutation_p_value
 from selfrescue_mj.sweeps.spec import SweepSpec
 
 INTEGER_COLUMNS = ("bins_x", "bins_v", "episodes", "max_steps", "seed", "stop_at_first_escape", "starts", "escapes", "trials", "steps",
-                   "first_escape", "bottom_escaped", "bottom_steps")
+                   "first_escape", "bottom_escaped", "bottom_steps", "timesteps", "probe", "first_escape_steps", "greedy_escape_steps")
 FLOAT_COLUMNS = ("alpha", "gamma", "epsilon", "q_init", "success_rate", "mean_steps", "median_steps", "wall_seconds", "cpu_seconds")
 SUMMARY_SEED = 0
 """Seeds the bootstrap and permutation resampling, so a table prints the same every time."""

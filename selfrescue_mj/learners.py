@@ -1,0 +1,194 @@
+"""The field's learners side by side on one env: the paper's Q-learner under three rewards, Sarsa(lambda) with tile coding, and SB3's DQN and PPO, trained and measured alike.
+
+Every learner gets the same trials (``TRIALS``, of at most 1000 decisions; the deep learners
+also stop at their ``baselines.DEFAULT_TIMESTEPS`` environment steps, which set their
+exploration and learning-rate schedules), the same reset seeds, the same greedy evaluation (from
+the bottom at rest and from 100 starts) and the same probe during training (the environment
+steps until the greedy policy first escapes from the bottom). Two sweeps, since the deep runs
+cost a hundred times more: the tabular learners over ``TABULAR_SEEDS`` seeds, the deep ones over
+``DEEP_SEEDS``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from selfrescue_mj.envs import ROVER_ENV_ID
+from selfrescue_mj.stats import bootstrap_median_ci
+from selfrescue_mj.sweeps.spec import SweepSpec
+
+TRIALS = 200
+"""Trials of training per run, every learner."""
+TABULAR_SEEDS, DEEP_SEEDS = 20, 10
+STARTS = 100
+"""Greedy evaluation starts per run, drawn in [-0.6, -0.4] at rest."""
+TABULAR = (
+    {"learner": "q_learning", "reward": "standard"},
+    {"learner": "q_learning", "reward": "heuristic"},
+    {"learner": "q_learning", "reward": "energy_progress"},
+    {"learner": "sarsa_lambda", "reward": "standard", "alpha": 1.5, "lam": 0.9, "gamma": 1.0, "epsilon": 0.0, "q_init": 0.0},
+)
+"""The tabular methods: the paper's Q-learner (its defaults: 20 x 20, alpha 0.5, gamma 0.95,
+epsilon 0.1) under three rewards, and Sutton & Barto's Sarsa(lambda) (config.PRESETS)."""
+DEEP = ({"learner": "dqn", "reward": "standard"}, {"learner": "ppo", "reward": "standard"})
+"""The deep methods, on the -1 reward their RL Zoo hyperparameters were tuned for."""
+ROVER_FULL = tuple({**method, "observation": "full"} for method in DEEP)
+"""On the rover the deep learners also see its whole observation, not only the paper's (x, v)."""
+QUICK = {"trials": 6, "seeds": 2, "starts": 3, "timesteps": 4000, "max_steps": 200}
+"""What ``quick`` (the tests, reproduce --quick) keeps: a few short runs of each method."""
+
+
+def methods(env_id: str, deep: bool) -> tuple[dict[str, Any], ...]:
+    """The methods of one of the two sweeps on ``env_id``."""
+    if not deep:
+        return TABULAR
+    return DEEP + (ROVER_FULL if env_id == ROVER_ENV_ID else ())
+
+
+def spec(env_id: str, deep: bool, *, quick: bool = False, seeds: int | None = None) -> SweepSpec:
+    """The sweep of the tabular (``deep`` False) or the deep methods on ``env_id``: each method a
+    grid of its own, so that a method's options do not cross with another's."""
+    base: dict[str, Any] = {"env_id": env_id, "episodes": QUICK["trials"] if quick else TRIALS}
+    if quick:
+        base["max_steps"] = QUICK["max_steps"]
+    grid = []
+    for method in methods(env_id, deep):
+        point = {name: (value,) for name, value in method.items()}
+        if deep and quick:
+            point["timesteps"] = (QUICK["timesteps"],)
+        grid.append(point)
+    count = seeds if seeds is not None else QUICK["seeds"] if quick else DEEP_SEEDS if deep else TABULAR_SEEDS
+    return SweepSpec(base=base, grid=tuple(grid), seeds=count, starts=QUICK["starts"] if quick else STARTS, probe=True, keep_trials=True,
+                     description=f"the field's learners on {env_id}: {'deep' if deep else 'tabular'}")
+
+
+def method_name(row: dict[str, Any]) -> str:
+    """How a table names a run's method: learner, reward when it is a choice, observation when full."""
+    name = {"q_learning": "Q-learning", "sarsa_lambda": "Sarsa(lambda)", "dqn": "DQN", "ppo": "PPO"}[row["learner"]]
+    if row["learner"] == "q_learning":
+        name += f", {row['reward']}"
+    if row.get("observation") == "full":
+        name += ", full obs."
+    return name
+
+
+def _median_ci(values: Sequence[float], rng: np.random.Generator) -> tuple[float, float, float]:
+    values = np.asarray(values, dtype=float)
+    low, high = bootstrap_median_ci(values, rng)
+    return float(np.median(values)), low, high
+
+
+def summarise(rows: Sequence[dict[str, Any]], minimum_time: int | None, rng: np.random.Generator) -> list[dict[str, Any]]:
+    """Per method (in the order of its first run): medians with 95% bootstrap intervals over its
+    seeds. A run that never escaped counts its budget + 1 trials and its total steps + 1, and a
+    greedy policy that never escaped from the bottom its step cap (so a median that lands there
+    is a lower bound, marked by the counts beside it)."""
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for row in rows:
+        groups.setdefault(method_name(row), []).append(row)
+    out = []
+    for name, runs in groups.items():
+        first = [r["first_escape"] if r["first_escape"] is not None else r["episodes"] + 1 for r in runs]
+        first_steps = [r["first_escape_steps"] if r["first_escape_steps"] is not None else r["steps"] + 1 for r in runs]
+        greedy = [r["greedy_escape_steps"] if r["greedy_escape_steps"] is not None else r["steps"] + 1 for r in runs]
+        bottom = [r["bottom_steps"] for r in runs]
+        summary = {
+            "method": name, "runs": len(runs),
+            "trials_to_first_escape": _median_ci(first, rng), "never_escaped": sum(r["first_escape"] is None for r in runs),
+            "steps_to_first_escape": _median_ci(first_steps, rng),
+            "steps_until_greedy_escapes": _median_ci(greedy, rng), "greedy_never": sum(r["greedy_escape_steps"] is None for r in runs),
+            "greedy_bottom_steps": _median_ci(bottom, rng), "greedy_bottom_escapes": sum(r["bottom_escaped"] for r in runs),
+            "success_rate": _median_ci([r["success_rate"] for r in runs], rng),
+            "steps_trained": float(np.median([r["steps"] for r in runs])),
+            "wall_seconds": float(np.median([r["wall_seconds"] for r in runs])), "cpu_seconds": float(np.median([r["cpu_seconds"] for r in runs])),
+        }
+        if minimum_time:
+            summary["over_minimum"] = summary["greedy_bottom_steps"][0] / minimum_time - 1.0
+        out.append(summary)
+    return out
+
+
+def _ci(value: tuple[float, float, float], digits: int = 0) -> str:
+    median, low, high = value
+    return f"{median:,.{digits}f} [{low:,.{digits}f}, {high:,.{digits}f}]"
+
+
+def table(summaries: Sequence[dict[str, Any]], minimum_time: int | None) -> list[str]:
+    """The comparison as a Markdown table."""
+    lines = ["| method | runs | trials to 1st escape | env steps to 1st escape | env steps until greedy escapes | "
+             f"greedy steps from bottom{f' (min {minimum_time})' if minimum_time else ''} | success from {STARTS} starts | "
+             "CPU s per run |",
+             "|---|---|---|---|---|---|---|---|"]
+    for s in summaries:
+        never = f" ({s['never_escaped']} never)" if s["never_escaped"] else ""
+        greedy_never = f" ({s['greedy_never']} never)" if s["greedy_never"] else ""
+        over = f", {s['over_minimum']:+.0%}" if "over_minimum" in s else ""
+        bottom = f"{_ci(s['greedy_bottom_steps'])}{over}; {s['greedy_bottom_escapes']}/{s['runs']} escape"
+        lines.append(f"| {s['method']} | {s['runs']} | {_ci(s['trials_to_first_escape'])}{never} | {_ci(s['steps_to_first_escape'])} | "
+                     f"{_ci(s['steps_until_greedy_escapes'])}{greedy_never} | {bottom} | {_ci(s['success_rate'], 2)} | {s['cpu_seconds']:,.2f} |")
+    return lines
+
+
+def learning_curves(rows: Sequence[dict[str, Any]], trials: dict[str, dict[str, list]], grid_points: int = 60) -> dict[str, dict[str, np.ndarray]]:
+    """Steps per trial against environment steps trained, per method: each run's curve taken at
+    ``grid_points`` common step counts (the trial in progress there), then the median and the
+    25-75% band over runs."""
+    by_method: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+    for row in rows:
+        kept = trials.get(row["task"])
+        if not kept or not kept["steps"]:
+            continue
+        steps = np.asarray(kept["steps"], dtype=float)
+        by_method.setdefault(method_name(row), []).append((np.cumsum(steps), steps))
+    curves = {}
+    for name, runs in by_method.items():
+        end = min(ends[-1] for ends, _ in runs)
+        at = np.linspace(0.0, end, grid_points, endpoint=False)
+        values = np.array([steps[np.minimum(np.searchsorted(ends, at, side="right"), len(steps) - 1)] for ends, steps in runs])
+        curves[name] = {"env_steps": at, "median": np.median(values, axis=0), "low": np.percentile(values, 25, axis=0),
+                        "high": np.percentile(values, 75, axis=0)}
+    return curves
+
+
+
+def compare(env: str, out: Path, backend, *, quick: bool = False, deep: bool = True, progress: bool = True,
+            figures_dir: Path | None = None, seeds: dict[str, int] | None = None, minimum_time: int | None = None) -> dict[str, Any]:
+    """Run (or resume) both sweeps of ``env`` ("paper" or "rover") into ``out``/tabular and
+    ``out``/deep; the summaries, the Markdown table, the learning curves and, with
+    ``figures_dir``, the figure drawn there. ``minimum_time`` (decisions from the bottom) is
+    searched, and kept in ``out``, when not given."""
+    from selfrescue_mj.reproduce import ENVS, cached_minimum_time
+    from selfrescue_mj.sweeps.engine import TRIALS_FILE, run_sweep
+    from selfrescue_mj.sweeps.tables import SUMMARY_SEED, typed
+
+    env_id = ENVS[env]
+    rows, trials, seconds = [], {}, {}
+    for kind in ("tabular", "deep") if deep else ("tabular",):
+        sweep = spec(env_id, kind == "deep", quick=quick, seeds=(seeds or {}).get(kind))
+        t0 = time.perf_counter()
+        rows += typed(run_sweep(sweep, out / kind, backend, progress=progress))
+        seconds[kind] = time.perf_counter() - t0
+        path = out / kind / TRIALS_FILE
+        if path.is_file():
+            for line in path.read_text().splitlines():
+                record = json.loads(line)
+                trials[record["task"]] = record
+    minimum = minimum_time or len(cached_minimum_time(out / f"min_time_{env}.json", env_id, quick)[0])
+    summaries = summarise(rows, minimum, np.random.default_rng(SUMMARY_SEED))
+    curves = learning_curves(rows, trials)
+    result = {"env": env, "env_id": env_id, "minimum_time": minimum, "summaries": summaries, "table": table(summaries, minimum),
+              "curves": curves, "seconds": seconds, "quick": quick, "deep": deep}
+    if figures_dir is not None:
+        from selfrescue_mj import figures
+
+        cap = rows[0]["max_steps"] if rows else 1000
+        words = "paper's model" if env == "paper" else "MuJoCo rover"
+        result["figure"] = figures.save(figures.learning_by_steps(curves, f"The field's learners on the {words}: learning curves", cap),
+                                        figures_dir, f"learners_{env}")
+    return result

@@ -1,0 +1,143 @@
+"""The deep learners (SB3's DQN and PPO) and the comparison of every learner: options refused that a learner would ignore, short real runs on both envs, their saved networks, the greedy probe, and the comparison command."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+
+import numpy as np
+import pytest
+from conftest import PAPER, ROVER, assert_one_line_error
+
+from selfrescue_mj.config import ConfigError, TrainConfig
+from selfrescue_mj.sweeps import engine
+from selfrescue_mj.sweeps.backends import LocalBackend
+from selfrescue_mj.sweeps.spec import SweepSpec
+from selfrescue_mj.sweeps.tables import typed
+from selfrescue_mj.training import learn
+
+HAVE_SB3 = importlib.util.find_spec("stable_baselines3") is not None and importlib.util.find_spec("torch") is not None
+needs_sb3 = pytest.mark.skipif(not HAVE_SB3, reason='the baselines extra is not installed (pip install -e ".[baselines]")')
+
+
+# --- options -------------------------------------------------------------------------------------
+@pytest.mark.parametrize("changes, message", [
+    ({"learner": "dqn", "alpha": 0.3}, "dqn takes the RL Zoo's hyperparameters"),
+    ({"learner": "ppo", "bins": (10, 10)}, "not bins"),
+    ({"learner": "q_learning", "observation": "full"}, "observation full is for dqn and ppo"),
+    ({"learner": "sarsa_lambda", "timesteps": 5000}, "timesteps is for dqn and ppo"),
+    ({"learner": "dqn", "observation": "full", "env_id": PAPER}, "the paper's car has only (x, v)"),
+    ({"learner": "dqn", "observation": "pixels"}, "unknown observation 'pixels'"),
+    ({"learner": "dqn", "timesteps": -1}, "timesteps must be a whole number"),
+])
+def test_an_option_the_learner_would_ignore_is_refused(changes, message):
+    with pytest.raises(ConfigError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        TrainConfig(**changes)
+
+
+def test_the_added_fields_leave_earlier_configs_and_their_keys_as_they_were():
+    data = TrainConfig().to_json()
+    assert not {"observation", "timesteps"} & set(data)
+    assert TrainConfig(learner="dqn", timesteps=5000).to_json()["timesteps"] == 5000
+
+
+# --- the greedy probe ------------------------------------------------------------------------------
+def test_probing_the_greedy_policy_changes_no_training_and_finds_the_heuristics_escape():
+    config = TrainConfig(env_id=PAPER, episodes=40, seed=3)
+    _, plain, _ = learn(config)
+    _, probed, greedy_steps = learn(config, probe=True)
+    assert [r["steps"] for r in probed] == [r["steps"] for r in plain]
+    assert greedy_steps is not None and 0 < greedy_steps <= sum(r["steps"] for r in plain)
+
+
+# --- results.csv before the deep learners ----------------------------------------------------------
+def test_a_results_file_in_the_first_columns_is_read_and_rewritten_in_todays(tmp_path):
+    spec = SweepSpec(base={"env_id": PAPER, "episodes": 10}, seeds=2)
+    out = tmp_path / "sweep"
+    rows = engine.run_sweep(spec, out, LocalBackend(1), progress=False)
+    old = [{**{c: r[c] for c in engine.COLUMNS if c in engine.FIRST_COLUMNS}, "learner": r["engine"]} for r in rows]
+    with open(out / engine.RESULTS_FILE, "w", newline="") as f:
+        writer = csv.DictWriter(f, engine.FIRST_COLUMNS, lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(old)
+    read = engine.read_results(out)
+    assert [r["learner"] for r in read] == ["q_learning"] * 2 and [r["engine"] for r in read] == [r["engine"] for r in rows]
+    again = engine.run_sweep(spec, out, LocalBackend(1), progress=False)  # nothing to run: the rows are there
+    assert len(again) == 2
+    with open(out / engine.RESULTS_FILE, newline="") as f:
+        assert tuple(next(csv.reader(f))) == engine.COLUMNS
+
+
+# --- the deep learners ---------------------------------------------------------------------------
+@needs_sb3
+@pytest.mark.slow
+@pytest.mark.parametrize("learner", ["dqn", "ppo"])
+def test_a_deep_learner_trains_on_the_paper_model_and_its_saved_network_acts_the_same(learner, tmp_path):
+    from selfrescue_mj import runs
+    from selfrescue_mj.evaluation import evaluate_run
+    from selfrescue_mj.training import train
+
+    budget = 4000 if learner == "dqn" else 6000  # PPO steps 16 envs at once: each needs a whole trial within its share
+    config = TrainConfig(env_id=PAPER, learner=learner, reward="standard", timesteps=budget, max_steps=300, seed=1)
+    result = train(config, tmp_path / "run", progress=False)
+    assert result.rows and all(1 <= r["steps"] <= 300 for r in result.rows)
+    assert sum(r["steps"] for r in result.rows) <= budget + 256  # PPO rounds up to whole rollouts of 16 x 16
+    assert all(r["escaped"] == (r["steps"] < 300) for r in result.rows)  # the -1 reward ends a trial only by escaping
+    assert runs.read_metrics(tmp_path / "run") == result.rows
+    with np.load(tmp_path / "run" / runs.TABLE_FILE, allow_pickle=False) as data:  # plain arrays, no pickle
+        assert json.loads(str(data["header"]))["learner"] == learner
+    policy, _ = runs.load_table(tmp_path / "run", config)
+    again, _ = runs.load_table(tmp_path / "run", config)
+    states = [policy.observe(x, v) for x in np.linspace(-1.2, 0.5, 9) for v in np.linspace(-0.07, 0.07, 5)]
+    assert [policy.greedy(s) for s in states] == [again.greedy(s) for s in states]
+    report = evaluate_run(tmp_path / "run", starts=3)
+    assert report["episodes_trained"] == len(result.rows) and 0.0 <= report["success_rate"] <= 1.0
+
+
+@needs_sb3
+@pytest.mark.slow
+def test_ppo_on_the_rovers_full_observation_trains_and_is_evaluated_on_it():
+    from selfrescue_mj.evaluation import evaluate_policy
+
+    config = TrainConfig(env_id=ROVER, learner="ppo", observation="full", reward="standard", timesteps=3500, max_steps=150, seed=0)
+    policy, rows, _ = learn(config, probe=True)
+    assert rows and all(r["steps"] <= 150 for r in rows)
+    assert policy.observation == "full" and policy.table(config.grid()) is None
+    report = evaluate_policy(config, policy, starts=2, rocking=False)
+    assert report["bottom_steps"] >= 1 and len(report["episodes"]) == 2
+
+
+@needs_sb3
+@pytest.mark.subprocess
+@pytest.mark.slow
+def test_a_damaged_network_file_and_a_resume_are_one_line_each(script, tmp_path):
+    from selfrescue_mj import runs
+
+    out = tmp_path / "run"
+    args = ("--env", PAPER, "--learner", "dqn", "--reward", "standard", "--timesteps", "1200", "--max-steps", "200")
+    script("train.py", *args, "--out", out, "--quiet")
+    assert_one_line_error(script("train.py", "--resume", out, "--quiet", check=False), "cannot be resumed")
+    data = bytearray((out / runs.TABLE_FILE).read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    (out / runs.TABLE_FILE).write_bytes(bytes(data))
+    assert_one_line_error(script("evaluate.py", out, check=False), "is not a saved dqn network")
+
+
+# --- the comparison ------------------------------------------------------------------------------
+@needs_sb3
+@pytest.mark.subprocess
+@pytest.mark.slow
+def test_the_comparison_command_puts_every_learner_in_one_table(script, tmp_path):
+    from selfrescue_mj.learners import DEEP, TABULAR
+
+    proc = script("learners.py", "--env", "paper", "--quick", "--out", tmp_path / "cmp", "--json", tmp_path / "cmp.json",
+                  "--figures", tmp_path / "fig", "--jobs", "1", "--quiet")
+    table = [line for line in proc.stdout.splitlines() if line.startswith("| ") and not line.startswith("| method")]
+    assert len(table) == len(TABULAR) + len(DEEP)
+    assert {line.split(" | ")[0][2:].split(",")[0] for line in table} == {"Q-learning", "Sarsa(lambda)", "DQN", "PPO"}
+    summary = json.loads((tmp_path / "cmp.json").read_text())
+    assert summary["minimum_time"] == 103 and len(summary["summaries"]) == len(table)
+    assert (tmp_path / "fig" / "learners_paper.png").stat().st_size > 10_000
+    rows = typed(engine.read_results(tmp_path / "cmp" / "deep"))
+    assert {r["engine"] for r in rows} == {"sb3"} and all(r["probe"] == 1 for r in rows)
