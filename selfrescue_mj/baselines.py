@@ -195,7 +195,9 @@ def learn(config, *, until_first_escape: bool = False, probe: bool = False, shou
     or when ``should_stop()``. Returns its policy, a metrics row per finished trial (as
     ``training.metrics_row``; epsilon is DQN's exploration rate then, 0 for PPO) and, with
     ``probe``, the environment steps trained before the greedy policy first escaped from the
-    bottom (probed at trial ends, at most every ``PROBE_EVERY`` steps; None if it never did)."""
+    bottom (probed at trial ends, at most every ``PROBE_EVERY`` steps; None if it never did).
+    Each row also holds ``env_steps``, the environment steps taken when its trial ended: PPO's 16
+    envs run side by side, so its trials' steps do not add up to the steps taken."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     from selfrescue_mj.rollout import run_episode
@@ -216,7 +218,7 @@ def learn(config, *, until_first_escape: bool = False, probe: bool = False, shou
                     ended = True
                     rows.append({"episode": len(rows), "steps": int(info["episode"]["l"]), "escaped": int(bool(info.get("rescued"))),
                                  "return": float(info["episode"]["r"]), "epsilon": float(getattr(self.model, "exploration_rate", 0.0)),
-                                 "wall_seconds": round(time.perf_counter() - t0, 4)})
+                                 "wall_seconds": round(time.perf_counter() - t0, 4), "env_steps": self.num_timesteps})
                     if on_trial is not None:
                         on_trial(rows[-1])
             if ended and probe_env is not None and found["steps"] is None and self.num_timesteps - found["last_probe"] >= PROBE_EVERY:

@@ -68,6 +68,43 @@ def spec(env_id: str, deep: bool, *, quick: bool = False, seeds: int | None = No
                      description=f"the field's learners on {env_id}: {'deep' if deep else 'tabular'}")
 
 
+def single_life_spec(env_id: str, deep: bool, *, quick: bool = False, seeds: int | None = None) -> SweepSpec:
+    """Every method's single life on ``env_id``: one trial from scratch, no reset, capped only at
+    the single-life budget of ``reproduce.SINGLE_LIFE_CAP`` (the deep learners: at their
+    environment-step budget, which also sets their schedules)."""
+    from selfrescue_mj.baselines import DEFAULT_TIMESTEPS
+    from selfrescue_mj.reproduce import SINGLE_LIFE_CAP
+
+    cap = SINGLE_LIFE_CAP[env_id] // (100 if quick else 1)
+    grid = []
+    for method in methods(env_id, deep):
+        point = {name: (value,) for name, value in method.items()}
+        if deep:
+            point["timesteps"] = (min(cap, QUICK["timesteps"] if quick else DEFAULT_TIMESTEPS),)
+        grid.append(point)
+    count = seeds if seeds is not None else QUICK["seeds"] if quick else DEEP_SEEDS if deep else TABULAR_SEEDS
+    return SweepSpec(base={"env_id": env_id, "episodes": 1, "max_steps": cap}, grid=tuple(grid), seeds=count,
+                     description=f"the field's learners' single life on {env_id}: {'deep' if deep else 'tabular'}")
+
+
+def single_life(rows: Sequence[dict[str, Any]], dt: float | None, rng: np.random.Generator) -> list[str]:
+    """The single-life table: decisions (and, on the rover, simulated seconds) until each method
+    first gets out; a life that never did counts its whole budget (a lower bound)."""
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for row in rows:
+        groups.setdefault(method_name(row), []).append(row)
+    lines = ["| method | lives | decisions to get out [95% CI] | " + ("simulated time | " if dt else "") + "never got out (budget) |",
+             "|---|---|---|" + ("---|" if dt else "") + "---|"]
+    for name, runs in groups.items():
+        budget = [min(r["max_steps"], r["timesteps"]) if r["timesteps"] else r["max_steps"] for r in runs]
+        decisions = [r["first_escape_steps"] if r["first_escape_steps"] is not None else b for r, b in zip(runs, budget, strict=True)]
+        median = _median_ci(decisions, rng)
+        never = sum(r["first_escape"] is None for r in runs)
+        time_cell = f"{median[0] * dt:,.1f} s | " if dt else ""
+        lines.append(f"| {name} | {len(runs)} | {_ci(median)} | {time_cell}{never} ({max(budget):,}) |")
+    return lines
+
+
 def method_name(row: dict[str, Any]) -> str:
     """How a table names a run's method: learner, reward when it is a choice, observation when full."""
     name = {"q_learning": "Q-learning", "sarsa_lambda": "Sarsa(lambda)", "dqn": "DQN", "ppo": "PPO"}[row["learner"]]
@@ -166,6 +203,7 @@ def compare(env: str, out: Path, backend, *, quick: bool = False, deep: bool = T
     from selfrescue_mj.reproduce import ENVS, cached_minimum_time
     from selfrescue_mj.sweeps.engine import TRIALS_FILE, run_sweep
     from selfrescue_mj.sweeps.tables import SUMMARY_SEED, typed
+    from selfrescue_mj.terrain import decision_period
 
     env_id = ENVS[env]
     rows, trials, seconds = [], {}, {}
@@ -179,11 +217,18 @@ def compare(env: str, out: Path, backend, *, quick: bool = False, deep: bool = T
             for line in path.read_text().splitlines():
                 record = json.loads(line)
                 trials[record["task"]] = record
+    life_rows = []
+    for kind in ("tabular", "deep") if deep else ("tabular",):
+        sweep = single_life_spec(env_id, kind == "deep", quick=quick, seeds=(seeds or {}).get(kind))
+        t0 = time.perf_counter()
+        life_rows += typed(run_sweep(sweep, out / f"single_life_{kind}", backend, progress=progress))
+        seconds[f"single_life_{kind}"] = time.perf_counter() - t0
     minimum = minimum_time or len(cached_minimum_time(out / f"min_time_{env}.json", env_id, quick)[0])
     summaries = summarise(rows, minimum, np.random.default_rng(SUMMARY_SEED))
     curves = learning_curves(rows, trials)
     result = {"env": env, "env_id": env_id, "minimum_time": minimum, "summaries": summaries, "table": table(summaries, minimum),
-              "curves": curves, "seconds": seconds, "quick": quick, "deep": deep}
+              "curves": curves, "seconds": seconds, "quick": quick, "deep": deep,
+              "single_life": single_life(life_rows, decision_period() if env == "rover" else None, np.random.default_rng(SUMMARY_SEED))}
     if figures_dir is not None:
         from selfrescue_mj import figures
 

@@ -159,6 +159,9 @@ def _learners(learners: dict, drawn: dict) -> list[str]:
             L.append(f" Fastest greedy escape from the bottom among the methods whose policies mostly escape: **{fastest['method']}**, "
                      f"{m:,.0f} decisions [{lo:,.0f}, {hi:,.0f}], {m / result['minimum_time'] - 1:+.0%} over the minimum "
                      f"{result['minimum_time']}.")
+        L += ["", "Single life, each method learning from scratch in one unbroken attempt (no reset; the deep learners within their "
+              "step budget, which also sets their exploration schedule; PPO's 16 envs are 16 robots learning together, and its "
+              "decisions are theirs summed):", "", *result["single_life"], ""]
         if not result.get("deep", True):
             L.append(" The deep learners were left out of this run (the baselines extra was not installed).")
         L.append("")

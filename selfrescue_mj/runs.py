@@ -108,7 +108,8 @@ def load_config(run_dir: str | os.PathLike) -> TrainConfig:
 
 def metrics_text(rows: list[dict[str, Any]]) -> str:
     buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=METRICS_COLUMNS, lineterminator="\n")
+    # extrasaction: a learner's rows may carry more than the file keeps (the deep learners' env_steps)
+    writer = csv.DictWriter(buffer, fieldnames=METRICS_COLUMNS, lineterminator="\n", extrasaction="ignore")
     writer.writeheader()
     writer.writerows(rows)
     return buffer.getvalue()

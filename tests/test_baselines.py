@@ -84,7 +84,8 @@ def test_a_deep_learner_trains_on_the_paper_model_and_its_saved_network_acts_the
     assert result.rows and all(1 <= r["steps"] <= 300 for r in result.rows)
     assert sum(r["steps"] for r in result.rows) <= budget + 256  # PPO rounds up to whole rollouts of 16 x 16
     assert all(r["escaped"] == (r["steps"] < 300) for r in result.rows)  # the -1 reward ends a trial only by escaping
-    assert runs.read_metrics(tmp_path / "run") == result.rows
+    assert runs.read_metrics(tmp_path / "run") == [{k: v for k, v in r.items() if k != "env_steps"} for r in result.rows]
+    assert [r["env_steps"] for r in result.rows] == sorted(r["env_steps"] for r in result.rows)
     with np.load(tmp_path / "run" / runs.TABLE_FILE, allow_pickle=False) as data:  # plain arrays, no pickle
         assert json.loads(str(data["header"]))["learner"] == learner
     policy, _ = runs.load_table(tmp_path / "run", config)
@@ -133,11 +134,16 @@ def test_the_comparison_command_puts_every_learner_in_one_table(script, tmp_path
 
     proc = script("learners.py", "--env", "paper", "--quick", "--out", tmp_path / "cmp", "--json", tmp_path / "cmp.json",
                   "--figures", tmp_path / "fig", "--jobs", "1", "--quiet")
-    table = [line for line in proc.stdout.splitlines() if line.startswith("| ") and not line.startswith("| method")]
+    comparison, life = proc.stdout.split("single life")
+    table = [line for line in comparison.splitlines() if line.startswith("| ") and not line.startswith("| method")]
     assert len(table) == len(TABULAR) + len(DEEP)
+    lives = [line for line in life.splitlines() if line.startswith("| ") and not line.startswith("| method")]
+    assert [line.split(" | ")[0] for line in lives] == [line.split(" | ")[0] for line in table]
+    assert all(line.split(" | ")[1] == "2" for line in lives)  # two seeds of each, as asked
     assert {line.split(" | ")[0][2:].split(",")[0] for line in table} == {"Q-learning", "Sarsa(lambda)", "DQN", "PPO"}
     summary = json.loads((tmp_path / "cmp.json").read_text())
     assert summary["minimum_time"] == 103 and len(summary["summaries"]) == len(table)
     assert (tmp_path / "fig" / "learners_paper.png").stat().st_size > 10_000
+    assert {p.parent.name for p in (tmp_path / "cmp").rglob("results.csv")} == {"tabular", "deep", "single_life_tabular", "single_life_deep"}
     rows = typed(engine.read_results(tmp_path / "cmp" / "deep"))
     assert {r["engine"] for r in rows} == {"sb3"} and all(r["probe"] == 1 for r in rows)

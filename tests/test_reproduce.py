@@ -31,12 +31,12 @@ def test_reproduce_quick_writes_every_figure_and_table_and_resumes(tmp_path):
     assert re.search(r"^\| rover \| bang-bang: push (left|right) first", text, re.M)
     # The learners' tables: four tabular methods and two deep ones on each env, two more on the rover's full observation.
     methods = re.findall(r"^\| (Q-learning, \w+|Sarsa\(lambda\)|DQN|PPO)(, full obs\.)? \| 2 \|", text, re.M)
-    assert len(methods) == 2 * 6 + 2
+    assert len(methods) == 2 * (2 * 6 + 2)  # the comparison and the single life
     first = docs / "figures" / "fig4_paper.png"
     mtime = first.stat().st_mtime
     results = {p: p.read_bytes() for p in out.rglob("results.csv")}
     searches = {p: p.read_bytes() for p in out.glob("min_time_*.json")}
-    assert len(results) == 7 + 2 * 2 and len(searches) == 2
+    assert len(results) == 7 + 2 * 4 and len(searches) == 2  # the learners': comparison and single life, tabular and deep
     proc = run_script("reproduce.py", "--quick", "--docs", docs, "--out", out, "--quiet", timeout=600)
     assert first.stat().st_mtime > mtime and "wrote" in proc.stdout  # redrawn ...
     assert {p: p.read_bytes() for p in out.rglob("results.csv")} == results  # ... from the same runs, none trained again

@@ -1,7 +1,8 @@
 """The field's learners on one benchmark: the paper's Q-learner (standard, heuristic, energy_progress), Sarsa(lambda) with tile coding, and SB3's DQN and PPO, trained and measured alike on either env.
 
 Two sweeps under --out (tabular/ with 20 seeds, deep/ with 10; the deep learners need the
-baselines extra), then a table per env: trials and environment steps to the first escape,
+baselines extra) and two of single lives (single_life_tabular/, single_life_deep/: one attempt
+from scratch, no reset), then the tables: trials and environment steps to the first escape,
 environment steps until the greedy policy escapes from the bottom, greedy escape steps against
 the minimum time, success from 100 starts, CPU seconds; medians with 95% bootstrap intervals.
 A second run only prints (the sweeps resume).
@@ -53,6 +54,9 @@ def run(args: argparse.Namespace) -> int:
         if close is not None:
             close()
     for line in result["table"]:
+        print(line)
+    print("\nsingle life: one unbroken attempt from scratch, no reset")
+    for line in result["single_life"]:
         print(line)
     if args.json is not None:
         write_text_atomic(args.json, json.dumps({k: v for k, v in result.items() if k != "curves"}, indent=2, default=str) + "\n")

@@ -114,7 +114,7 @@ def run_task(task: Task, out_dir: Path, version: str) -> Outcome:
     first = next((r["episode"] + 1 for r in rows if r["escaped"]), None)
     row.update(first_escape="" if first is None else first, escapes=sum(r["escaped"] for r in rows), trials=len(rows),
                steps=sum(r["steps"] for r in rows), engine=engine, version=version,
-               first_escape_steps="" if first is None else sum(r["steps"] for r in rows[:first]),
+               first_escape_steps="" if first is None else rows[first - 1].get("env_steps", sum(r["steps"] for r in rows[:first])),
                greedy_escape_steps="" if greedy_escape is None else greedy_escape)
     if task.save_run:
         _write_run(out_dir / RUNS_DIR / task.key, task.config, learner(), rows)
