@@ -11,7 +11,8 @@ The hyperparameters are the RL Zoo's tuned ones for Gymnasium's MountainCar-v0
 (rl-baselines3-zoo, ``hyperparams/dqn.yml`` and ``ppo.yml``), taken unchanged except the budget:
 our trial lasts up to 1000 decisions where MountainCar-v0's lasts 200, and this machine has two
 cores, so both learners get the DQN entry's 120,000 environment steps unless a run sets
-``timesteps`` (PPO's own entry asks for 1,000,000 over 16 envs). Nothing was tuned here.
+``timesteps`` (PPO's own entry asks for 1,000,000 over 16 envs); DQN's exploration schedule is a
+fraction of that budget. Nothing was tuned here.
 
 A trained network is saved as plain arrays (its ``state_dict`` and, for PPO, the observation
 normaliser's mean and variance) with a JSON header: no pickle is written or read, so SB3's own
@@ -82,11 +83,12 @@ def _model(config, vec_env):
     return sb3.PPO("MlpPolicy", vec_env, seed=config.seed, device="cpu", verbose=0, **ZOO["ppo"])
 
 
-def _vec_env(config):
+def _vec_env(config, envs: int | None = None):
+    """The vectorised env SB3 trains on: PPO's ``PPO_ENVS`` (or ``envs``) side by side, DQN's one."""
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    n = PPO_ENVS if config.learner == "ppo" else 1
+    n = envs or (PPO_ENVS if config.learner == "ppo" else 1)
     vec = DummyVecEnv([lambda: Monitor(observation_env(config))] * n)
     vec.seed(config.seed)
     if config.learner == "ppo":
@@ -103,6 +105,7 @@ class DeepPolicy:
         self._mean, self._std = obs_mean, None if obs_var is None else np.sqrt(obs_var + 1e-8)
         self._low, self._high = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
         self.rng = None  # the loop's tie-breaking generator: a network has no ties to break
+        self.timesteps: int | None = None  # environment steps trained, when it has just been trained
         if observation == "full":
             self.observe_env = lambda base: self._normalise(base._get_obs())
 
@@ -160,7 +163,9 @@ class DeepPolicy:
         if header.get("learner") != config.learner or header.get("observation") != config.observation:
             raise ValueError(f"{path} holds a {header.get('learner')!r} network on {header.get('observation')!r}, "
                              f"not {config.learner!r} on {config.observation!r}")
-        vec = _vec_env(config)
+        if config.learner == "ppo" and not {"obs_mean", "obs_var"} <= set(arrays):
+            raise ValueError(f"{path} holds a PPO network without its observation normaliser")
+        vec = _vec_env(config, envs=1)  # the network does not depend on how many envs trained it
         try:
             model = _model(config, vec)
             params = {name[len("param/"):]: torch.from_numpy(np.array(value)) for name, value in arrays.items() if name.startswith("param/")}
@@ -197,7 +202,9 @@ def learn(config, *, until_first_escape: bool = False, probe: bool = False, shou
     ``probe``, the environment steps trained before the greedy policy first escaped from the
     bottom (probed at trial ends, at most every ``PROBE_EVERY`` steps; None if it never did).
     Each row also holds ``env_steps``, the environment steps taken when its trial ended: PPO's 16
-    envs run side by side, so its trials' steps do not add up to the steps taken."""
+    envs run side by side, so its trials' steps do not add up to the steps taken. The policy's
+    ``timesteps`` is the environment steps trained in all, trials cut off by the stop included.
+    Trials that end at the same step past ``config.episodes`` (PPO's envs together) are dropped."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     from selfrescue_mj.rollout import run_episode
@@ -228,12 +235,14 @@ def learn(config, *, until_first_escape: bool = False, probe: bool = False, shou
                 if result.escaped:
                     found["steps"] = self.num_timesteps
             if len(rows) >= config.episodes or (until_first_escape and any(r["escaped"] for r in rows)):
+                del rows[config.episodes:]  # envs that ended together past the budget
                 return False
             return not (should_stop is not None and should_stop())
 
     try:
         model.learn(total_timesteps=config.timesteps or DEFAULT_TIMESTEPS, callback=Trials())
         policy = _policy_of(model, vec, config)
+        policy.timesteps = int(model.num_timesteps)
     finally:
         vec.close()
         if probe_env is not None:

@@ -108,8 +108,8 @@ def learning_by_steps(curves: dict[str, dict[str, np.ndarray]], title: str, cap:
             ax.plot(c["env_steps"], c["median"], color=color, label=name)
             ax.fill_between(c["env_steps"], c["low"], c["high"], color=color, alpha=0.15, linewidth=0)
         ax.axhline(cap, color="0.6", linewidth=0.6)
-        ax.set(xlabel="environment steps trained", ylabel="decisions in the trial", yscale="log", title=title)
-        ax.legend(fontsize=7, ncol=2)
+        ax.set(xlabel="environment steps trained", ylabel="decisions in the trial", xscale="log", yscale="log", title=title)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # outside: the curves fill the axes
         fig.tight_layout()
     return fig
 

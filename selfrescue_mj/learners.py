@@ -1,8 +1,8 @@
 """The field's learners side by side on one env: the paper's Q-learner under three rewards, Sarsa(lambda) with tile coding, and SB3's DQN and PPO, trained and measured alike.
 
-Every learner gets the same trials (``TRIALS``, of at most 1000 decisions; the deep learners
-also stop at their ``baselines.DEFAULT_TIMESTEPS`` environment steps, which set their
-exploration and learning-rate schedules), the same reset seeds, the same greedy evaluation (from
+Every learner gets the same trials (``TRIALS``, of at most 1000 decisions, each from the bottom at
+rest as the paper's; the deep learners also stop at ``baselines.DEFAULT_TIMESTEPS`` environment
+steps, of which DQN's exploration schedule is a fraction), the same reset seeds, the same greedy evaluation (from
 the bottom at rest and from 100 starts) and the same probe during training (the environment
 steps until the greedy policy first escapes from the bottom). Two sweeps, since the deep runs
 cost a hundred times more: the tabular learners over ``TABULAR_SEEDS`` seeds, the deep ones over
@@ -40,25 +40,34 @@ DEEP = ({"learner": "dqn", "reward": "standard"}, {"learner": "ppo", "reward": "
 """The deep methods, on the -1 reward their RL Zoo hyperparameters were tuned for."""
 ROVER_FULL = tuple({**method, "observation": "full"} for method in DEEP)
 """On the rover the deep learners also see its whole observation, not only the paper's (x, v)."""
+DEEP_LIFE = DEEP[:1]
+"""The deep methods with a single life: DQN. PPO learns from its 16 envs at once (the RL Zoo's
+setting), 16 robots and not one, so a single life is not its measure."""
+PARALLEL = ("ppo",)
+"""Learners whose trials run side by side, so that "the trial of the first escape" is only the
+order in which trials ended: the table leaves it out for them."""
+CURVE_START = 100
+"""The first environment step count of the learning curves (their axis is logarithmic)."""
 QUICK = {"trials": 6, "seeds": 2, "starts": 3, "timesteps": 4000, "max_steps": 200}
 """What ``quick`` (the tests, reproduce --quick) keeps: a few short runs of each method."""
 
 
-def methods(env_id: str, deep: bool) -> tuple[dict[str, Any], ...]:
-    """The methods of one of the two sweeps on ``env_id``."""
+def methods(env_id: str, deep: bool, full: bool = False) -> tuple[dict[str, Any], ...]:
+    """The methods of one of the two sweeps on ``env_id``; with ``full``, on the rover, the deep
+    learners on its full observation too (twice the deep runs' cost, so asked for)."""
     if not deep:
         return TABULAR
-    return DEEP + (ROVER_FULL if env_id == ROVER_ENV_ID else ())
+    return DEEP + (ROVER_FULL if full and env_id == ROVER_ENV_ID else ())
 
 
-def spec(env_id: str, deep: bool, *, quick: bool = False, seeds: int | None = None) -> SweepSpec:
+def spec(env_id: str, deep: bool, *, quick: bool = False, seeds: int | None = None, full: bool = False) -> SweepSpec:
     """The sweep of the tabular (``deep`` False) or the deep methods on ``env_id``: each method a
     grid of its own, so that a method's options do not cross with another's."""
     base: dict[str, Any] = {"env_id": env_id, "episodes": QUICK["trials"] if quick else TRIALS}
     if quick:
         base["max_steps"] = QUICK["max_steps"]
     grid = []
-    for method in methods(env_id, deep):
+    for method in methods(env_id, deep, full):
         point = {name: (value,) for name, value in method.items()}
         if deep and quick:
             point["timesteps"] = (QUICK["timesteps"],)
@@ -77,7 +86,7 @@ def single_life_spec(env_id: str, deep: bool, *, quick: bool = False, seeds: int
 
     cap = SINGLE_LIFE_CAP[env_id] // (100 if quick else 1)
     grid = []
-    for method in methods(env_id, deep):
+    for method in DEEP_LIFE if deep else TABULAR:
         point = {name: (value,) for name, value in method.items()}
         if deep:
             point["timesteps"] = (min(cap, QUICK["timesteps"] if quick else DEFAULT_TIMESTEPS),)
@@ -90,9 +99,7 @@ def single_life_spec(env_id: str, deep: bool, *, quick: bool = False, seeds: int
 def single_life(rows: Sequence[dict[str, Any]], dt: float | None, rng: np.random.Generator) -> list[str]:
     """The single-life table: decisions (and, on the rover, simulated seconds) until each method
     first gets out; a life that never did counts its whole budget (a lower bound)."""
-    groups: dict[str, list[dict[str, Any]]] = {}
-    for row in rows:
-        groups.setdefault(method_name(row), []).append(row)
+    groups = _by_method(rows)
     lines = ["| method | lives | decisions to get out [95% CI] | " + ("simulated time | " if dt else "") + "never got out (budget) |",
              "|---|---|---|" + ("---|" if dt else "") + "---|"]
     for name, runs in groups.items():
@@ -103,6 +110,15 @@ def single_life(rows: Sequence[dict[str, Any]], dt: float | None, rng: np.random
         time_cell = f"{median[0] * dt:,.1f} s | " if dt else ""
         lines.append(f"| {name} | {len(runs)} | {_ci(median)} | {time_cell}{never} ({max(budget):,}) |")
     return lines
+
+
+def _by_method(rows: Sequence[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
+    """Runs by method, in the order of TABULAR, DEEP and ROVER_FULL (not the order they finished)."""
+    order = {method_name({"observation": "paper_state", **m}): i for i, m in enumerate(TABULAR + DEEP + ROVER_FULL)}
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for row in rows:
+        groups.setdefault(method_name(row), []).append(row)
+    return dict(sorted(groups.items(), key=lambda item: order.get(item[0], len(order))))
 
 
 def method_name(row: dict[str, Any]) -> str:
@@ -126,18 +142,20 @@ def summarise(rows: Sequence[dict[str, Any]], minimum_time: int | None, rng: np.
     seeds. A run that never escaped counts its budget + 1 trials and its total steps + 1, and a
     greedy policy that never escaped from the bottom its step cap (so a median that lands there
     is a lower bound, marked by the counts beside it)."""
-    groups: dict[str, list[dict[str, Any]]] = {}
-    for row in rows:
-        groups.setdefault(method_name(row), []).append(row)
+    groups = _by_method(rows)
     out = []
     for name, runs in groups.items():
-        first = [r["first_escape"] if r["first_escape"] is not None else r["episodes"] + 1 for r in runs]
-        first_steps = [r["first_escape_steps"] if r["first_escape_steps"] is not None else r["steps"] + 1 for r in runs]
+        # Censored at what the run had: trials run + 1, environment steps trained + 1.
+        first = [r["first_escape"] if r["first_escape"] is not None else r["trials"] + 1 for r in runs]
+        first_steps = [r["first_escape_steps"] if r["first_escape"] is not None else r["steps"] + 1 for r in runs
+                       if r["first_escape"] is None or r["first_escape_steps"] is not None]
         greedy = [r["greedy_escape_steps"] if r["greedy_escape_steps"] is not None else r["steps"] + 1 for r in runs]
         bottom = [r["bottom_steps"] for r in runs]
+        distinct = len({(r["steps"], r["first_escape_steps"], r["greedy_escape_steps"], r["bottom_steps"]) for r in runs})
         summary = {
-            "method": name, "runs": len(runs),
-            "trials_to_first_escape": _median_ci(first, rng), "never_escaped": sum(r["first_escape"] is None for r in runs),
+            "method": name, "runs": len(runs), "distinct_runs": distinct, "starts": runs[0]["starts"], "trials": runs[0]["episodes"],
+            "trials_to_first_escape": None if runs[0]["learner"] in PARALLEL else _median_ci(first, rng),
+            "never_escaped": sum(r["first_escape"] is None for r in runs),
             "steps_to_first_escape": _median_ci(first_steps, rng),
             "steps_until_greedy_escapes": _median_ci(greedy, rng), "greedy_never": sum(r["greedy_escape_steps"] is None for r in runs),
             "greedy_bottom_steps": _median_ci(bottom, rng), "greedy_bottom_escapes": sum(r["bottom_escaped"] for r in runs),
@@ -158,8 +176,9 @@ def _ci(value: tuple[float, float, float], digits: int = 0) -> str:
 
 def table(summaries: Sequence[dict[str, Any]], minimum_time: int | None) -> list[str]:
     """The comparison as a Markdown table."""
+    starts = summaries[0]["starts"] if summaries else STARTS
     lines = ["| method | runs | trials to 1st escape | env steps to 1st escape | env steps until greedy escapes | "
-             f"greedy steps from bottom{f' (min {minimum_time})' if minimum_time else ''} | success from {STARTS} starts | "
+             f"greedy steps from bottom{f' (min {minimum_time})' if minimum_time else ''} | success from {starts} starts | "
              "CPU s per run |",
              "|---|---|---|---|---|---|---|---|"]
     for s in summaries:
@@ -167,26 +186,28 @@ def table(summaries: Sequence[dict[str, Any]], minimum_time: int | None) -> list
         greedy_never = f" ({s['greedy_never']} never)" if s["greedy_never"] else ""
         over = f", {s['over_minimum']:+.0%}" if "over_minimum" in s else ""
         bottom = f"{_ci(s['greedy_bottom_steps'])}{over}; {s['greedy_bottom_escapes']}/{s['runs']} escape"
-        lines.append(f"| {s['method']} | {s['runs']} | {_ci(s['trials_to_first_escape'])}{never} | {_ci(s['steps_to_first_escape'])} | "
+        trials = "- (16 envs at once)" if s["trials_to_first_escape"] is None else f"{_ci(s['trials_to_first_escape'])}{never}"
+        lines.append(f"| {s['method']} | {s['runs']} | {trials} | {_ci(s['steps_to_first_escape'])} | "
                      f"{_ci(s['steps_until_greedy_escapes'])}{greedy_never} | {bottom} | {_ci(s['success_rate'], 2)} | {s['cpu_seconds']:,.2f} |")
     return lines
 
 
 def learning_curves(rows: Sequence[dict[str, Any]], trials: dict[str, dict[str, list]], grid_points: int = 60) -> dict[str, dict[str, np.ndarray]]:
     """Steps per trial against environment steps trained, per method: each run's curve taken at
-    ``grid_points`` common step counts (the trial in progress there), then the median and the
-    25-75% band over runs."""
+    ``grid_points`` common step counts spaced evenly in their logarithm from ``CURVE_START`` to the
+    shortest run's end (the trial in progress there), then the median and the 25-75% band over runs."""
     by_method: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
     for row in rows:
         kept = trials.get(row["task"])
         if not kept or not kept["steps"]:
             continue
         steps = np.asarray(kept["steps"], dtype=float)
-        by_method.setdefault(method_name(row), []).append((np.cumsum(steps), steps))
+        ends = np.asarray(kept["env_steps"], dtype=float) if "env_steps" in kept else np.cumsum(steps)  # PPO's run side by side
+        by_method.setdefault(method_name(row), []).append((ends, steps))
     curves = {}
     for name, runs in by_method.items():
         end = min(ends[-1] for ends, _ in runs)
-        at = np.linspace(0.0, end, grid_points, endpoint=False)
+        at = np.geomspace(min(CURVE_START, end), end, grid_points, endpoint=False)  # a log axis: learners differ by orders of magnitude
         values = np.array([steps[np.minimum(np.searchsorted(ends, at, side="right"), len(steps) - 1)] for ends, steps in runs])
         curves[name] = {"env_steps": at, "median": np.median(values, axis=0), "low": np.percentile(values, 25, axis=0),
                         "high": np.percentile(values, 75, axis=0)}
@@ -195,11 +216,13 @@ def learning_curves(rows: Sequence[dict[str, Any]], trials: dict[str, dict[str, 
 
 
 def compare(env: str, out: Path, backend, *, quick: bool = False, deep: bool = True, progress: bool = True,
-            figures_dir: Path | None = None, seeds: dict[str, int] | None = None, minimum_time: int | None = None) -> dict[str, Any]:
+            figures_dir: Path | None = None, seeds: dict[str, int] | None = None, minimum_time: int | None = None,
+            full_observation: bool = False) -> dict[str, Any]:
     """Run (or resume) both sweeps of ``env`` ("paper" or "rover") into ``out``/tabular and
     ``out``/deep; the summaries, the Markdown table, the learning curves and, with
     ``figures_dir``, the figure drawn there. ``minimum_time`` (decisions from the bottom) is
-    searched, and kept in ``out``, when not given."""
+    searched, and kept in ``out``, when not given. ``full_observation`` adds the deep learners
+    on the rover's full observation to the comparison (not to the single lives)."""
     from selfrescue_mj.reproduce import ENVS, cached_minimum_time
     from selfrescue_mj.sweeps.engine import TRIALS_FILE, run_sweep
     from selfrescue_mj.sweeps.tables import SUMMARY_SEED, typed
@@ -208,7 +231,7 @@ def compare(env: str, out: Path, backend, *, quick: bool = False, deep: bool = T
     env_id = ENVS[env]
     rows, trials, seconds = [], {}, {}
     for kind in ("tabular", "deep") if deep else ("tabular",):
-        sweep = spec(env_id, kind == "deep", quick=quick, seeds=(seeds or {}).get(kind))
+        sweep = spec(env_id, kind == "deep", quick=quick, seeds=(seeds or {}).get(kind), full=full_observation)
         t0 = time.perf_counter()
         rows += typed(run_sweep(sweep, out / kind, backend, progress=progress))
         seconds[kind] = time.perf_counter() - t0
@@ -227,7 +250,7 @@ def compare(env: str, out: Path, backend, *, quick: bool = False, deep: bool = T
     summaries = summarise(rows, minimum, np.random.default_rng(SUMMARY_SEED))
     curves = learning_curves(rows, trials)
     result = {"env": env, "env_id": env_id, "minimum_time": minimum, "summaries": summaries, "table": table(summaries, minimum),
-              "curves": curves, "seconds": seconds, "quick": quick, "deep": deep,
+              "curves": curves, "seconds": seconds, "quick": quick, "deep": deep, "rows": rows + life_rows,
               "single_life": single_life(life_rows, decision_period() if env == "rover" else None, np.random.default_rng(SUMMARY_SEED))}
     if figures_dir is not None:
         from selfrescue_mj import figures

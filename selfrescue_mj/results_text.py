@@ -94,6 +94,73 @@ def _fig4_tables(spec, rows) -> list[str]:
     return lines
 
 
+def _fig4_medians(rows, reward: str, where: dict) -> dict[int, float]:
+    """Fig. 4's median trials per n for one reward at fixed options (censored runs at the budget + 1)."""
+    by_n = {}
+    for (n,), runs in group([r for r in rows if r["reward"] == reward and all(r[k] == v for k, v in where.items())], ("bins",)).items():
+        by_n[n] = float(np.median(censored_trials(runs)))
+    return dict(sorted(by_n.items()))
+
+
+def _trend_in_n(spec, rows) -> str:
+    """How the standard reward's trials move with n at the paper's alpha 0.5 and epsilon 0.1, in words."""
+    medians = _fig4_medians(rows, "standard", {"alpha": 0.5, "epsilon": 0.1})
+    if len(medians) < 2:
+        return ""
+    values = list(medians.values())
+    shape = "rise with n" if all(a <= b for a, b in itertools.pairwise(values)) else "are not monotone in n"
+    return (f"Under the standard reward at alpha 0.5 and epsilon 0.1 the median trials {shape}: "
+            + ", ".join(f"{_g(m)} at n = {n}" for n, m in medians.items()) + ".")
+
+
+def _heuristic_wins(fig4) -> tuple[int, int, str]:
+    """In how many of Fig. 4's cells the heuristic's median is below the standard reward's."""
+    won = total = 0
+    for _, (spec, section) in fig4.items():
+        for runs in group(section.rows, ("bins", "alpha", "epsilon")).values():
+            by = {reward: [r for r in runs if r["reward"] == reward] for reward in ("heuristic", "standard")}
+            if by["heuristic"] and by["standard"]:
+                total += 1
+                won += np.median(censored_trials(by["heuristic"])) < np.median(censored_trials(by["standard"]))
+    envs = " and ".join("the paper's model" if env == "paper" else "the rover" for env in fig4)
+    return int(won), total, f"in {won} of Fig. 4's {total} cells (grid, alpha, epsilon) on {envs}"
+
+
+def _single_life_words(single, dt: float) -> str:
+    """The single-life medians of both rewards on each env, in words."""
+    parts = []
+    for env, section in single.items():
+        cap = section.rows[0]["max_steps"]
+        words = []
+        for reward in ("heuristic", "standard"):
+            values = np.asarray(section.extra["decisions"][reward])
+            never = int(np.sum(values >= cap))
+            seconds = f" ({np.median(values) * dt:,.0f} simulated s)" if env == "rover" else ""
+            if never * 2 > len(values):
+                words.append(f"the {reward} reward's robot {'never gets' if never == len(values) else 'mostly does not get'} out within "
+                             f"{cap:,} decisions ({never} of {len(values)} lives{seconds.replace(' (', ', ').rstrip(')')})")
+            else:
+                words.append(f"the {reward} reward's robot is out after a median {np.median(values):,.0f} decisions{seconds}")
+        parts.append(f"on {'the paper' + chr(39) + 's model' if env == 'paper' else 'the rover'}, " + "; ".join(words))
+    return "In a single life, " + "; ".join(parts) + "."
+
+
+def _rover_life_caveat(single) -> list[str]:
+    """When the rover's standard-reward lives mostly never get out: why, as far as it is known."""
+    section = single.get("rover")
+    if section is None:
+        return []
+    values = np.asarray(section.extra["decisions"]["standard"])
+    if np.sum(values >= section.rows[0]["max_steps"]) * 2 <= len(values):
+        return []
+    return ["", "**Not the learner alone.** A rover that never gets out has not only failed to learn: left rocking at the bottom "
+            "for thousands of decisions it turns sideways in its trench and sticks there, its throttle pushing across the track "
+            "(18 of 20 such lives had turned 90 degrees within 10,000 decisions; in trials of at most 1000 decisions the yaw stays "
+            "under 10 degrees, so the trial-based figures above are not affected). This is a defect of PitEscape-v0 that the single "
+            "life found; `selfrescue_mj/terrain.py` (TRENCH_HALF_WIDTH) records it, and a later version of the env must stop the "
+            "yaw before this figure says anything about the standard reward on the rover."]
+
+
 def _grid_analysis(minimum) -> list[str]:
     """What each grid makes of the rocking escape on the paper's model: cell sizes against the
     car's step, how long it stays in a cell, and whether "push along the motion" is a function of
@@ -129,18 +196,22 @@ def _grid_analysis(minimum) -> list[str]:
 def _learners(learners: dict, drawn: dict) -> list[str]:
     """The comparison of the field's learners: per env its table, its figure, and which method led."""
     from selfrescue_mj.baselines import DEFAULT_TIMESTEPS
-    from selfrescue_mj.learners import DEEP_SEEDS, TABULAR_SEEDS, TRIALS
+    from selfrescue_mj.learners import DEEP_SEEDS, TABULAR_SEEDS
 
+    first = next((result["summaries"][0] for result in learners.values() if result["summaries"]), {"trials": "-", "starts": "-"})
     L = ["## The field's learners on the same benchmark", "",
-         f"Every method trains for {TRIALS} trials of at most 1000 decisions from the same reset seeds, is probed during training "
+         f"Every method trains for {first['trials']} trials, each from the bottom at rest (the paper's start S) with the same "
+         "reset seeds, is probed during training "
          "(its greedy policy from the bottom at rest, after every trial, every 1000 steps at most for the deep learners) and is "
-         "evaluated alike after it (from the bottom, and from 100 starts in [-0.6, -0.4] at rest). The tabular methods run "
+         f"evaluated alike after it (from the bottom, and from {first['starts']} starts in [-0.6, -0.4] at rest). The tabular methods run "
          f"{TABULAR_SEEDS} seeds: the paper's Q-learner (20 x 20, alpha 0.5, gamma 0.95, epsilon 0.1) under three rewards, and "
          "Sutton & Barto's Sarsa(lambda) with 8 tilings of 8 x 8 (alpha 1.5 / 8, lambda 0.9, gamma 1, epsilon 0, the -1 reward). "
          f"Stable-Baselines3's DQN and PPO run {DEEP_SEEDS} seeds on the -1 reward with the RL Zoo's MountainCar-v0 hyperparameters "
          f"unchanged, tuned for nothing here, and stop at {DEFAULT_TIMESTEPS:,} environment steps if the trials last that long (the "
-         "Zoo's DQN budget; PPO's own entry asks for 1,000,000 over 16 envs, which this 2-core machine cannot give 10 seeds of). "
-         "On the rover they also learn on its full 7-number observation. Medians with 95% bootstrap intervals; a run that never "
+         "Zoo's DQN budget, of which its exploration schedule is a fraction; PPO's own entry asks for 1,000,000 over 16 envs, "
+         "which this 2-core machine cannot give 10 seeds of). PPO's 16 envs run side by side, so its trials end out of step and "
+         "\"the trial of the first escape\" means nothing for it (left out); its environment steps count all 16. "
+         "On the rover they can also learn on its full 7-number observation (`--full-observation`; not in this run's budget). Medians with 95% bootstrap intervals; a run that never "
          "did a thing counts its whole budget + 1 (and \"never\" says how many); the minimum time is the search's above. Command: "
          "`selfrescue-mj learners --env paper` (and `--env rover`).", ""]
     for env, result in learners.items():
@@ -159,9 +230,16 @@ def _learners(learners: dict, drawn: dict) -> list[str]:
             L.append(f" Fastest greedy escape from the bottom among the methods whose policies mostly escape: **{fastest['method']}**, "
                      f"{m:,.0f} decisions [{lo:,.0f}, {hi:,.0f}], {m / result['minimum_time'] - 1:+.0%} over the minimum "
                      f"{result['minimum_time']}.")
-        L += ["", "Single life, each method learning from scratch in one unbroken attempt (no reset; the deep learners within their "
-              "step budget, which also sets their exploration schedule; PPO's 16 envs are 16 robots learning together, and its "
-              "decisions are theirs summed):", "", *result["single_life"], ""]
+        caveat = (" On the rover a life that stays long at the bottom can turn sideways in the trench and stick (the single-life "
+                  "section above), so its long lives measure that defect as much as the learner.") if env == "rover" else ""
+        L += ["", "Single life, each method learning from scratch in one unbroken attempt (no reset; DQN within its step budget, "
+              "of which its exploration schedule is a fraction; PPO left out: it learns from 16 robots at once, not one)."
+              f"{caveat}", "", *result["single_life"], ""]
+        repeated = [f"{s['method']} {s['distinct_runs']} of {s['runs']}" for s in summaries if s["distinct_runs"] < s["runs"]]
+        if repeated:
+            L.append(" Seeds that trained alike: with no exploration (epsilon 0) and every trial from the same start, a seed only "
+                     "breaks ties between equal values, and some seeds break them alike: distinct training runs, "
+                     + ", ".join(repeated) + "; their intervals are narrower than independent runs would give.")
         if not result.get("deep", True):
             L.append(" The deep learners were left out of this run (the baselines extra was not installed).")
         L.append("")
@@ -175,13 +253,21 @@ def write_results(docs: Path, *, claim, minimum, fig3, fig4, single, drawn, quic
     flag = " --quick" if quick else ""
     when = time.strftime("%Y-%m-%d")
     paper, rover = minimum["paper"], minimum["rover"]
+    sections = [claim, *fig3.values(), *single.values(), *(section for _, section in fig4.values())]
+    every = [row for section in sections for row in section.rows] + [row for result in (learners or {}).values() for row in result["rows"]]
+    cpu_hours = sum(r["cpu_seconds"] or 0.0 for r in every) / 3600
+    runs_total = len(every)
+    fig4_hours = sum(r["cpu_seconds"] or 0.0 for r in fig4["rover"][1].rows) / 3600 if "rover" in fig4 else 0.0
+    learner_hours = sum(r["cpu_seconds"] or 0.0 for result in (learners or {}).values() for r in result["rows"]) / 3600
     L: list[str] = [
         "# Results",
         "",
         f"Everything on this page was made by `selfrescue-mj reproduce{flag}` (or `python scripts/reproduce.py{flag}`) on {when}, on "
-        f"{machine}, in {seconds / 60:.1f} minutes{' (this is the --quick version: few seeds and small grids, for the test)' if quick else ''}. "
-        "A second run resumes every experiment from its results file and only redraws. The full version takes about 70 minutes here "
-        "(55 of them the rover's Fig. 4), `--quick` under two minutes. The commands are the project's; the paper is described in "
+        f"{machine}{' (this is the --quick version: few seeds and small grids, for the test)' if quick else ''}. Its runs took "
+        f"{cpu_hours:.1f} CPU-hours in all ({runs_total:,} training runs; the rover's Fig. 4 {fig4_hours:.1f} of them, the learners' "
+        f"comparison {learner_hours:.1f}), about half that in wall time on the 2 cores; this last invocation took {seconds / 60:.1f} "
+        "minutes, since every experiment resumes from its results file and a finished one is only redrawn. `--quick` takes a few "
+        "minutes. The commands are the project's; the paper is described in "
         "[PAPER.md](PAPER.md). Medians come with 95% percentile-bootstrap intervals over seeds; p-values are one-sided permutation "
         "tests of the Mann-Whitney U; a run that never escaped within its budget counts as the budget + 1 (censored).",
         "",
@@ -245,7 +331,10 @@ def write_results(docs: Path, *, claim, minimum, fig3, fig4, single, drawn, quic
         "(and `fig4_rover`).*",
     ]
     for env, (spec, section) in fig4.items():
-        L += ["", f"### {ENV_WORDS[env]}", "", f"{len(section.rows)} runs in {section.seconds / 60:.1f} minutes.", *_fig4_tables(spec, section.rows)]
+        cpu = sum(r["cpu_seconds"] or 0.0 for r in section.rows)
+        cost = f"{cpu:.1f} CPU-seconds" if cpu < 120 else f"{cpu / 60:.1f} CPU-minutes"
+        L += ["", f"### {ENV_WORDS[env]}", "", f"{len(section.rows)} runs, {cost} in all. {_trend_in_n(spec, section.rows)}",
+              *_fig4_tables(spec, section.rows)]
     L += [
         "",
         "**Which parameter the paper swept.** The copy states alpha = 0.5 and gamma = 0.95 as the algorithm's settings and lost "
@@ -287,17 +376,18 @@ def write_results(docs: Path, *, claim, minimum, fig3, fig4, single, drawn, quic
             L.append(f"| {env} | {reward} | {_median_ci(values)} | {seconds} | {sum(v >= cap for v in values)} of {len(values)} |")
     L += [
         "",
-        "**Beyond the paper:** in a single life the heuristic's robot is out after a few hundred decisions on both envs, the standard "
-        "reward's after tens of thousands (minutes of simulated rocking for the rover). The paper counts trials; for a robot that cannot "
-        "be reset this is the figure that matters, and the heuristic's advantage is larger in it.",
+        f"**Beyond the paper:** {_single_life_words(single, dt)} The paper counts trials; for a robot that cannot be reset this is "
+        "the figure that matters, and the heuristic's advantage is larger in it.",
+        *_rover_life_caveat(single),
         "",
         *(_learners(learners, drawn) if learners else []),
         "## Where this agrees with the paper, and where it does not",
         "",
-        "- **Agrees:** the heuristic reward learns self-rescue in far fewer trials than the standard reward, on the paper's model and "
-        "on the rover, for every grid, alpha and epsilon tried.",
-        "- **Does not:** trials to the first escape under the standard reward are not a smooth function of n; the coarsest grid is fast "
-        "and n = 10 slow. The paper's panels cannot be checked against numbers (the copy keeps none).",
+        f"- **{'Agrees' if _heuristic_wins(fig4)[0] == _heuristic_wins(fig4)[1] else 'Mostly agrees'}:** the heuristic reward "
+        f"learns self-rescue in fewer trials than the standard reward {_heuristic_wins(fig4)[2]}.",
+        "- **Does not:** on the paper's model the standard reward's trials to the first escape are not a smooth function of n; the "
+        "coarsest grid is fast and n = 10 slow (the rover's trend is in its Fig. 4 section above). The paper's panels cannot be "
+        "checked against numbers (the copy keeps none).",
         "- **Beyond it:** the heuristic's policies settle slower than the minimum time (the README explains why equation (4) prefers "
         "rocking), and the rover's minimum time needs a strategy, left first, that the paper's model does not allow.",
         "",

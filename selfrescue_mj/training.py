@@ -192,6 +192,9 @@ def _train_deep(config: TrainConfig, out: Path, resume: bool, progress: bool, ob
     bar = _progress_bar(config.episodes, 0, enabled=progress)
     try:
         policy, rows, _ = baselines.learn(config, should_stop=lambda: stop["requested"], on_trial=lambda row: bar.update(1))
+    except KeyboardInterrupt:  # abandoned: nothing of the run is kept, so the folder can be used again
+        os.unlink(out / runs.CONFIG_FILE)
+        raise
     finally:
         if in_main_thread:
             signal.signal(signal.SIGINT, previous_handler)

@@ -53,7 +53,7 @@ def test_probing_the_greedy_policy_changes_no_training_and_finds_the_heuristics_
 
 # --- results.csv before the deep learners ----------------------------------------------------------
 def test_a_results_file_in_the_first_columns_is_read_and_rewritten_in_todays(tmp_path):
-    spec = SweepSpec(base={"env_id": PAPER, "episodes": 10}, seeds=2)
+    spec = SweepSpec(base={"env_id": PAPER, "episodes": 10}, grid=({"learner": ("q_learning", "sarsa_lambda")},), seeds=1)
     out = tmp_path / "sweep"
     rows = engine.run_sweep(spec, out, LocalBackend(1), progress=False)
     old = [{**{c: r[c] for c in engine.COLUMNS if c in engine.FIRST_COLUMNS}, "learner": r["engine"]} for r in rows]
@@ -61,10 +61,11 @@ def test_a_results_file_in_the_first_columns_is_read_and_rewritten_in_todays(tmp
         writer = csv.DictWriter(f, engine.FIRST_COLUMNS, lineterminator="\n")
         writer.writeheader()
         writer.writerows(old)
-    read = engine.read_results(out)
+    read = engine.read_results(out)  # without the sweep's tasks: every row the paper's Q-learner, the only one then
     assert [r["learner"] for r in read] == ["q_learning"] * 2 and [r["engine"] for r in read] == [r["engine"] for r in rows]
     again = engine.run_sweep(spec, out, LocalBackend(1), progress=False)  # nothing to run: the rows are there
-    assert len(again) == 2
+    assert sorted(r["learner"] for r in again) == ["q_learning", "sarsa_lambda"]  # rewritten from the sweep's own tasks
+    assert [{k: r[k] for k in ("task", "steps", "first_escape")} for r in again] == [{k: r[k] for k in ("task", "steps", "first_escape")} for r in rows]
     with open(out / engine.RESULTS_FILE, newline="") as f:
         assert tuple(next(csv.reader(f))) == engine.COLUMNS
 
@@ -88,12 +89,20 @@ def test_a_deep_learner_trains_on_the_paper_model_and_its_saved_network_acts_the
     assert [r["env_steps"] for r in result.rows] == sorted(r["env_steps"] for r in result.rows)
     with np.load(tmp_path / "run" / runs.TABLE_FILE, allow_pickle=False) as data:  # plain arrays, no pickle
         assert json.loads(str(data["header"]))["learner"] == learner
-    policy, _ = runs.load_table(tmp_path / "run", config)
-    again, _ = runs.load_table(tmp_path / "run", config)
-    states = [policy.observe(x, v) for x in np.linspace(-1.2, 0.5, 9) for v in np.linspace(-0.07, 0.07, 5)]
-    assert [policy.greedy(s) for s in states] == [again.greedy(s) for s in states]
+    loaded, _ = runs.load_table(tmp_path / "run", config)
+    trained, _, _ = learn(config)  # the same run again in memory: the policy as training left it
+    points = [(x, v) for x in np.linspace(-1.2, 0.5, 9) for v in np.linspace(-0.07, 0.07, 5)]
+    assert [loaded.greedy(loaded.observe(*p)) for p in points] == [trained.greedy(trained.observe(*p)) for p in points]
+    assert np.array_equal(np.array([loaded.observe(*p) for p in points]), np.array([trained.observe(*p) for p in points]))  # the normaliser too
     report = evaluate_run(tmp_path / "run", starts=3)
     assert report["episodes_trained"] == len(result.rows) and 0.0 <= report["success_rate"] <= 1.0
+
+
+@needs_sb3
+def test_ppos_trials_that_end_together_past_the_budget_are_dropped():
+    config = TrainConfig(env_id=PAPER, learner="ppo", reward="standard", episodes=3, max_steps=40, timesteps=2000, seed=0)
+    policy, rows, _ = learn(config)
+    assert len(rows) == 3 and policy.timesteps >= 16 * 40  # all 16 envs ended their first trial at step 40 together
 
 
 @needs_sb3
@@ -102,8 +111,9 @@ def test_ppo_on_the_rovers_full_observation_trains_and_is_evaluated_on_it():
     from selfrescue_mj.evaluation import evaluate_policy
 
     config = TrainConfig(env_id=ROVER, learner="ppo", observation="full", reward="standard", timesteps=3500, max_steps=150, seed=0)
-    policy, rows, _ = learn(config, probe=True)
+    policy, rows, greedy_steps = learn(config, probe=True)
     assert rows and all(r["steps"] <= 150 for r in rows)
+    assert greedy_steps is None or 0 < greedy_steps <= policy.timesteps
     assert policy.observation == "full" and policy.table(config.grid()) is None
     report = evaluate_policy(config, policy, starts=2, rocking=False)
     assert report["bottom_steps"] >= 1 and len(report["episodes"]) == 2
@@ -138,7 +148,7 @@ def test_the_comparison_command_puts_every_learner_in_one_table(script, tmp_path
     table = [line for line in comparison.splitlines() if line.startswith("| ") and not line.startswith("| method")]
     assert len(table) == len(TABULAR) + len(DEEP)
     lives = [line for line in life.splitlines() if line.startswith("| ") and not line.startswith("| method")]
-    assert [line.split(" | ")[0] for line in lives] == [line.split(" | ")[0] for line in table]
+    assert [line.split(" | ")[0] for line in lives] == [line.split(" | ")[0] for line in table if not line.startswith("| PPO")]
     assert all(line.split(" | ")[1] == "2" for line in lives)  # two seeds of each, as asked
     assert {line.split(" | ")[0][2:].split(",")[0] for line in table} == {"Q-learning", "Sarsa(lambda)", "DQN", "PPO"}
     summary = json.loads((tmp_path / "cmp.json").read_text())

@@ -21,6 +21,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--env", choices=("paper", "rover"), default="paper", help="the env (default: the paper's model)")
     p.add_argument("--tabular-only", action="store_true", help="leave out the deep learners (no baselines extra needed)")
+    p.add_argument("--full-observation", action="store_true", help="on the rover, also DQN and PPO on its full 7-number observation (twice the deep runs)")
     p.add_argument("--quick", action="store_true", help="two seeds of a few short runs per method: a smoke test of the whole comparison")
     p.add_argument("--out", type=Path, default=None, help="where the two sweeps go (default: logs/learners_ENV)")
     p.add_argument("--figures", type=Path, default=None, metavar="DIR", help="also draw the learning curves into DIR")
@@ -48,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     backend = make_backend(args.backend, jobs=args.jobs, address=args.address)
     try:
         result = compare(args.env, out, backend, quick=args.quick, deep=not args.tabular_only, progress=not args.quiet,
-                         figures_dir=args.figures)
+                         figures_dir=args.figures, full_observation=args.full_observation)
     finally:
         close = getattr(backend, "close", None)
         if close is not None:
@@ -59,5 +60,5 @@ def run(args: argparse.Namespace) -> int:
     for line in result["single_life"]:
         print(line)
     if args.json is not None:
-        write_text_atomic(args.json, json.dumps({k: v for k, v in result.items() if k != "curves"}, indent=2, default=str) + "\n")
+        write_text_atomic(args.json, json.dumps({k: v for k, v in result.items() if k not in ("curves", "rows")}, indent=2, default=str) + "\n")
     return 0

@@ -52,6 +52,10 @@ def _resumed(args: argparse.Namespace):
     if args.preset is not None:
         raise ValueError("--resume continues the run with its own settings; drop --preset")
     config = runs.load_config(args.resume)
+    from selfrescue_mj.config import DEEP_LEARNERS
+
+    if config.learner in DEEP_LEARNERS:  # before anything else is said about it
+        raise ValueError(f"{args.resume}: a {config.learner} run cannot be resumed (its replay buffer and optimiser are not saved); start it anew")
     given = given_options(args)
     episodes = given.pop("episodes", config.episodes)
     asked = config_from_args(argparse.Namespace(**{**_as_flags(config), **given}))

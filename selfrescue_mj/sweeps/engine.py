@@ -39,7 +39,8 @@ PARAMETER_COLUMNS = ("task", "env_id", "env_kwargs", "reward", "bins_x", "bins_v
 RESULT_COLUMNS = ("first_escape", "escapes", "trials", "steps", "first_escape_steps", "greedy_escape_steps", "bottom_escaped",
                   "bottom_steps", "success_rate", "mean_steps", "median_steps", "engine", "wall_seconds", "cpu_seconds", "version")
 """What came of it: the 1-based trial of its first escape (empty: none), escapes and trials run,
-decisions in all, decisions up to the end of the first escape and (with ``probe``) decisions of
+decisions in all (the deep learners: the environment steps trained, trials cut off by the stop
+included), decisions up to the end of the first escape and (with ``probe``) decisions of
 training before the greedy policy first escaped from the bottom; with evaluation, the greedy
 policy from the bottom and from the starts; what ran it ("compiled", "python" or "sb3"), its
 wall and CPU seconds, and the code's version."""
@@ -112,8 +113,9 @@ def run_task(task: Task, out_dir: Path, version: str) -> Outcome:
     rows, learner, greedy_escape, engine = _train(task)
     row = {**_parameters(task), **dict.fromkeys(RESULT_COLUMNS, "")}
     first = next((r["episode"] + 1 for r in rows if r["escaped"]), None)
+    trained = getattr(learner(), "timesteps", None) if engine == "sb3" else None  # the deep learners: trials cut off included
     row.update(first_escape="" if first is None else first, escapes=sum(r["escaped"] for r in rows), trials=len(rows),
-               steps=sum(r["steps"] for r in rows), engine=engine, version=version,
+               steps=trained if trained is not None else sum(r["steps"] for r in rows), engine=engine, version=version,
                first_escape_steps="" if first is None else rows[first - 1].get("env_steps", sum(r["steps"] for r in rows[:first])),
                greedy_escape_steps="" if greedy_escape is None else greedy_escape)
     if task.save_run:
@@ -131,6 +133,8 @@ def run_task(task: Task, out_dir: Path, version: str) -> Outcome:
     if task.keep_trials:
         trials = {"task": task.key, "steps": [r["steps"] for r in rows], "escaped": [r["escaped"] for r in rows],
                   "return": [r["return"] for r in rows]}
+        if rows and "env_steps" in rows[0]:  # PPO's trials run side by side: when each ended
+            trials["env_steps"] = [r["env_steps"] for r in rows]
     return Outcome(row, trials)
 
 
@@ -214,7 +218,7 @@ class SweepFolder:
         if results.is_file():
             with results.open() as f:
                 if tuple(next(csv.reader(f), ())) == FIRST_COLUMNS:
-                    _rewrite_in_today_columns(results)
+                    _rewrite_in_today_columns(results, spec)
 
     def close(self) -> None:
         if self._lock is not None:
@@ -272,16 +276,25 @@ def read_results(out_dir: str | os.PathLike, *, repair: bool = False) -> list[di
     return list(reader)
 
 
-def _from_first_columns(row: dict[str, str]) -> dict[str, str]:
-    """A row of a results.csv written before the deep learners, in today's columns."""
-    new = {**row, "engine": row["learner"], "learner": ADDED_FIELDS["learner"], "observation": ADDED_FIELDS["observation"],
-           "timesteps": str(ADDED_FIELDS["timesteps"]), "probe": "0", "first_escape_steps": "", "greedy_escape_steps": ""}
+def _from_first_columns(row: dict[str, str], tasks: dict[str, Task] | None = None) -> dict[str, str]:
+    """A row of a results.csv written before the deep learners, in today's columns: its learner
+    from its task in ``tasks`` (a sweep's, by key) where known, else the paper's Q-learner (the
+    only learner before Sarsa(lambda) came, one commit before these columns)."""
+    task = (tasks or {}).get(row["task"])
+    config = task.config if task is not None else None
+    new = {**row, "engine": row["learner"], "learner": config.learner if config else ADDED_FIELDS["learner"],
+           "observation": ADDED_FIELDS["observation"], "timesteps": str(ADDED_FIELDS["timesteps"]), "probe": "0",
+           "first_escape_steps": "", "greedy_escape_steps": ""}
     return {c: new[c] for c in COLUMNS}
 
 
-def _rewrite_in_today_columns(path: Path) -> None:
-    """results.csv in FIRST_COLUMNS rewritten (atomically) in COLUMNS, so that rows appended now fit it."""
-    rows = read_results(path.parent, repair=True)
+def _rewrite_in_today_columns(path: Path, spec: SweepSpec) -> None:
+    """results.csv in FIRST_COLUMNS rewritten (atomically) in COLUMNS, each row's learner from the
+    sweep's own tasks, so that rows appended now fit it."""
+    data = path.read_bytes()
+    data = data[:data.rfind(b"\n") + 1]  # a torn last line, from a crash mid-write, is cut off
+    tasks = {t.key: t for t in spec.tasks()}
+    rows = [_from_first_columns(row, tasks) for row in csv.DictReader(io.StringIO(data.decode()))]
     write_text_atomic(path, ",".join(COLUMNS) + "\n" + "".join(_csv_line(row) for row in rows))
 
 
