@@ -46,6 +46,11 @@ setting), 16 robots and not one, so a single life is not its measure."""
 PARALLEL = ("ppo",)
 """Learners whose trials run side by side, so that "the trial of the first escape" is only the
 order in which trials ended: the table leaves it out for them."""
+LIFE_CAP_ROVER = 30_000
+"""The learners' single lives on the rover end here (958 simulated s, 16 minutes), not at the
+reproduce section's 200,000: a life that stays long at the bottom turns the rover sideways in
+its trench for good (terrain.TRENCH_HALF_WIDTH), and the decisions beyond would measure that
+defect at 200 CPU-seconds a life. On the paper's model every life uses reproduce's cap."""
 CURVE_START = 100
 """The first environment step count of the learning curves (their axis is logarithmic)."""
 QUICK = {"trials": 6, "seeds": 2, "starts": 3, "timesteps": 4000, "max_steps": 200}
@@ -79,12 +84,12 @@ def spec(env_id: str, deep: bool, *, quick: bool = False, seeds: int | None = No
 
 def single_life_spec(env_id: str, deep: bool, *, quick: bool = False, seeds: int | None = None) -> SweepSpec:
     """Every method's single life on ``env_id``: one trial from scratch, no reset, capped only at
-    the single-life budget of ``reproduce.SINGLE_LIFE_CAP`` (the deep learners: at their
-    environment-step budget, which also sets their schedules)."""
+    the single-life budget (``reproduce.SINGLE_LIFE_CAP``, on the rover ``LIFE_CAP_ROVER``; DQN
+    also at its environment-step budget, of which its exploration schedule is a fraction)."""
     from selfrescue_mj.baselines import DEFAULT_TIMESTEPS
     from selfrescue_mj.reproduce import SINGLE_LIFE_CAP
 
-    cap = SINGLE_LIFE_CAP[env_id] // (100 if quick else 1)
+    cap = (LIFE_CAP_ROVER if env_id == ROVER_ENV_ID else SINGLE_LIFE_CAP[env_id]) // (100 if quick else 1)
     grid = []
     for method in DEEP_LIFE if deep else TABULAR:
         point = {name: (value,) for name, value in method.items()}

@@ -83,6 +83,10 @@ def train(
     already (to make files there first), else by a lock of train's own.
     """
     out = Path(out_dir)
+    if config.learner in DEEP_LEARNERS:
+        from selfrescue_mj.baselines import check_installed
+
+        check_installed()  # before the folder gains even a lock file
     if lock is not None:
         return _train(config, out, resume, progress, observer)
     if not resume:
@@ -176,7 +180,6 @@ def _train_deep(config: TrainConfig, out: Path, resume: bool, progress: bool, ob
         raise runs.RunError(f"--rerun logs the tabular learners' training; replay a {config.learner} run once it is trained")
     from selfrescue_mj import baselines
 
-    baselines.check_installed()  # before anything is written
     runs.check_new_run_dir(out)
     runs.write_config(out, config)
     stop = {"requested": False}

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import importlib.util
 import json
+import sys
 
 import numpy as np
 import pytest
@@ -157,3 +158,13 @@ def test_the_comparison_command_puts_every_learner_in_one_table(script, tmp_path
     assert {p.parent.name for p in (tmp_path / "cmp").rglob("results.csv")} == {"tabular", "deep", "single_life_tabular", "single_life_deep"}
     rows = typed(engine.read_results(tmp_path / "cmp" / "deep"))
     assert {r["engine"] for r in rows} == {"sb3"} and all(r["probe"] == 1 for r in rows)
+
+
+def test_without_the_extra_a_deep_run_says_in_one_line_what_to_install(monkeypatch, tmp_path):
+    from selfrescue_mj.errors import SetupError
+    from selfrescue_mj.training import train
+
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)  # an import of it now fails, as on a machine without it
+    with pytest.raises(SetupError, match=r'pip install -e "\.\[baselines\]"'):
+        train(TrainConfig(env_id=PAPER, learner="dqn", reward="standard"), tmp_path / "run", progress=False)
+    assert not (tmp_path / "run").exists() or not any((tmp_path / "run").iterdir())  # nothing written

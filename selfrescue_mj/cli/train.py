@@ -78,6 +78,7 @@ def _as_flags(config) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     from selfrescue_mj import runs
+    from selfrescue_mj.config import DEEP_LEARNERS
     from selfrescue_mj.training import train
 
     if args.rerun_every < 1:
@@ -88,6 +89,10 @@ def run(args: argparse.Namespace) -> int:
         config = config_from_args(args)
         out = args.out or Path("logs") / config.run_name()
         runs.check_new_run_dir(out)  # before anything is made in it
+        if config.learner in DEEP_LEARNERS:
+            from selfrescue_mj.baselines import check_installed
+
+            check_installed()  # one line naming the extra, before the folder gains a lock file
     with runs.RunLock(out) as lock:  # before the Rerun logger makes files in it
         if args.resume is not None:
             done = len(runs.read_metrics(out))
@@ -104,8 +109,6 @@ def run(args: argparse.Namespace) -> int:
     state = "interrupted" if result.interrupted else "done"
     print(f"{state}: {result.episodes_done} episodes, {escaped} escaped, first escape at trial {result.first_escape}; "
           f"run folder {result.out_dir}")
-    from selfrescue_mj.config import DEEP_LEARNERS
-
     print(f"next: selfrescue-mj evaluate {out}    # the greedy policy from the bottom and 100 starts\n"
           f"      selfrescue-mj replay {out} --serve    # watch it in Rerun's web viewer")
     if config.learner not in DEEP_LEARNERS:  # a deep learner's run cannot resume
