@@ -26,6 +26,7 @@ STYLE = {
     "grid.alpha": 0.3,
     "axes.spines.top": False,
     "axes.spines.right": False,
+    "svg.hashsalt": "selfrescue_mj",  # the SVG's element ids the same at every redraw, so an unchanged figure is an unchanged file
 }
 """One look for every figure: small type, light grid, no top or right frame."""
 REWARD_COLORS = {"standard": "#1f77b4", "heuristic": "#d62728", "energy": "#9467bd", "energy_progress": "#2ca02c"}

@@ -224,24 +224,25 @@ def _learners(learners: dict, drawn: dict) -> list[str]:
         escaping = [s for s in summaries if s["greedy_bottom_escapes"] * 2 > s["runs"]]
         fastest = min(escaping, key=lambda s: s["greedy_bottom_steps"][0]) if escaping else None
         median, low, high = first["steps_to_first_escape"]
-        L.append(f"Fastest to a first escape: **{first['method']}**, a median {median:,.0f} environment steps [{low:,.0f}, {high:,.0f}].")
+        words = f"Fastest to a first escape: **{first['method']}**, a median {median:,.0f} environment steps [{low:,.0f}, {high:,.0f}]."
         if fastest is not None:
             m, lo, hi = fastest["greedy_bottom_steps"]
-            L.append(f" Fastest greedy escape from the bottom among the methods whose policies mostly escape: **{fastest['method']}**, "
-                     f"{m:,.0f} decisions [{lo:,.0f}, {hi:,.0f}], {m / result['minimum_time'] - 1:+.0%} over the minimum "
-                     f"{result['minimum_time']}.")
+            words += (f" Fastest greedy escape from the bottom among the methods whose policies mostly escape: **{fastest['method']}**, "
+                      f"{m:,.0f} decisions [{lo:,.0f}, {hi:,.0f}], {m / result['minimum_time'] - 1:+.0%} over the minimum "
+                      f"{result['minimum_time']}.")
+        repeated = [f"{s['method']} {s['distinct_runs']} of {s['runs']}" for s in summaries if s["distinct_runs"] < s["runs"]]
+        if repeated:
+            words += (" Seeds that trained alike: with no exploration (epsilon 0) and every trial from the same start, a seed only "
+                      "breaks ties between equal values, and some seeds break them alike (distinct training runs: "
+                      + ", ".join(repeated) + "), so their intervals are narrower than independent runs would give.")
+        L.append(words)
         caveat = (" On the rover a life that stays long at the bottom can turn sideways in the trench and stick (the single-life "
                   "section above), so its long lives measure that defect as much as the learner.") if env == "rover" else ""
         L += ["", "Single life, each method learning from scratch in one unbroken attempt (no reset; DQN within its step budget, "
               "of which its exploration schedule is a fraction; PPO left out: it learns from 16 robots at once, not one)."
               f"{caveat}", "", *result["single_life"], ""]
-        repeated = [f"{s['method']} {s['distinct_runs']} of {s['runs']}" for s in summaries if s["distinct_runs"] < s["runs"]]
-        if repeated:
-            L.append(" Seeds that trained alike: with no exploration (epsilon 0) and every trial from the same start, a seed only "
-                     "breaks ties between equal values, and some seeds break them alike: distinct training runs, "
-                     + ", ".join(repeated) + "; their intervals are narrower than independent runs would give.")
         if not result.get("deep", True):
-            L.append(" The deep learners were left out of this run (the baselines extra was not installed).")
+            L.append("The deep learners were left out of this run (the baselines extra was not installed).")
         L.append("")
     return L
 
