@@ -26,7 +26,6 @@ STYLE = {
     "grid.alpha": 0.3,
     "axes.spines.top": False,
     "axes.spines.right": False,
-    "svg.hashsalt": "selfrescue_mj",  # the SVG's element ids the same at every redraw, so an unchanged figure is an unchanged file
 }
 """One look for every figure: small type, light grid, no top or right frame."""
 REWARD_COLORS = {"standard": "#1f77b4", "heuristic": "#d62728", "energy": "#9467bd", "energy_progress": "#2ca02c"}
@@ -43,7 +42,9 @@ def save(fig, folder: str | os.PathLike, name: str) -> list[Path]:
     paths = []
     for fmt in FORMATS:
         path = folder / f"{name}.{fmt}"
-        fig.savefig(path, bbox_inches="tight", metadata={"Date": None} if fmt == "svg" else None)
+        # A fixed salt for the SVG's element ids (and no date): an unchanged figure is an unchanged file.
+        with plt.rc_context({"svg.hashsalt": "selfrescue_mj"}):
+            fig.savefig(path, bbox_inches="tight", metadata={"Date": None} if fmt == "svg" else None)
         paths.append(path)
     plt.close(fig)
     return paths
