@@ -24,6 +24,7 @@ from __future__ import annotations
 import json
 import os
 import time
+import warnings
 import zipfile
 import zlib
 from collections.abc import Callable
@@ -167,7 +168,9 @@ class DeepPolicy:
             raise ValueError(f"{path} holds a PPO network without its observation normaliser")
         vec = _vec_env(config, envs=1)  # the network does not depend on how many envs trained it
         try:
-            model = _model(config, vec)
+            with warnings.catch_warnings():  # PPO's batch size against one env's rollout: nothing is trained here
+                warnings.simplefilter("ignore", UserWarning)
+                model = _model(config, vec)
             params = {name[len("param/"):]: torch.from_numpy(np.array(value)) for name, value in arrays.items() if name.startswith("param/")}
             try:
                 model.policy.load_state_dict(params)

@@ -276,7 +276,7 @@ def reproduce(out: Path, docs: Path, backend, *, quick: bool = False, progress: 
         for env in ENVS:
             log(f"the field's learners ({env})")
             compared[env] = field.compare(env, out / f"learners_{env}", backend, quick=quick, deep=deep, progress=progress,
-                                          figures_dir=figdir, minimum_time=minimum[env]["steps"])
+                                          figures_dir=figdir, minimum_time=minimum[env]["steps"], full_observation=env == "rover")
             drawn[f"learners_{env}"] = compared[env].pop("figure")
     total = time.perf_counter() - t_start
     from selfrescue_mj.results_text import write_results

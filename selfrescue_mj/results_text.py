@@ -211,7 +211,7 @@ def _learners(learners: dict, drawn: dict) -> list[str]:
          "Zoo's DQN budget, of which its exploration schedule is a fraction; PPO's own entry asks for 1,000,000 over 16 envs, "
          "which this 2-core machine cannot give 10 seeds of). PPO's 16 envs run side by side, so its trials end out of step and "
          "\"the trial of the first escape\" means nothing for it (left out); its environment steps count all 16. "
-         "On the rover they can also learn on its full 7-number observation (`--full-observation`; not in this run's budget). Medians with 95% bootstrap intervals; a run that never "
+         "On the rover they also learn on its full 7-number observation (`learners --full-observation`; \"full obs.\"). Medians with 95% bootstrap intervals; a run that never "
          "did a thing counts its whole budget + 1 (and \"never\" says how many); the minimum time is the search's above. Command: "
          "`selfrescue-mj learners --env paper` (and `--env rover`).", ""]
     for env, result in learners.items():

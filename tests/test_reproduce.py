@@ -29,9 +29,9 @@ def test_reproduce_quick_writes_every_figure_and_table_and_resumes(tmp_path):
     assert len(re.findall(r"^\| (paper|rover) \| (standard|heuristic) \| [0-9]", text, re.M)) == 8
     assert len(re.findall(r"^\| (5|10) \| ", text, re.M)) >= 16
     assert re.search(r"^\| rover \| bang-bang: push (left|right) first", text, re.M)
-    # The learners' tables: four tabular methods and two deep ones on each env.
+    # The learners' tables: four tabular methods and two deep ones on each env, two more on the rover's full observation.
     methods = re.findall(r"^\| (Q-learning, \w+|Sarsa\(lambda\)|DQN|PPO)(, full obs\.)? \| 2 \|", text, re.M)
-    assert len(methods) == 2 * (6 + 5)  # the comparison and the single life (PPO has none), on both envs
+    assert len(methods) == 2 * (6 + 5) + 2  # the comparison and the single life (PPO has none), on both envs
     first = docs / "figures" / "fig4_paper.png"
     mtime = first.stat().st_mtime
     results = {p: p.read_bytes() for p in out.rglob("results.csv")}

@@ -1,8 +1,8 @@
 """Rebuild every figure and table of docs/RESULTS.md from nothing, through the sweep engine: the paper's claim, Fig. 3, Fig. 4, the minimum times and the single-life measure, on both envs.
 
 Each experiment is a sweep under --out, so a second run only redraws. The full version's runs
-take 3.7 CPU-hours, about 2 hours on a 2-core machine (1.9 of them the rover's Fig. 4,
---skip-rover-fig4 leaves it out; 1.4 the learners' comparison, --skip-learners); --quick (a few
+take 4.2 CPU-hours, about 2 hours on a 2-core machine (1.9 of them the rover's Fig. 4,
+--skip-rover-fig4 leaves it out; 2.0 the learners' comparison, --skip-learners); --quick (a few
 seeds, two grids, short rover trials) a few minutes.
 """
 
@@ -20,7 +20,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quick", action="store_true", help="a few seeds, two grids, short rover trials: every figure and table, small")
     p.add_argument("--out", type=Path, default=None, help="where the experiments' sweeps go (default: logs/reproduce, or logs/reproduce_quick)")
     p.add_argument("--docs", type=Path, default=Path("docs"), help="where RESULTS.md and figures/ are written")
-    p.add_argument("--skip-rover-fig4", action="store_true", help="leave out the rover's Fig. 4 (1.9 of the full version's 3.7 CPU-hours)")
+    p.add_argument("--skip-rover-fig4", action="store_true", help="leave out the rover's Fig. 4 (1.9 of the full version's 4.2 CPU-hours)")
     p.add_argument("--skip-learners", action="store_true", help="leave out the comparison of the field's learners (DQN and PPO the longest part)")
     p.add_argument("--backend", choices=BACKENDS, default="local", help="where the runs go, as for sweep")
     p.add_argument("--jobs", type=int, default=None, help="parallel runs (default: every core here)")
