@@ -213,7 +213,7 @@ def _learners(learners: dict, drawn: dict) -> list[str]:
          "\"the trial of the first escape\" means nothing for it (left out); its environment steps count all 16. "
          "On the rover they also learn on its full 7-number observation (`learners --full-observation`; \"full obs.\"). Medians with 95% bootstrap intervals; a run that never "
          "did a thing counts its whole budget + 1 (and \"never\" says how many); the minimum time is the search's above. Command: "
-         "`selfrescue-mj learners --env paper` (and `--env rover`).", ""]
+         "`selfrescue-mj learners --env paper` (and `--env rover --full-observation`).", ""]
     for env, result in learners.items():
         summaries = result["summaries"]
         L += [f"### {ENV_WORDS[env]}", "", *result["table"], "", _figure(drawn, f"learners_{env}", f"Learning curves of the field's learners on the {env} env"),
