@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from selfrescue_mj.baselines import PPO_ENVS  # a constant: the module imports no torch until asked to train
 from selfrescue_mj.envs import ROVER_ENV_ID
 from selfrescue_mj.stats import bootstrap_median_ci
 from selfrescue_mj.sweeps.spec import SweepSpec
@@ -143,10 +144,10 @@ def _median_ci(values: Sequence[float], rng: np.random.Generator) -> tuple[float
 
 
 def summarise(rows: Sequence[dict[str, Any]], minimum_time: int | None, rng: np.random.Generator) -> list[dict[str, Any]]:
-    """Per method (in the order of its first run): medians with 95% bootstrap intervals over its
-    seeds. A run that never escaped counts its budget + 1 trials and its total steps + 1, and a
-    greedy policy that never escaped from the bottom its step cap (so a median that lands there
-    is a lower bound, marked by the counts beside it)."""
+    """Per method (in ``_by_method``'s order): medians with 95% bootstrap intervals over its
+    seeds. A run that never escaped counts the trials it ran + 1 and the environment steps it
+    trained + 1, and a greedy policy that never escaped from the bottom its step cap (so a
+    median that lands there is a lower bound, marked by the counts beside it)."""
     groups = _by_method(rows)
     out = []
     for name, runs in groups.items():
@@ -191,7 +192,7 @@ def table(summaries: Sequence[dict[str, Any]], minimum_time: int | None) -> list
         greedy_never = f" ({s['greedy_never']} never)" if s["greedy_never"] else ""
         over = f", {s['over_minimum']:+.0%}" if "over_minimum" in s else ""
         bottom = f"{_ci(s['greedy_bottom_steps'])}{over}; {s['greedy_bottom_escapes']}/{s['runs']} escape"
-        trials = "- (16 envs at once)" if s["trials_to_first_escape"] is None else f"{_ci(s['trials_to_first_escape'])}{never}"
+        trials = f"- ({PPO_ENVS} envs at once)" if s["trials_to_first_escape"] is None else f"{_ci(s['trials_to_first_escape'])}{never}"
         lines.append(f"| {s['method']} | {s['runs']} | {trials} | {_ci(s['steps_to_first_escape'])} | "
                      f"{_ci(s['steps_until_greedy_escapes'])}{greedy_never} | {bottom} | {_ci(s['success_rate'], 2)} | {s['cpu_seconds']:,.2f} |")
     return lines
