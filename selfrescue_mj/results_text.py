@@ -155,10 +155,13 @@ def _rover_life_caveat(single) -> list[str]:
         return []
     return ["", "**Not the learner alone.** A rover that never gets out has not only failed to learn: left rocking at the bottom "
             "for thousands of decisions it turns sideways in its trench and sticks there, its throttle pushing across the track "
-            "(18 of 20 such lives had turned 90 degrees within 10,000 decisions; in trials of at most 1000 decisions the yaw stays "
-            "under 10 degrees, so the trial-based figures above are not affected). This is a defect of PitEscape-v0 that the single "
-            "life found; `selfrescue_mj/terrain.py` (TRENCH_HALF_WIDTH) records it, and a later version of the env must stop the "
-            "yaw before this figure says anything about the standard reward on the rover."]
+            "(18 of 20 such lives had turned 90 degrees within 10,000 decisions). Much random throttle does it within a trial too: "
+            "uniformly random throttle turned 4 of 5 rovers within 600 to 840 decisions, and at epsilon 0.5 (n = 20) 20 of 100 "
+            "trials ended turned, at epsilon 0.3 14 of 100, against none at epsilon 0.1. So the rover's Fig. 4 cells at epsilon "
+            "0.3 and 0.5, and the deep learners' early, exploring trials, measure this defect in part; the cells at epsilon 0.1 "
+            "and the heuristic's do not. This is a defect of PitEscape-v0 that the single life found; `selfrescue_mj/terrain.py` "
+            "(TRENCH_HALF_WIDTH) records it, and a later version of the env must stop the yaw before these figures say anything "
+            "about the standard reward or high exploration on the rover."]
 
 
 def _grid_analysis(minimum) -> list[str]:

@@ -125,13 +125,15 @@ PIT_HALF_WIDTH = 0.25
 TRENCH_HALF_WIDTH = 0.3
 """Metres (not scaled by S: it fits the rover) from the centre line to each frictionless side
 wall. The rover is 0.47 m wide; the heightfield's contacts alone yawed it off the terrain
-within about 150 decisions of rocking, the trench keeps it square to the track through trials of
-up to 1000 decisions (under 10 degrees of yaw in every trial of 100-trial standard-reward runs at
-n = 40 and 80). Not in a long unbroken life: left at the bottom for thousands of decisions of
-near-random throttle (the standard reward's single life), 18 of 20 rovers turned 90 degrees
-within 10,000 decisions and stuck there sideways, the throttle pushing across the trench. A
-known defect of PitEscape-v0, left for a later version of the env (a narrower trench or a yaw
-stop), since it would change every rover result."""
+within about 150 decisions of rocking. The trench keeps it square while it rocks with little
+random throttle (under 10 degrees of yaw at the end of every trial of 100-trial standard-reward
+runs at epsilon 0.1, n = 40 and 80), but not under much: uniformly random throttle from the
+bottom turned 4 of 5 rovers past 45 degrees within 589 to 836 decisions, at epsilon 0.5 (n = 20)
+20 of 100 trials ended turned, at epsilon 0.3 14 of 100, and in the standard reward's single
+life 18 of 20 rovers had turned 90 degrees within 10,000 decisions. Turned, a rover sticks
+sideways, its throttle pushing across the trench. A known defect of PitEscape-v0, left for a
+later version of the env (a narrower trench or a yaw stop), since it would change every rover
+result."""
 PIT_BASE_DEPTH = 0.1
 """Depth of the solid base MuJoCo adds below the heightfield's lowest point (0.4 m at S = 4)."""
 WALL_THICKNESS = 0.05
