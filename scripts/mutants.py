@@ -34,8 +34,8 @@ class Mutant:
 
 
 MUTANTS = (
-    Mutant("selfrescue_mj/agent.py", "write_atomic(path, lambda f: np.savez(f, **arrays))",
-           "open(path, 'wb').write(b'') or np.savez(path, **arrays)", "QLearner.save writes in place, not through a temporary file"),
+    Mutant("selfrescue_mj/saved.py", "write_atomic(path, lambda f: np.savez(f, **data))",
+           "open(path, 'wb').write(b'') or np.savez(path, **data)", "a saved learner (QLearner.save) written in place, not through a temporary file"),
     Mutant("selfrescue_mj/files.py", '    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")',
            "    tmp = path", "write_atomic writes in place (config, metrics, episodes)"),
     Mutant("selfrescue_mj/evaluation.py", '"success_rate": float(np.mean([e["escaped"] for e in episodes])),',

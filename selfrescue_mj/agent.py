@@ -2,23 +2,16 @@
 
 from __future__ import annotations
 
-import json
 import os
-import zipfile
-import zlib
 from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 
-from selfrescue_mj.files import write_atomic
+from selfrescue_mj import saved
 
 FORMAT_VERSION = 1
 """Bumped when the layout of a saved table changes."""
-
-_BIT_GENERATORS = {cls.__name__: cls for cls in (np.random.PCG64, np.random.PCG64DXSM, np.random.Philox, np.random.SFC64, np.random.MT19937)}
-"""The generators a saved state may name: looked up here, never by a name read from a file."""
-
 
 @dataclass(frozen=True)
 class QLearningConfig:
@@ -130,17 +123,8 @@ class QLearner:
         Written atomically (``files.write_atomic``), so a crash leaves the old file or the new one,
         never a truncated one. Everything is plain arrays and JSON text: loading needs no pickle.
         """
-        header = {
-            "format_version": FORMAT_VERSION,
-            "hyperparameters": asdict(self.config),
-            "metadata": metadata,
-        }
-        arrays = {
-            "q": self.q,
-            "header": np.array(json.dumps(header, sort_keys=True)),
-            "rng_state": np.array(json.dumps(self.rng.bit_generator.state, sort_keys=True)),
-        }
-        write_atomic(path, lambda f: np.savez(f, **arrays))
+        header = {"format_version": FORMAT_VERSION, "hyperparameters": asdict(self.config), "metadata": metadata}
+        saved.save(path, {"q": self.q}, header, self.rng)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> tuple[QLearner, dict[str, Any]]:
@@ -150,39 +134,24 @@ class QLearner:
         zip, truncated, a member whose CRC fails (a flipped bit), a table of the wrong shape or
         with non-finite values, or a header that does not say what this version writes.
         """
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                q = data["q"]
-                header = json.loads(str(data["header"]))
-                rng_state = json.loads(str(data["rng_state"]))
-        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as err:
-            raise ValueError(f"{path} is not a saved Q-table: {err}") from None
-        if not isinstance(header, dict) or header.get("format_version") != FORMAT_VERSION:
-            version = header.get("format_version") if isinstance(header, dict) else None
-            raise ValueError(f"{path} has format version {version}, expected {FORMAT_VERSION}")
+        arrays, header, rng_state = saved.load(path, "Q-table", FORMAT_VERSION, members=("q",))
+        q = arrays["q"]
         if q.ndim != 2 or q.dtype.kind != "f" or not np.isfinite(q).all():
             raise ValueError(f"{path} holds no table of finite values (shape {q.shape}, dtype {q.dtype})")
-        name = rng_state.get("bit_generator") if isinstance(rng_state, dict) else None
-        if name not in _BIT_GENERATORS:
-            raise ValueError(f"{path} has an unknown random generator {name!r}")
+        rng = saved.generator(path, rng_state)
         try:
-            bit_generator = _BIT_GENERATORS[name]()
-            bit_generator.state = rng_state
             config = QLearningConfig(**header["hyperparameters"])
-            metadata = header["metadata"]
         except (KeyError, TypeError, ValueError) as err:
             raise ValueError(f"{path} has a damaged header: {err}") from None
-        if not isinstance(metadata, dict):
-            raise ValueError(f"{path} has a damaged header: its metadata is not a JSON object")
-        learner = cls(q.shape[0], q.shape[1], config, np.random.Generator(bit_generator))
+        learner = cls(q.shape[0], q.shape[1], config, rng)
         learner.q = q
-        return learner, metadata
+        return learner, saved.metadata(path, header)
 
 
-def metadata_mismatch(saved: dict[str, Any], expected: dict[str, Any]) -> list[str]:
+def metadata_mismatch(found: dict[str, Any], expected: dict[str, Any]) -> list[str]:
     """What differs between a saved table's metadata and what an env needs, one phrase a key."""
     return [
-        f"{key} is {saved.get(key)!r} in the table but {value!r} here"
+        f"{key} is {found.get(key)!r} in the table but {value!r} here"
         for key, value in expected.items()
-        if saved.get(key) != value
+        if found.get(key) != value
     ]

@@ -21,19 +21,16 @@ normaliser's mean and variance) with a JSON header: no pickle is written or read
 
 from __future__ import annotations
 
-import json
 import os
 import time
 import warnings
-import zipfile
-import zlib
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
+from selfrescue_mj import saved
 from selfrescue_mj.errors import SetupError
-from selfrescue_mj.files import write_atomic
 
 DEEP_LEARNERS = ("dqn", "ppo")
 """The learners this module trains."""
@@ -145,22 +142,14 @@ class DeepPolicy:
     def save(self, path: str | os.PathLike, metadata: dict[str, Any]) -> None:
         """The network's parameters and normaliser as plain arrays, a JSON header; atomic."""
         header = {"format_version": FORMAT_VERSION, "learner": self.learner, "observation": self.observation, "metadata": metadata}
-        arrays = {**self.state_arrays(), "header": np.array(json.dumps(header, sort_keys=True))}
-        write_atomic(path, lambda f: np.savez(f, **arrays))
+        saved.save(path, self.state_arrays(), header)
 
     @classmethod
     def load(cls, path: str | os.PathLike, config) -> tuple[DeepPolicy, dict[str, Any]]:
         """The network saved at ``path`` for ``config`` (built afresh, then its parameters set);
         ValueError with a one-line reason for a file that is not one."""
         _, torch = _sb3()
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                header = json.loads(str(data["header"]))
-                arrays = {name: data[name] for name in data.files if name != "header"}
-        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as err:
-            raise ValueError(f"{path} is not a saved {config.learner} network: {err}") from None
-        if not isinstance(header, dict) or header.get("format_version") != FORMAT_VERSION:
-            raise ValueError(f"{path} is not a saved network of format version {FORMAT_VERSION}")
+        arrays, header, _ = saved.load(path, f"{config.learner} network", FORMAT_VERSION)
         if header.get("learner") != config.learner or header.get("observation") != config.observation:
             raise ValueError(f"{path} holds a {header.get('learner')!r} network on {header.get('observation')!r}, "
                              f"not {config.learner!r} on {config.observation!r}")
@@ -183,7 +172,7 @@ class DeepPolicy:
             raise ValueError(f"{path} holds non-finite parameters")
         policy = cls(config.learner, config.observation, model.policy, arrays.get("obs_mean"), arrays.get("obs_var"),
                      space.low, space.high)
-        return policy, header.get("metadata", {})
+        return policy, saved.metadata(path, header)
 
 
 def _policy_of(model, vec_env, config) -> DeepPolicy:

@@ -11,7 +11,6 @@ cost a hundred times more: the tabular learners over ``TABULAR_SEEDS`` seeds, th
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -230,7 +229,7 @@ def compare(env: str, out: Path, backend, *, quick: bool = False, deep: bool = T
     searched, and kept in ``out``, when not given. ``full_observation`` adds the deep learners
     on the rover's full observation to the comparison (not to the single lives)."""
     from selfrescue_mj.reproduce import ENVS, cached_minimum_time
-    from selfrescue_mj.sweeps.engine import TRIALS_FILE, run_sweep
+    from selfrescue_mj.sweeps.engine import read_trials, run_sweep
     from selfrescue_mj.sweeps.tables import SUMMARY_SEED, typed
     from selfrescue_mj.terrain import decision_period
 
@@ -241,11 +240,7 @@ def compare(env: str, out: Path, backend, *, quick: bool = False, deep: bool = T
         t0 = time.perf_counter()
         rows += typed(run_sweep(sweep, out / kind, backend, progress=progress))
         seconds[kind] = time.perf_counter() - t0
-        path = out / kind / TRIALS_FILE
-        if path.is_file():
-            for line in path.read_text().splitlines():
-                record = json.loads(line)
-                trials[record["task"]] = record
+        trials.update(read_trials(out / kind))
     life_rows = []
     for kind in ("tabular", "deep") if deep else ("tabular",):
         sweep = single_life_spec(env_id, kind == "deep", quick=quick, seeds=(seeds or {}).get(kind))

@@ -7,7 +7,6 @@ grids, short rover trials) for the test that checks every figure and table is ma
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import time
@@ -22,7 +21,7 @@ from selfrescue_mj import figures, runs
 from selfrescue_mj.envs import PAPER_ENV_ID, ROVER_ENV_ID
 from selfrescue_mj.optimal import BangBang, escape_decisions, fastest_bang_bang, minimum_time_escape
 from selfrescue_mj.rollout import RockingPolicy, run_episode
-from selfrescue_mj.sweeps.engine import RUNS_DIR, TRIALS_FILE, run_sweep
+from selfrescue_mj.sweeps.engine import RUNS_DIR, read_trials, run_sweep
 from selfrescue_mj.sweeps.spec import SweepSpec, load_spec
 from selfrescue_mj.sweeps.tables import SUMMARY_SEED, summarise, typed
 from selfrescue_mj.terrain import X_BOTTOM, decision_period
@@ -175,16 +174,6 @@ def _describe(control: BangBang) -> str:
     return f"bang-bang: push {first} first, reverse at decisions {list(control.switches)}"
 
 
-def _trials(folder: Path) -> dict[str, dict[str, list]]:
-    path = folder / TRIALS_FILE
-    out = {}
-    if path.is_file():
-        for line in path.read_text().splitlines():
-            record = json.loads(line)
-            out[record["task"]] = record
-    return out
-
-
 # --- the whole -----------------------------------------------------------------------------------
 def reproduce(out: Path, docs: Path, backend, *, quick: bool = False, progress: bool = True,
               rover_fig4: bool = True, learners: bool = True, log: Callable[[str], None] = print) -> Path:
@@ -238,7 +227,7 @@ def reproduce(out: Path, docs: Path, backend, *, quick: bool = False, progress: 
         episodes = section.rows[0]["episodes"]
         drawn[f"fig3_{env}"] = figures.save(figures.trajectories(curves, f"Fig. 3 on the {_env_words(env)}: the greedy policy after {episodes} "
                                                                   "trials, from the bottom at rest", unit), figdir, f"fig3_{env}")
-        trials = _trials(folder)
+        trials = read_trials(folder)
         learning = {}
         for reward in ("standard", "heuristic"):
             tasks = [r["task"] for r in section.rows if r["reward"] == reward]

@@ -23,17 +23,13 @@ tilings": the step per weight is alpha / tilings, so one update moves Q(S, A) by
 
 from __future__ import annotations
 
-import json
 import os
-import zipfile
-import zlib
 from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 
-from selfrescue_mj.agent import _BIT_GENERATORS
-from selfrescue_mj.files import write_atomic
+from selfrescue_mj import saved
 from selfrescue_mj.tile_coding import TileCoder
 
 FORMAT_VERSION = 1
@@ -272,18 +268,8 @@ class SarsaLambda:
         no pickle. The traces are not saved: save between episodes, where ``begin_episode``
         clears them anyway (a learner loaded mid-episode starts its traces afresh).
         """
-        header = {
-            "format_version": FORMAT_VERSION,
-            "learner": LEARNER,
-            "hyperparameters": asdict(self.config),
-            "metadata": metadata,
-        }
-        arrays = {
-            "weights": self.weights,
-            "header": np.array(json.dumps(header, sort_keys=True)),
-            "rng_state": np.array(json.dumps(self.rng.bit_generator.state, sort_keys=True)),
-        }
-        write_atomic(path, lambda f: np.savez(f, **arrays))
+        header = {"format_version": FORMAT_VERSION, "learner": LEARNER, "hyperparameters": asdict(self.config), "metadata": metadata}
+        saved.save(path, {"weights": self.weights}, header, self.rng)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> tuple[SarsaLambda, dict[str, Any]]:
@@ -294,37 +280,23 @@ class SarsaLambda:
         weights of the wrong shape for its tilings or with non-finite values, or a header that
         does not say what this version writes.
         """
-        try:
-            with np.load(path, allow_pickle=False) as data:
-                weights = data["weights"]
-                header = json.loads(str(data["header"]))
-                rng_state = json.loads(str(data["rng_state"]))
-        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as err:
-            raise ValueError(f"{path} is not a saved Sarsa(lambda) learner: {err}") from None
-        if not isinstance(header, dict) or header.get("format_version") != FORMAT_VERSION:
-            version = header.get("format_version") if isinstance(header, dict) else None
-            raise ValueError(f"{path} has format version {version}, expected {FORMAT_VERSION}")
+        arrays, header, rng_state = saved.load(path, "Sarsa(lambda) learner", FORMAT_VERSION, members=("weights",))
+        weights = arrays["weights"]
         if header.get("learner") != LEARNER:
             raise ValueError(f"{path} holds a {header.get('learner')!r} learner, not {LEARNER!r}")
         if weights.ndim != 2 or weights.dtype.kind != "f" or not np.isfinite(weights).all():
             raise ValueError(f"{path} holds no weights of finite values (shape {weights.shape}, dtype {weights.dtype})")
-        name = rng_state.get("bit_generator") if isinstance(rng_state, dict) else None
-        if name not in _BIT_GENERATORS:
-            raise ValueError(f"{path} has an unknown random generator {name!r}")
+        rng = saved.generator(path, rng_state)
         try:
-            bit_generator = _BIT_GENERATORS[name]()
-            bit_generator.state = rng_state
             config = SarsaLambdaConfig(**header["hyperparameters"])
             n_features = TileCoder(config.tilings, config.tiles).n_features
-            metadata = header["metadata"]
         except (KeyError, TypeError, ValueError) as err:
             raise ValueError(f"{path} has a damaged header: {err}") from None
-        if not isinstance(metadata, dict):
-            raise ValueError(f"{path} has a damaged header: its metadata is not a JSON object")
+        metadata = saved.metadata(path, header)
         if weights.shape[0] < 1 or weights.shape[1] != n_features:
             raise ValueError(f"{path} holds weights of shape {weights.shape}, but {config.tilings} tilings of "
                              f"{config.tiles} x {config.tiles} tiles need {n_features} features for each action")
-        learner = cls(config, np.random.Generator(bit_generator), n_actions=weights.shape[0])
+        learner = cls(config, rng, n_actions=weights.shape[0])
         learner.weights = weights
         return learner, metadata
 

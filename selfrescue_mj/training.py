@@ -8,6 +8,8 @@ import sys
 import threading
 import time
 from collections import deque
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Protocol
@@ -126,17 +128,6 @@ def _train(config: TrainConfig, out: Path, resume: bool, progress: bool, observe
         runs.write_metrics(out, rows)
         runs.save_table(out, learner, config, done)
 
-    stop = {"requested": False}
-
-    def request_stop(signum, frame):
-        if stop["requested"]:  # a second Ctrl-C: leave now, the last checkpoint stands
-            raise KeyboardInterrupt
-        stop["requested"] = True
-        print("\nstopping after this episode (Ctrl-C again to abandon it)", file=sys.stderr)
-
-    # Signal handlers can only be set from the main thread; elsewhere Ctrl-C is the caller's business.
-    in_main_thread = threading.current_thread() is threading.main_thread()
-    previous_handler = signal.signal(signal.SIGINT, request_stop) if in_main_thread else None
     if observer is not None:
         observer.begin(rows)
     wall_offset = rows[-1]["wall_seconds"] if rows else 0.0
@@ -144,7 +135,7 @@ def _train(config: TrainConfig, out: Path, resume: bool, progress: bool, observe
     recent = deque((row["escaped"] for row in rows), maxlen=ESCAPE_RATE_WINDOW)
     bar = _progress_bar(config.episodes, start, enabled=progress)
     episode = start
-    try:
+    with _first_ctrl_c_stops("episode (Ctrl-C again to abandon it)") as stop, _closing(bar, env, observer):
         for episode in range(start, config.episodes):
             recorder = TrajectoryRecorder() if observer is not None and observer.wants_trajectory(episode) else None
             result = trial(env, grid, learner, config, episode, recorder)
@@ -160,14 +151,41 @@ def _train(config: TrainConfig, out: Path, resume: bool, progress: bool, observe
                 checkpoint(done)
             if stop["requested"]:
                 break
+    return TrainResult(out, len(rows), stop["requested"] and len(rows) < config.episodes, rows)
+
+
+@contextmanager
+def _first_ctrl_c_stops(after: str) -> Iterator[dict[str, bool]]:
+    """While inside: the first Ctrl-C sets ``stop["requested"]`` (and says it stops after
+    ``after``), a second raises KeyboardInterrupt; the previous handler is back on leaving.
+    Signal handlers can only be set from the main thread; elsewhere Ctrl-C is the caller's business."""
+    stop = {"requested": False}
+
+    def request_stop(signum, frame):
+        if stop["requested"]:  # a second Ctrl-C: leave now, the last checkpoint stands
+            raise KeyboardInterrupt
+        stop["requested"] = True
+        print(f"\nstopping after this {after}", file=sys.stderr)
+
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous_handler = signal.signal(signal.SIGINT, request_stop) if in_main_thread else None
+    try:
+        yield stop
     finally:
         if in_main_thread:
             signal.signal(signal.SIGINT, previous_handler)
+
+
+@contextmanager
+def _closing(bar, env, observer: EpisodeObserver | None) -> Iterator[None]:
+    """The progress bar, the env and the observer closed on leaving, however training ends."""
+    try:
+        yield
+    finally:
         bar.close()
         env.close()
         if observer is not None:
             observer.close()
-    return TrainResult(out, len(rows), stop["requested"] and len(rows) < config.episodes, rows)
 
 
 def _train_deep(config: TrainConfig, out: Path, resume: bool, progress: bool, observer: EpisodeObserver | None) -> TrainResult:
@@ -182,26 +200,15 @@ def _train_deep(config: TrainConfig, out: Path, resume: bool, progress: bool, ob
 
     runs.check_new_run_dir(out)
     runs.write_config(out, config)
-    stop = {"requested": False}
-
-    def request_stop(signum, frame):
-        if stop["requested"]:
-            raise KeyboardInterrupt
-        stop["requested"] = True
-        print("\nstopping after this step (Ctrl-C again to abandon the run)", file=sys.stderr)
-
-    in_main_thread = threading.current_thread() is threading.main_thread()
-    previous_handler = signal.signal(signal.SIGINT, request_stop) if in_main_thread else None
     bar = _progress_bar(config.episodes, 0, enabled=progress)
-    try:
-        policy, rows, _ = baselines.learn(config, should_stop=lambda: stop["requested"], on_trial=lambda row: bar.update(1))
-    except KeyboardInterrupt:  # abandoned: nothing of the run is kept, so the folder can be used again
-        os.unlink(out / runs.CONFIG_FILE)
-        raise
-    finally:
-        if in_main_thread:
-            signal.signal(signal.SIGINT, previous_handler)
-        bar.close()
+    with _first_ctrl_c_stops("step (Ctrl-C again to abandon the run)") as stop:
+        try:
+            policy, rows, _ = baselines.learn(config, should_stop=lambda: stop["requested"], on_trial=lambda row: bar.update(1))
+        except KeyboardInterrupt:  # abandoned: nothing of the run is kept, so the folder can be used again
+            os.unlink(out / runs.CONFIG_FILE)
+            raise
+        finally:
+            bar.close()
     runs.write_metrics(out, rows)
     runs.save_table(out, policy, config, len(rows))
     return TrainResult(out, len(rows), stop["requested"], rows)

@@ -54,24 +54,18 @@ def run(args: argparse.Namespace) -> int:
     to_stdout = args.json is not None and str(args.json) == "-"
     if args.json is not None and not to_stdout:
         check_writable(args.json)
-    if is_policy_file(args.run_dir):
-        report = evaluate_open_loop(args.run_dir)
-        text = json.dumps(report, indent=2) + "\n"
-        if to_stdout:
-            print(text, end="")
-            return 0
-        if args.json is not None:
-            write_text_atomic(args.json, text)
-        outcome = f"escapes in {report['steps']} decisions ({report['seconds']:.2f} s)" if report["escaped"] else "does not escape"
-        print(f"{args.run_dir}: {report['env_id']}, from (x, v) = {tuple(report['start'])}: {outcome}; {report['note']}")
-        return 0
-    report = evaluate_run(args.run_dir, starts=args.starts, seed=args.seed)
+    open_loop = is_policy_file(args.run_dir)
+    report = evaluate_open_loop(args.run_dir) if open_loop else evaluate_run(args.run_dir, starts=args.starts, seed=args.seed)
     text = json.dumps(report, indent=2) + "\n"
-    if to_stdout:
+    if to_stdout:  # --json -: the report alone, for a pipe
         print(text, end="")
         return 0
     if args.json is not None:
         write_text_atomic(args.json, text)
+    if open_loop:
+        outcome = f"escapes in {report['steps']} decisions ({report['seconds']:.2f} s)" if report["escaped"] else "does not escape"
+        print(f"{args.run_dir}: {report['env_id']}, from (x, v) = {tuple(report['start'])}: {outcome}; {report['note']}")
+        return 0
     for line in summary(report):
         print(line)
     return 0

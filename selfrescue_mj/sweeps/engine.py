@@ -276,6 +276,15 @@ def read_results(out_dir: str | os.PathLike, *, repair: bool = False) -> list[di
     return list(reader)
 
 
+def read_trials(out_dir: str | os.PathLike) -> dict[str, dict[str, list]]:
+    """A sweep's trials.jsonl by task key ({} when the spec kept no trials)."""
+    path = Path(out_dir) / TRIALS_FILE
+    if not path.is_file():
+        return {}
+    records = (json.loads(line) for line in path.read_text().splitlines())
+    return {record["task"]: record for record in records}
+
+
 def _from_first_columns(row: dict[str, str], tasks: dict[str, Task] | None = None) -> dict[str, str]:
     """A row of a results.csv written before the deep learners, in today's columns: its learner
     from its task in ``tasks`` (a sweep's, by key) where known, else the paper's Q-learner (the
