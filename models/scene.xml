@@ -38,9 +38,9 @@
          paper's wall stops the car without holding it up. -->
     <geom name="pit" type="hfield" hfield="pit" material="ground" contype="0" conaffinity="1" pos="-0.5943951024 0 -1.333333333" />
     <geom name="wall" type="box" size="0.1 1 0.5" material="wall" contype="0" conaffinity="2" friction="0 0 0" priority="2" pos="-4.807686263 0 0.7312395849" quat="0.9339413664 0 0.3574262499 0" />
-    <geom name="side_wall_left" type="box" size="4.62 0.1 1.666666667" material="glass" contype="0" conaffinity="1" friction="0 0 0" priority="2" pos="-0.5943951024 0.4 -0.06666666667" />
-    <geom name="side_wall_right" type="box" size="4.62 0.1 1.666666667" material="glass" contype="0" conaffinity="1" friction="0 0 0" priority="2" pos="-0.5943951024 -0.4 -0.06666666667" />
-    <site name="goal" type="box" size="0.02 0.3 0.4" material="goal" pos="2 0 1.729993315" />
+    <geom name="side_wall_left" type="box" size="4.62 0.1 1.666666667" material="glass" contype="0" conaffinity="1" friction="0 0 0" priority="2" pos="-0.5943951024 0.35 -0.06666666667" />
+    <geom name="side_wall_right" type="box" size="4.62 0.1 1.666666667" material="glass" contype="0" conaffinity="1" friction="0 0 0" priority="2" pos="-0.5943951024 -0.35 -0.06666666667" />
+    <site name="goal" type="box" size="0.02 0.25 0.4" material="goal" pos="2 0 1.729993315" />
     <camera name="side" mode="fixed" fovy="45" xyaxes="1 0 0 0 0.2 0.98" pos="-0.5943951024 -11.6 1.2" />
     <!-- A trackcom camera in the world body follows the centre of mass of the whole model: the rover. -->
     <camera name="track" mode="trackcom" fovy="45" xyaxes="1 0 0 0 0.3 0.95" pos="0 -3 1" />

@@ -24,7 +24,7 @@ CHROMIUM_FLAGS = (
 )
 """Flags that run Debian's chromium headless as root; software WebGL (SwiftShader) renders the viewer."""
 WINDOW = (1600, 1000)
-FRESH_ENV = "selfrescue_mj/PitEscape-v0"
+FRESH_ENV = "selfrescue_mj/PitEscape-v1"
 URL_PATTERN = re.compile(r"serving the replay at (\S+) \(server pid (\d+)")
 
 # Rerun's page makes its WebHandle in a local variable; wrapping the constructor before the wasm

@@ -2,6 +2,8 @@
 
 import gymnasium
 
+from selfrescue_mj.terrain import V0_TRENCH_HALF_WIDTH
+
 __version__ = "0.1.0"
 
 MAX_EPISODE_STEPS = 1000
@@ -13,7 +15,15 @@ gymnasium.register(
     max_episode_steps=MAX_EPISODE_STEPS,
 )
 gymnasium.register(
+    id="selfrescue_mj/PitEscape-v1",
+    entry_point="selfrescue_mj.envs.pit_escape:PitEscapeEnv",
+    max_episode_steps=MAX_EPISODE_STEPS,
+)
+# v0 as it was, for its saved runs and figures: the wider trench in which the rover could turn
+# sideways (terrain.TRENCH_HALF_WIDTH says why v1 narrowed it).
+gymnasium.register(
     id="selfrescue_mj/PitEscape-v0",
     entry_point="selfrescue_mj.envs.pit_escape:PitEscapeEnv",
     max_episode_steps=MAX_EPISODE_STEPS,
+    kwargs={"trench_half_width": V0_TRENCH_HALF_WIDTH},
 )

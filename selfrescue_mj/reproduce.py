@@ -162,7 +162,8 @@ def cached_minimum_time(path: Path, env_id: str, quick: bool) -> tuple[list[int]
 
     if path.is_file():
         policy = OpenLoopPolicy.load(path)
-        return list(policy.actions), policy.note
+        if policy.env_id == env_id:  # a search of another env (PitEscape-v0's) is searched again
+            return list(policy.actions), policy.note
     actions, how = minimum_time(env_id, quick)
     path.parent.mkdir(parents=True, exist_ok=True)
     OpenLoopPolicy(env_id, (X_BOTTOM, 0.0), tuple(actions), note=how).save(path)

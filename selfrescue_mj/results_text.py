@@ -14,7 +14,7 @@ from selfrescue_mj.stats import bootstrap_median_ci, permutation_p_value
 from selfrescue_mj.sweeps.tables import SUMMARY_SEED, censored_trials, group, summarise
 from selfrescue_mj.terrain import X_BOTTOM, X_GOAL, decision_period
 
-ENV_WORDS = {"paper": "the paper's model (PaperMountainCar-v0)", "rover": "the MuJoCo rover (PitEscape-v0)"}
+ENV_WORDS = {"paper": "the paper's model (PaperMountainCar-v0)", "rover": "the MuJoCo rover (PitEscape-v1)"}
 
 
 def _g(x: float) -> str:

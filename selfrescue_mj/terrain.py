@@ -122,18 +122,22 @@ PIT_NROW = 2
 """Heightfield samples across the track: the profile is extruded, so two rows suffice."""
 PIT_HALF_WIDTH = 0.25
 """Half the heightfield's width across the track (1 m at S = 4)."""
-TRENCH_HALF_WIDTH = 0.3
+TRENCH_HALF_WIDTH = 0.25
 """Metres (not scaled by S: it fits the rover) from the centre line to each frictionless side
-wall. The rover is 0.47 m wide; the heightfield's contacts alone yawed it off the terrain
-within about 150 decisions of rocking. The trench keeps it square while it rocks with little
-random throttle (under 10 degrees of yaw at the end of every trial of 100-trial standard-reward
-runs at epsilon 0.1, n = 40 and 80), but not under much: uniformly random throttle from the
-bottom turned 4 of 5 rovers past 45 degrees within 589 to 836 decisions, at epsilon 0.5 (n = 20)
-20 of 100 trials ended turned, at epsilon 0.3 14 of 100, and in the standard reward's single
-life 18 of 20 rovers had turned 90 degrees within 10,000 decisions. Turned, a rover sticks
-sideways, its throttle pushing across the trench. A known defect of PitEscape-v0, left for a
-later version of the env (a narrower trench or a yaw stop), since it would change every rover
-result."""
+wall, PitEscape-v1's trench: 15 mm of play beside each tyre of the 0.47 m wide rover.
+
+Without side walls the heightfield's contacts alone yawed the rover off the terrain within about
+150 decisions of rocking. v0's walls stood at V0_TRENCH_HALF_WIDTH, wider than the rover is long
+(0.45 m over the tyres), and random throttle could turn it: uniformly random throttle from the
+bottom turned 4 of 5 rovers past 45 degrees within 589 to 836 decisions, and in the standard
+reward's single life 18 of 20 rovers stood sideways within 10,000 decisions, where no throttle
+moves them along the track. In a trench this narrow the walls stop the turn before it starts:
+20,000 decisions of uniformly random throttle from the bottom (5 seeds) kept the heading, the
+chassis' x axis on the ground against the track, within 7 degrees (v0: 90 within 1,500;
+tests/test_rover_physics.py). Rocking u = sign(v) escapes from the bottom in 138 decisions, v0's
+139 less the little heading drift v0's walls allowed."""
+V0_TRENCH_HALF_WIDTH = 0.3
+"""PitEscape-v0's trench half-width, metres (see TRENCH_HALF_WIDTH for why v1 narrowed it)."""
 PIT_BASE_DEPTH = 0.1
 """Depth of the solid base MuJoCo adds below the heightfield's lowest point (0.4 m at S = 4)."""
 WALL_THICKNESS = 0.05
@@ -151,7 +155,7 @@ GOAL_GATE_HALF_HEIGHT = 0.1
 """Half the height of the translucent goal gate standing on the goal line at X_GOAL."""
 GOAL_GATE_HALF_THICKNESS = 0.005
 """Half the gate's thickness along the track (2 cm at S = 4). Its half-width across the track is
-TRENCH_HALF_WIDTH, so the gate spans the trench the rover drives in."""
+the trench's, so the gate spans the trench the rover drives in."""
 OFF_TERRAIN_DROP = 0.25
 """A rover this far below the heightfield's base, or beyond its edges, has fallen off the terrain."""
 
@@ -178,9 +182,9 @@ def pit_elevation() -> np.ndarray:
     return (along(pit_height, pit_columns()) - low) / (high - low)
 
 
-def goal_gate(scale: float) -> tuple[list[float], list[float]]:
+def goal_gate(scale: float, trench_half_width: float = TRENCH_HALF_WIDTH) -> tuple[list[float], list[float]]:
     """Centre and half sizes, in metres at S = ``scale``, of the goal gate: a thin box standing on
     the goal line x = X_GOAL, as wide as the trench. The scene's ``goal`` site is this box."""
     half_height = scale * GOAL_GATE_HALF_HEIGHT
     centre = [scale * X_GOAL, 0.0, scale * pit_height(X_GOAL) + half_height]
-    return centre, [scale * GOAL_GATE_HALF_THICKNESS, TRENCH_HALF_WIDTH, half_height]
+    return centre, [scale * GOAL_GATE_HALF_THICKNESS, trench_half_width, half_height]

@@ -18,7 +18,7 @@ class PaperState(gym.ObservationWrapper):
 
     ``paper_state()`` returns (x, v) in paper units (v per decision, so one decision is one paper
     step); this wrapper clips it to the paper's box, the bounds equation (1) itself imposes. On
-    PaperMountainCar-v0 it changes nothing; on PitEscape-v0 it maps the rover's state.
+    PaperMountainCar-v0 it changes nothing; on PitEscape it maps the rover's state.
     """
 
     def __init__(self, env: gym.Env):

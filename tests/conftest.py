@@ -217,7 +217,7 @@ def blueprint_views(path) -> list[tuple[str, str]]:
 # --- envs ------------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def rover_env():
-    """One PitEscape-v0 per test module: building one compiles the model and settles the rover."""
+    """One PitEscape-v1 per test module: building one compiles the model and settles the rover."""
     from selfrescue_mj.envs.pit_escape import PitEscapeEnv
 
     env = PitEscapeEnv()

@@ -228,7 +228,7 @@ def test_replay_never_overwrites_and_refuses_an_episode_of_another_env(tmp_path)
     rover = tmp_path / "rover"
     run_script("train.py", "--episodes", 1, "--max-steps", 60, "--out", rover, "--quiet", "--rerun")
     episode = next((rover / "episodes").glob("*.npz"))
-    assert_one_line_error(run_script("replay.py", out, "--from-npz", episode, check=False), "is an episode of selfrescue_mj/PitEscape-v0")
+    assert_one_line_error(run_script("replay.py", out, "--from-npz", episode, check=False), "is an episode of selfrescue_mj/PitEscape-v1")
 
 
 def test_episodes_saved_across_a_rerun_resume_keep_their_place_and_one_first_escape(tmp_path):

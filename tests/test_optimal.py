@@ -66,7 +66,7 @@ def test_the_switching_search_from_rocking_finds_the_breadth_first_minimum_on_th
 def test_the_rovers_fastest_escape_found_pushes_left_first_and_beats_rocking():
     from selfrescue_mj.optimal import PUSH_LEFT, escape_decisions, fastest_bang_bang
 
-    env = gym.make("selfrescue_mj/PitEscape-v0")
+    env = gym.make("selfrescue_mj/PitEscape-v1")
     control, steps = fastest_bang_bang(env, (X_BOTTOM, 0.0), grid_step=8)
     assert control.first == PUSH_LEFT and steps <= 110  # 105 with the finer default grid
     assert escape_decisions(env, control.actions(steps), (X_BOTTOM, 0.0)) == steps  # replayed: the same escape

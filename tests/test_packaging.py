@@ -52,9 +52,9 @@ def test_the_console_command_trains_evaluates_and_replays_the_rover_away_from_th
     proc = _run(site, command, "train", "--episodes", 2, "--max-steps", 200, "--out", "run", "--quiet", cwd=tmp_path)
     assert proc.returncode == 0 and "done: 2 episodes" in proc.stdout, proc.stderr
     config = json.loads((tmp_path / "run" / "config.json").read_text())["config"]
-    assert config["env_id"] == "selfrescue_mj/PitEscape-v0"
+    assert config["env_id"] == "selfrescue_mj/PitEscape-v1"
     proc = _run(site, command, "evaluate", "run", "--starts", 2, "--json", "-", cwd=tmp_path)
-    assert proc.returncode == 0 and json.loads(proc.stdout)["env_id"] == "selfrescue_mj/PitEscape-v0", proc.stderr
+    assert proc.returncode == 0 and json.loads(proc.stdout)["env_id"] == "selfrescue_mj/PitEscape-v1", proc.stderr
     proc = _run(site, command, "replay", "run", cwd=tmp_path)
     assert proc.returncode == 0 and (tmp_path / "run" / "replay.rrd").stat().st_size > 0, proc.stderr
     proc = _run(site, command, "train", "--help", cwd=tmp_path)

@@ -1,4 +1,4 @@
-"""PitEscape-v0 as a Gymnasium env: spaces, contract with the wrappers, rewards, starts, episode end, rendering."""
+"""PitEscape as a Gymnasium env: spaces, contract with the wrappers, rewards, starts, episode end, rendering."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ import selfrescue_mj
 from selfrescue_mj import rewards, terrain
 from selfrescue_mj.envs.pit_escape import SCALE_RANGE, PitEscapeEnv
 
-ENV_ID = "selfrescue_mj/PitEscape-v0"
+ENV_ID = "selfrescue_mj/PitEscape-v1"
 PUSH_LEFT, COAST, PUSH_RIGHT = 0, 1, 2
 
 

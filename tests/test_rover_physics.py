@@ -21,8 +21,8 @@ WHEELS = ("front_left_wheel", "front_right_wheel", "rear_left_wheel", "rear_righ
 STALL_X = -0.198
 """Highest paper x full throttle reaches from the bottom (equation 1: -0.240). Higher than the
 paper's because a real slope pulls back with g sin(theta), not g tan(theta)."""
-ROCKING_ESCAPE = 139
-"""Decisions for "push along the motion" to escape from the bottom at rest (equation 1: 119)."""
+ROCKING_ESCAPE = 138
+"""Decisions for "push along the motion" to escape from the bottom at rest (equation 1: 119; PitEscape-v0: 139)."""
 
 
 def flat_ground_rover() -> tuple[mujoco.MjModel, mujoco.MjData]:
@@ -158,6 +158,34 @@ def test_no_flip_and_no_lost_contact_crossing_the_steepest_part_faster_than_rock
             assert env.chassis_up_cosine() > 0.98
         assert env.failure() is None
     assert longest <= N_SUBSTEPS // 2
+
+
+def heading_degrees(env: PitEscapeEnv) -> float:
+    """The angle between the chassis' x axis, projected on the ground, and the track (world X)."""
+    axis = env.data.body("chassis").xmat.reshape(3, 3)[:, 0]
+    return math.degrees(math.atan2(abs(axis[1]), axis[0]))
+
+
+@pytest.mark.filterwarnings("ignore:.*PitEscape-v0 is out of date")
+@pytest.mark.parametrize("env_id, turns", [("selfrescue_mj/PitEscape-v1", False), ("selfrescue_mj/PitEscape-v0", True)])
+def test_random_throttle_turns_the_rover_in_v0s_trench_and_not_in_v1s(env_id, turns):
+    # v0's defect: its trench was wider than the rover is long, and random throttle from the
+    # bottom turned the rover sideways, where it stuck. v1's walls leave 15 mm beside each tyre.
+    import gymnasium
+
+    env = gymnasium.make(env_id, max_episode_steps=10**6, disable_env_checker=True).unwrapped
+    env.reset(seed=1)
+    rng = np.random.default_rng(1)
+    headings = []
+    for _ in range(1500):
+        _, terminated, _ = env.advance(int(rng.integers(3)))
+        headings.append(heading_degrees(env))
+        assert not terminated
+    env.close()
+    if turns:
+        assert headings[-1] > 80.0  # stuck sideways
+    else:
+        assert max(headings) < 10.0  # 6.5 degrees at most in 5 seeds of 4000 decisions
 
 
 def test_start_velocity_is_the_requested_paper_velocity(env):

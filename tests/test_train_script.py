@@ -184,11 +184,11 @@ def test_default_run_trains_the_rover_through_the_paper_state_grid(script, tmp_p
     proc = script("train.py", "--episodes", 3, "--max-steps", 300, "--scale", 3.5, "--out", out, "--quiet")
     assert "done: 3 episodes" in proc.stdout
     config = json.loads((out / "config.json").read_text())["config"]
-    assert config["env_id"] == "selfrescue_mj/PitEscape-v0" and config["env_kwargs"] == {"scale": 3.5}
+    assert config["env_id"] == "selfrescue_mj/PitEscape-v1" and config["env_kwargs"] == {"scale": 3.5}
     with np.load(out / "q_table.npz", allow_pickle=False) as data:
         assert data["q"].shape == (400, 3) and np.any(data["q"] != 0)
     report = json.loads(script("evaluate.py", out, "--starts", 2, "--json", "-").stdout)
-    assert report["env_id"] == "selfrescue_mj/PitEscape-v0" and report["rocking"]["bottom_escaped"]
+    assert report["env_id"] == "selfrescue_mj/PitEscape-v1" and report["rocking"]["bottom_escaped"]
 
 
 @pytest.mark.slow

@@ -20,7 +20,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--env", default=ENV_IDS[0], help=f"one of {', '.join(ENV_IDS)}")
     p.add_argument("--x0", type=float, default=X_BOTTOM, help="start x, paper units (default: the bottom, -pi/6)")
     p.add_argument("--v0", type=float, default=0.0, help="start v, paper units per step")
-    p.add_argument("--scale", type=float, default=None, help="PitEscape-v0: S, metres per paper unit (default: the env's)")
+    p.add_argument("--scale", type=float, default=None, help="PitEscape: S, metres per paper unit (default: the env's)")
     p.add_argument("--out", type=Path, default=None, help="the policy file to write (default: logs/min_time/<env>_x<x0>_v<v0>.json)")
     p.add_argument("--force", action="store_true", help="let --out overwrite an existing file")
 

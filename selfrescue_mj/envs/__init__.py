@@ -2,7 +2,9 @@
 
 PAPER_ENV_ID = "selfrescue_mj/PaperMountainCar-v0"
 """Gymnasium id of the paper's model, ``envs.paper_mountain_car.PaperMountainCarEnv``."""
-ROVER_ENV_ID = "selfrescue_mj/PitEscape-v0"
+ROVER_ENV_ID = "selfrescue_mj/PitEscape-v1"
 """Gymnasium id of the MuJoCo rover in the pit, ``envs.pit_escape.PitEscapeEnv``."""
-ENV_IDS = (ROVER_ENV_ID, PAPER_ENV_ID)
+ROVER_V0_ID = "selfrescue_mj/PitEscape-v0"
+"""The rover's first version, kept for its saved runs: a wider trench, in which it could turn sideways."""
+ENV_IDS = (ROVER_ENV_ID, PAPER_ENV_ID, ROVER_V0_ID)
 """The envs the paper's learner runs on: each has ``paper_state()`` and takes ``reward=``."""

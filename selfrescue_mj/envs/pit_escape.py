@@ -1,4 +1,4 @@
-"""PitEscape-v0: the MuJoCo rover stuck in the paper's cosine pit, as a Gymnasium env."""
+"""PitEscape-v1 (and v0): the MuJoCo rover stuck in the paper's cosine pit, as a Gymnasium env."""
 
 from __future__ import annotations
 
@@ -44,15 +44,16 @@ physics state instead of settling again (0.5 s of physics), to the last bit the 
 # reset() does not pass options to reset_model(), and its do_simulation() checks the action and
 # runs mj_rnePostConstraint every step. Overriding those would leave only its renderer, which
 # mujoco.Renderer gives in a few lines.
-def check_grounded_start(x0: float, v0: float) -> None:
+def check_grounded_start(x0: float, v0: float, depth_scale: float = 1.0) -> None:
     """ValueError unless the rover can start at paper (x0, v0) on the ground.
 
     Where the terrain is convex (height'' < 0, past the valley's inflection at x = 0) the rover
     keeps contact only while gravity's normal component can bend its path: speed^2 * curvature
     <= g cos(theta). With the track speed sqrt(1 + h'^2) |v|, the curvature -h'' / (1 + h'^2)^1.5
-    and cos(theta) = 1 / sqrt(1 + h'^2), the slope terms cancel: v^2 * (-h'') <= GRAVITY, paper units.
+    and cos(theta) = 1 / sqrt(1 + h'^2), the slope terms cancel: v^2 * (-h'') <= GRAVITY, paper units
+    (h the profile times ``depth_scale``).
     """
-    bend = -terrain.pit_curvature(x0)
+    bend = -depth_scale * terrain.pit_curvature(x0)
     if v0 * v0 * bend > terrain.GRAVITY:
         limit = math.sqrt(terrain.GRAVITY / bend)
         raise ValueError(f"start (x={x0}, v={v0}) is faster than the terrain there can hold the rover to (|v| <= {limit:.4f} at "
@@ -68,7 +69,8 @@ class PitEscapeEnv(gymnasium.Env):
     10 kg box chassis on two solid axles of sphere wheels) in a heightfield pit whose profile
     along world X is the paper's: X = S x, Z = S sin(3x) / 3 (S metres per paper unit, default
     4), with a flat plateau past the right crest (x >= pi/6), an end wall square to the track at
-    x = -1.2, frictionless side walls 0.3 m either side of the centre line, and the goal line
+    x = -1.2, frictionless side walls 0.25 m either side of the centre line (15 mm beside each
+    tyre: the trench keeps the rover square to the track), and the goal line
     at x = 0.5 (models/scene.xml). The motor can push with only 0.4 of the rover's weight, so it
     cannot climb out directly: it has to rock.
 
@@ -89,6 +91,7 @@ class PitEscapeEnv(gymnasium.Env):
       138 (-0.95 J/kg, 7900/s) but moved the stall point by 0.011 and let the tyres leave the
       ground for two substeps on the 45-degree part; 8: 139, -0.94 J/kg, 5200/s; 10: 139,
       -0.88, 4600/s; 16: 139, -0.93, 1900/s. The stall point agrees within 0.002 from 8 to 16.
+      (Measured in v0's trench; v1's rocks out in 138.)
     * Paper state: ``x = X / S`` and ``v = (dX/dt) * dt / S`` of the chassis (its free joint
       ``root``), unclipped (``paper_state()``).
 
@@ -158,7 +161,7 @@ class PitEscapeEnv(gymnasium.Env):
     Truncation: none here; ``gymnasium.make`` adds TimeLimit (``max_episode_steps=1000``).
 
     ## Arguments
-    ``gymnasium.make("selfrescue_mj/PitEscape-v0", render_mode=None, reward="standard",
+    ``gymnasium.make("selfrescue_mj/PitEscape-v1", render_mode=None, reward="standard",
     scale=4.0, width=480, height=480, camera_name="side")``: ``render_mode`` None or
     ``"rgb_array"`` (MuJoCo's offscreen renderer; headless machines need ``MUJOCO_GL=egl`` or
     ``osmesa``); ``reward`` as above (an unknown name raises ValueError); ``scale`` S in metres
@@ -167,12 +170,43 @@ class PitEscapeEnv(gymnasium.Env):
     an action other than 0, 1 or 2; ``camera_name`` ``"side"`` (fixed, whole pit) or ``"track"`` (follows the rover).
     ``env.unwrapped.paper_state()``, ``.scale`` and ``.dt`` give the calibration.
 
+    The pit's physics (``selfrescue_mj.assets.PitPhysics``, applied to the MjSpec; each default
+    is the scene's own value, and gives the same trajectories to the bit as the env without it):
+
+    * ``trench_half_width=0.25``: metres from the centre line to each frictionless side wall.
+    * ``thrust_to_weight=0.4``: the throttle's full tractive force over the unloaded rover's
+      weight, 10 kg * g: the actuator's gear is 2.943 N m scaled by thrust_to_weight / 0.4. On
+      the pit's steepest slope, 45 degrees at x = 0 (slope depth_scale there), holding still
+      takes sin(atan(depth_scale)) of the weight: above 0.707 (plus rolling losses) the rover
+      drives straight out.
+    * ``friction=1.5``: the tyres' sliding friction with the terrain (the tyres' geoms have
+      contact priority, so theirs is used). Four driven wheels can push with at most friction
+      times the normal force, friction * cos(theta) of the weight: below thrust_to_weight on
+      flat ground the tyres spin at full throttle, and below tan(45) = 1 the rover cannot hold
+      itself on the steepest slope whatever its motor.
+    * ``mass_scale=1``: the chassis' mass and inertia times it (a payload carried at the centre
+      of mass; the wheels and the motor are unchanged), so the thrust over the loaded weight is
+      ``thrust_to_weight * 10 / (9.6 * mass_scale + 0.4)``.
+    * ``depth_scale=1``: every height of the profile times it, Z = depth_scale * S sin(3x) / 3,
+      at the same width, so every slope is depth_scale times the paper's. x = X / S and
+      v = dX/dt * dt / S keep their meaning, but equation (1) with gravity 0.0025 * depth_scale
+      is then the small-slope model the rover is compared with.
+
+    ``PitEscapeEnv.OPTIONS`` lists the ranges; a value outside raises ValueError naming it.
+
     ## Version History
-    * v0: initial version.
+    * v1: side walls 0.25 m from the centre line (v0: 0.3, wider than the rover is long, so random
+      throttle could turn it sideways, where it stuck; terrain.TRENCH_HALF_WIDTH); the physics
+      options above.
+    * v0: initial version (still registered, ``trench_half_width=0.3``, for its saved runs).
     """
 
     metadata = {"render_modes": ["rgb_array"]}
-    OPTIONS = {"scale": (float, terrain.DEFAULT_SCALE, f"PitEscape-v0: S, metres per paper unit, in [{SCALE_RANGE[0]:g}, {SCALE_RANGE[1]:g}]")}
+    OPTIONS = {
+        "scale": (float, terrain.DEFAULT_SCALE, f"PitEscape: S, metres per paper unit, in [{SCALE_RANGE[0]:g}, {SCALE_RANGE[1]:g}]"),
+        **{name: (float, getattr(assets.PitPhysics, name), f"PitEscape: {text}, in [{low:g}, {high:g}]")
+           for name, ((low, high), text) in assets.PHYSICS_OPTIONS.items()},
+    }
     """Keyword options for ``gymnasium.make`` that change the physics: (type, default, help) by name."""
 
     @classmethod
@@ -180,7 +214,7 @@ class PitEscapeEnv(gymnasium.Env):
         """The env's physical options checked and converted (ValueError naming what is wrong)."""
         unknown = set(options) - set(cls.OPTIONS)
         if unknown:
-            raise ValueError(f"PitEscape-v0 takes no option {', '.join(sorted(unknown))}; its options: {', '.join(cls.OPTIONS)}")
+            raise ValueError(f"PitEscape takes no option {', '.join(sorted(unknown))}; its options: {', '.join(cls.OPTIONS)}")
         checked = {}
         for name, value in options.items():
             kind = cls.OPTIONS[name][0]
@@ -190,6 +224,13 @@ class PitEscapeEnv(gymnasium.Env):
         scale = checked.get("scale", terrain.DEFAULT_SCALE)
         if not SCALE_RANGE[0] <= scale <= SCALE_RANGE[1]:  # NaN fails this too
             raise ValueError(f"scale must be in [{SCALE_RANGE[0]:g}, {SCALE_RANGE[1]:g}] metres per paper unit, got {scale}")
+        for name, ((low, high), _) in assets.PHYSICS_OPTIONS.items():
+            if name in checked and not low <= checked[name] <= high:
+                raise ValueError(f"{name} must be in [{low:g}, {high:g}], got {checked[name]}")
+        trench = checked.get("trench_half_width", terrain.TRENCH_HALF_WIDTH)
+        if trench > scale * terrain.PIT_HALF_WIDTH:
+            raise ValueError(f"trench_half_width {trench} m is wider than the heightfield at S = {scale:g} "
+                             f"({scale * terrain.PIT_HALF_WIDTH:g} m either side)")
         return checked
 
     def __init__(
@@ -200,17 +241,21 @@ class PitEscapeEnv(gymnasium.Env):
         width: int = RENDER_SIZE[0],
         height: int = RENDER_SIZE[1],
         camera_name: str = "side",
+        **physics,
     ):
         self._reward = rewards.get_reward(reward)  # raises ValueError on an unknown name first
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.reward_name = reward
         self.render_mode = render_mode
-        self.scale = self.check_options({"scale": scale})["scale"]
+        checked = self.check_options({"scale": scale, **physics})
+        self.scale = checked.pop("scale")
+        self.physics = assets.PitPhysics(**checked)
+        self._depth = self.physics.depth_scale
         self.n_substeps = N_SUBSTEPS
         self._dt = terrain.decision_period(self.scale)
         self.metadata = {**type(self).metadata, "render_fps": round(1.0 / self._dt)}  # follows S
-        self.model = m = assets.load_pit(self.scale, N_SUBSTEPS)
+        self.model = m = assets.load_pit(self.scale, N_SUBSTEPS, **checked)
         self.data = mujoco.MjData(m)
         self._render_size, self._camera = (int(width), int(height)), m.camera(camera_name).id
         self._renderer: mujoco.Renderer | None = None
@@ -233,7 +278,7 @@ class PitEscapeEnv(gymnasium.Env):
         s = self.scale
         self._x_range = (s * float(columns[0]), s * float(columns[-1]))
         self._half_width = s * terrain.PIT_HALF_WIDTH
-        self._z_floor = s * (low - terrain.PIT_BASE_DEPTH - terrain.OFF_TERRAIN_DROP)
+        self._z_floor = s * (self._depth * low - terrain.PIT_BASE_DEPTH - terrain.OFF_TERRAIN_DROP)
         self.observation_space = self._observation_box()
         self._obs_low_list = self.observation_space.low.tolist()
         self._obs_high_list = self.observation_space.high.tolist()
@@ -257,7 +302,7 @@ class PitEscapeEnv(gymnasium.Env):
         i = self._root_q
         w, qx, qy, qz = q[i + 3], q[i + 4], q[i + 5], q[i + 6]
         up_x, up_z = 2.0 * (qx * qz + w * qy), 1.0 - 2.0 * (qx * qx + qy * qy)
-        grade = terrain.pit_slope(float(q[i]) / self.scale)
+        grade = self._depth * terrain.pit_slope(float(q[i]) / self.scale)
         return (up_z - grade * up_x) / math.sqrt(1.0 + grade * grade)
 
     def failure(self) -> str | None:
@@ -293,7 +338,7 @@ class PitEscapeEnv(gymnasium.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         x0, v0 = start_state(options, self.np_random)
-        check_grounded_start(x0, v0)
+        check_grounded_start(x0, v0, self._depth)
         self._place(x0, v0)
         return self._get_obs(), self._get_reset_info()
 
@@ -336,15 +381,16 @@ class PitEscapeEnv(gymnasium.Env):
     def _observation_box(self) -> spaces.Box:
         wheel_bound = SPEED_BOUND / self._wheel_radius
         lo = [self._x_range[0], self._z_floor, -math.pi, -SPEED_BOUND, -SPEED_BOUND, -PITCH_RATE_BOUND, -wheel_bound]
-        hi = [self._x_range[1], self.scale * terrain.WALL_TOP + 1.0, math.pi, SPEED_BOUND, SPEED_BOUND,
+        wall_top = self.scale * terrain.WALL_TOP + self.scale * (self._depth - 1.0) * terrain.pit_elevation_range()[1]
+        hi = [self._x_range[1], wall_top + 1.0, math.pi, SPEED_BOUND, SPEED_BOUND,
               PITCH_RATE_BOUND, wheel_bound]
         return spaces.Box(np.array(lo), np.array(hi), dtype=np.float64)
 
     def _place(self, x0: float, v0: float) -> None:
         """Put the rover at rest on the terrain at paper x0, settle it, then give it paper speed v0."""
         m, d, s = self.model, self.data, self.scale
-        grade = terrain.pit_slope(x0)
-        curvature = terrain.pit_curvature(x0) / s  # d2Z/dX2, 1/m
+        grade = self._depth * terrain.pit_slope(x0)
+        curvature = self._depth * terrain.pit_curvature(x0) / s  # d2Z/dX2, 1/m
         theta = math.atan(grade)
         tangent = np.array([math.cos(theta), 0.0, math.sin(theta)])
         settled = self._settled.get(x0)
@@ -374,7 +420,7 @@ class PitEscapeEnv(gymnasium.Env):
         kappa = curvature / (1.0 + grade * grade) ** 1.5
         lift = (self._ride_height + max(kappa, 0.0) * self._axle_half_base**2 / 2.0) / math.cos(theta)
         q, i = self._qpos, self._root_q
-        q[i:i + 3] = (s * x0, 0.0, s * terrain.pit_height(x0) + lift)
+        q[i:i + 3] = (s * x0, 0.0, s * self._depth * terrain.pit_height(x0) + lift)
         q[i + 3:i + 7] = (math.cos(theta / 2.0), 0.0, -math.sin(theta / 2.0), 0.0)
         # Settle: cancel gravity along the track and hold X with a damped spring, so the tyres
         # seat under their true load without rolling away.
