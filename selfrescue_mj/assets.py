@@ -165,17 +165,25 @@ def pit_spec(scale: float = terrain.DEFAULT_SCALE, n_substeps: int | None = None
         spec.option.timestep *= math.sqrt(scale / terrain.DEFAULT_SCALE)
     if n_substeps is not None:
         spec.option.timestep = terrain.decision_period(scale) / n_substeps
+    rover_physics(spec, options)
+    return spec
+
+
+def rover_physics(spec: mujoco.MjSpec, physics: PitPhysics) -> mujoco.MjSpec:
+    """Apply the options of ``physics`` that belong to the rover (motor, tyres, payload) to
+    ``spec``, which holds rover.xml alone or the scene: the same edit on either."""
+    changed = physics.differs()
     if "thrust_to_weight" in changed:
         throttle = spec.actuator("throttle")
-        throttle.gear[0] *= options.thrust_to_weight / terrain.THRUST_TO_WEIGHT
+        throttle.gear[0] *= physics.thrust_to_weight / terrain.THRUST_TO_WEIGHT
     if "friction" in changed:
         for geom in spec.geoms:
             if geom.name.endswith("_wheel"):  # the tyres: priority 1, so their friction sets the contact
-                geom.friction[0] = options.friction
+                geom.friction[0] = physics.friction
     if "mass_scale" in changed:
         chassis = spec.body("chassis")
-        chassis.mass *= options.mass_scale
-        chassis.inertia = [options.mass_scale * i for i in chassis.inertia]
+        chassis.mass *= physics.mass_scale
+        chassis.inertia = [physics.mass_scale * i for i in chassis.inertia]
     return spec
 
 

@@ -98,6 +98,27 @@ def pit_curvature(x: float) -> float:
     return -3.0 * math.sin(3.0 * x) if x < X_CREST else 0.0
 
 
+def straight_out_thrust(depth_scale: float = 1.0, samples: int = 20_001) -> float:
+    """The least thrust-to-weight with which full throttle from rest at the bottom reaches the goal.
+
+    Work and energy along the track: from rest at X_BOTTOM under a constant tractive force F the
+    kinetic energy (rotation of the wheels included) after a track length s(x) is
+    ``F s(x) - m g (h(x) - h(X_BOTTOM))``, with h the profile times ``depth_scale``. The rover gets
+    out if that stays positive up to X_GOAL, that is if F / (m g) exceeds the largest mean grade
+    ``(h(x) - h(X_BOTTOM)) / s(x)`` over the way; at the threshold the speed is zero, so the
+    wheels' inertia drops out. 0.575 for the paper's pit, reached at x = 0.26, past the steepest
+    point: the momentum gathered at the bottom carries the rover up slopes steeper than its
+    motor can hold (sin(45 deg) = 0.707 of the weight at x = 0, the thrust that climbs from rest
+    anywhere). Sampled on ``samples`` points, trapezoidal arc length.
+    """
+    xs = np.linspace(X_BOTTOM, X_GOAL, samples)
+    rise = depth_scale * (along(pit_height, xs) - pit_height(X_BOTTOM))
+    grade = depth_scale * along(pit_slope, xs)
+    step = np.sqrt(1.0 + grade * grade)
+    track = np.concatenate([[0.0], np.cumsum((step[1:] + step[:-1]) / 2.0 * np.diff(xs))])
+    return float(np.max(rise[1:] / track[1:]))
+
+
 def decision_period(scale: float = DEFAULT_SCALE, gravity: float = STANDARD_GRAVITY) -> float:
     """dt in seconds such that one decision is one paper step: sqrt(S * GRAVITY / g)."""
     return math.sqrt(scale * GRAVITY / gravity)

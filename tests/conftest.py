@@ -225,6 +225,21 @@ def rover_env():
     env.close()
 
 
+def flat_ground_rover(**physics):
+    """rover.xml, with the PitPhysics options ``physics`` of its motor, tyres and payload, on a
+    level plane, stepped with the pit's timestep: (model, data)."""
+    import mujoco
+
+    from selfrescue_mj import assets, terrain
+    from selfrescue_mj.envs.pit_escape import N_SUBSTEPS
+
+    spec = assets.rover_physics(mujoco.MjSpec.from_file(str(assets.model_path(assets.ROVER))), assets.PitPhysics(**physics))
+    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[50, 5, 0.1], conaffinity=1)
+    spec.option.timestep = terrain.decision_period() / N_SUBSTEPS
+    model = spec.compile()
+    return model, mujoco.MjData(model)
+
+
 @functools.cache
 def offscreen_gl() -> str | None:
     """Why MuJoCo cannot render offscreen here (None if it can): a child process makes a GL

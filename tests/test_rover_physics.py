@@ -11,8 +11,9 @@ import math
 import mujoco
 import numpy as np
 import pytest
+from conftest import flat_ground_rover
 
-from selfrescue_mj import assets, terrain
+from selfrescue_mj import terrain
 from selfrescue_mj.envs.pit_escape import N_SUBSTEPS, PitEscapeEnv
 
 PUSH_LEFT, COAST, PUSH_RIGHT = 0, 1, 2
@@ -23,15 +24,6 @@ STALL_X = -0.198
 paper's because a real slope pulls back with g sin(theta), not g tan(theta)."""
 ROCKING_ESCAPE = 138
 """Decisions for "push along the motion" to escape from the bottom at rest (equation 1: 119; PitEscape-v0: 139)."""
-
-
-def flat_ground_rover() -> tuple[mujoco.MjModel, mujoco.MjData]:
-    """rover.xml on a level plane, stepped with the pit's timestep."""
-    spec = mujoco.MjSpec.from_file(str(assets.model_path(assets.ROVER)))
-    spec.worldbody.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[50, 5, 0.1], conaffinity=1)
-    spec.option.timestep = terrain.decision_period() / N_SUBSTEPS
-    model = spec.compile()
-    return model, mujoco.MjData(model)
 
 
 def wheels_touching(env: PitEscapeEnv) -> int:

@@ -175,15 +175,21 @@ class PitEscapeEnv(gymnasium.Env):
 
     * ``trench_half_width=0.25``: metres from the centre line to each frictionless side wall.
     * ``thrust_to_weight=0.4``: the throttle's full tractive force over the unloaded rover's
-      weight, 10 kg * g: the actuator's gear is 2.943 N m scaled by thrust_to_weight / 0.4. On
-      the pit's steepest slope, 45 degrees at x = 0 (slope depth_scale there), holding still
-      takes sin(atan(depth_scale)) of the weight: above 0.707 (plus rolling losses) the rover
-      drives straight out.
+      weight, 10 kg * g: the actuator's gear is 2.943 N m scaled by thrust_to_weight / 0.4.
+      Full throttle from rest at the bottom drives straight out above
+      ``terrain.straight_out_thrust(depth_scale)``, 0.575 for this pit (work and energy: the
+      motor's work must exceed the potential gained at every point of the way; measured
+      0.572-0.573), though holding still on the steepest slope, 45 degrees at x = 0, takes
+      sin(45 deg) = 0.707: the rover's momentum carries it over. The motor is an ideal torque
+      source (no speed limit): from 0.88 up the rover, at 2.8 m/s on the steepest part, bounces
+      onto its rear wheels and the wheels' torque pitches it over backwards (``"flipped"``).
     * ``friction=1.5``: the tyres' sliding friction with the terrain (the tyres' geoms have
       contact priority, so theirs is used). Four driven wheels can push with at most friction
       times the normal force, friction * cos(theta) of the weight: below thrust_to_weight on
-      flat ground the tyres spin at full throttle, and below tan(45) = 1 the rover cannot hold
-      itself on the steepest slope whatever its motor.
+      flat ground the tyres spin at full throttle, and below tan(theta) the rover cannot hold
+      itself on a slope of angle theta whatever its motor. The axles take equal torque and
+      climbing moves load to the rear, so the front tyres spin first: at rest on the 45-degree
+      part a motor of 0.9 of the weight slides back at friction 1.5.
     * ``mass_scale=1``: the chassis' mass and inertia times it (a payload carried at the centre
       of mass; the wheels and the motor are unchanged), so the thrust over the loaded weight is
       ``thrust_to_weight * 10 / (9.6 * mass_scale + 0.4)``.
