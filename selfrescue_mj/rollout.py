@@ -52,13 +52,13 @@ class Policy(Protocol):
 
 class RockingPolicy:
     """The hand-made reference: push along the motion, u = +1 if v >= 0 else -1 (119 steps from the
-    bottom on equation (1)). It reads the env's own state, not the grid."""
+    bottom on equation (1)). It reads the env's sensed state, not the grid."""
 
     def __init__(self, env: gym.Env):
-        self._paper_state = env.unwrapped.paper_state
+        self._sensed_state = env.unwrapped.sensed_state
 
     def greedy(self, state: int) -> int:
-        return 2 if self._paper_state()[1] >= 0.0 else 0
+        return 2 if self._sensed_state()[1] >= 0.0 else 0
 
 
 def run_episode(
@@ -76,7 +76,8 @@ def run_episode(
     step when ``learn``, else greedy without updates; ended by the env (termination) or after
     ``max_steps``.
 
-    The state is the grid cell of the env's ``paper_state()``, as ``GridObservation(PaperState(env))``
+    The state is the grid cell of the env's ``sensed_state()`` (its ``paper_state()`` with any
+    sensor noise), as ``GridObservation(PaperState(env))``
     would observe it (or the policy's own ``observe`` of it). The loop drives the unwrapped env's ``advance`` (``step`` without building
     the observation, which the grid does not use) and counts the steps itself, as TimeLimit would:
     on the paper's car the wrapper chain costs more than the step. The update bootstraps on
@@ -84,7 +85,7 @@ def run_episode(
     """
     base = env.unwrapped
     base.reset(seed=seed, options=options)
-    paper_state, advance = base.paper_state, base.advance
+    paper_state, advance = base.sensed_state, base.advance
     observe = getattr(policy, "observe", None) or grid.cell
     observe_env = getattr(policy, "observe_env", None)
     if observe_env is not None:  # a policy on the env's own observation (a network on the rover's 7 numbers)

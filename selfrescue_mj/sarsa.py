@@ -117,11 +117,11 @@ class SarsaLambda:
     The training loop, per episode::
 
         learner.begin_episode()
-        state = learner.observe(*env.paper_state())
+        state = learner.observe(*env.sensed_state())
         action = learner.act(state)
         while ...:
             reward, terminated, info = env.advance(action)
-            next_state = learner.observe(*env.paper_state())
+            next_state = learner.observe(*env.sensed_state())
             action = learner.learn(state, action, reward, next_state, terminated)  # None on termination
             state = next_state
 

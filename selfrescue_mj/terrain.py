@@ -203,6 +203,24 @@ def pit_elevation() -> np.ndarray:
     return (along(pit_height, pit_columns()) - low) / (high - low)
 
 
+BUMP_LENGTH = 0.05
+"""Correlation length of the random bumps ``roughness`` lays on the track, paper units (0.2 m at
+S = 4, under three wheel radii): bumps a tyre rolls over rather than single-column spikes."""
+
+
+def bumps(rng: np.random.Generator) -> np.ndarray:
+    """Random bumps at each heightfield column, of standard deviation 1 (the env multiplies them
+    by ``roughness`` metres): white noise drawn from ``rng`` smoothed by a Gaussian of width
+    BUMP_LENGTH. The same generator state gives the same bumps. Their length is in paper units,
+    so it scales with S like the pit; their height is the env's, in metres."""
+    width = BUMP_LENGTH / PIT_COLUMN_SPACING
+    offsets = np.arange(-math.ceil(3 * width), math.ceil(3 * width) + 1)
+    kernel = np.exp(-0.5 * (offsets / width) ** 2)
+    noise = rng.standard_normal(PIT_NCOL + 2 * offsets[-1])
+    smooth = np.convolve(noise, kernel, mode="valid")
+    return (smooth - smooth.mean()) / smooth.std()
+
+
 def goal_gate(scale: float, trench_half_width: float = TRENCH_HALF_WIDTH) -> tuple[list[float], list[float]]:
     """Centre and half sizes, in metres at S = ``scale``, of the goal gate: a thin box standing on
     the goal line x = X_GOAL, as wide as the trench. The scene's ``goal`` site is this box."""

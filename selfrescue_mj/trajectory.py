@@ -33,6 +33,7 @@ class TrajectoryRecorder:
     """
 
     def __init__(self):
+        self.physics = None
         self._env = None
         self._data = None
         self._states: list[tuple] = []
@@ -42,6 +43,9 @@ class TrajectoryRecorder:
         self._env = env.unwrapped  # looked up once: ``unwrapped`` walks every wrapper
         self._data = getattr(self._env, "data", None)
         self._dt = float(getattr(self._env, "dt", 1.0))
+        physics = getattr(self._env, "episode_physics", None)
+        self.physics = physics() if physics is not None else None
+        """What the env's reset drew for this episode (randomised options, the bumps' seed), or None."""
         self._states = []
         self._steps = []
         self._state()

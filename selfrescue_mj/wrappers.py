@@ -14,21 +14,22 @@ PAPER_SPACE = spaces.Box(PAPER_LOW, PAPER_HIGH, dtype=np.float32)
 
 
 class PaperState(gym.ObservationWrapper):
-    """Observe the paper's (x, v) of any env whose unwrapped env has ``paper_state()``.
+    """Observe the paper's (x, v) of any env whose unwrapped env has ``sensed_state()``.
 
-    ``paper_state()`` returns (x, v) in paper units (v per decision, so one decision is one paper
-    step); this wrapper clips it to the paper's box, the bounds equation (1) itself imposes. On
+    ``sensed_state()`` returns (x, v) in paper units (v per decision, so one decision is one paper
+    step) as the learner senses it: ``paper_state()`` with the env's sensor noise, if any. This
+    wrapper clips it to the paper's box, the bounds equation (1) itself imposes. On
     PaperMountainCar-v0 it changes nothing; on PitEscape it maps the rover's state.
     """
 
     def __init__(self, env: gym.Env):
-        if not callable(getattr(env.unwrapped, "paper_state", None)):
-            raise TypeError(f"{env.unwrapped!r} has no paper_state(); PaperState needs one")
+        if not callable(getattr(env.unwrapped, "sensed_state", None)):
+            raise TypeError(f"{env.unwrapped!r} has no sensed_state(); PaperState needs one")
         super().__init__(env)
         self.observation_space = PAPER_SPACE
 
     def observation(self, observation):
-        x, v = self.env.unwrapped.paper_state()
+        x, v = self.env.unwrapped.sensed_state()
         return np.clip(np.array((x, v), dtype=np.float32), PAPER_LOW, PAPER_HIGH)
 
 

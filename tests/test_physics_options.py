@@ -17,7 +17,10 @@ from conftest import flat_ground_rover
 
 from selfrescue_mj import assets, terrain
 from selfrescue_mj.envs import ROVER_ENV_ID
-from selfrescue_mj.envs.pit_escape import PitEscapeEnv
+from selfrescue_mj.envs.pit_escape import NOISE_CELL, NUMERIC_OPTIONS, PitEscapeEnv
+from selfrescue_mj.grid import PaperGrid
+from selfrescue_mj.rollout import RockingPolicy, run_episode
+from selfrescue_mj.trajectory import TrajectoryRecorder
 
 PUSH_LEFT, COAST, PUSH_RIGHT = 0, 1, 2
 G = terrain.STANDARD_GRAVITY
@@ -53,7 +56,8 @@ def flat_ground_run(seconds: float = 0.5, **physics) -> tuple[float, float]:
 
 
 def test_every_option_at_its_default_gives_the_same_trajectory_to_the_bit():
-    defaults = {name: getattr(assets.PitPhysics, name) for name in assets.PHYSICS_OPTIONS}
+    defaults = {name: default for name, (_, _, default) in NUMERIC_OPTIONS.items()}
+    assert set(defaults) == {*assets.PHYSICS_OPTIONS, "roughness", "obs_noise"}
     runs = []
     for env in (make(), make(**defaults)):
         env.reset(seed=4)
@@ -152,8 +156,83 @@ def test_the_deeper_pit_seats_the_rover_on_its_deeper_floor():
     ({"trench_half_width": 0.2}, "trench_half_width must be in [0.24, 2]"),
     ({"trench_half_width": 0.6, "scale": 2.0}, "wider than the heightfield at S = 2"),
     ({"roughnes": 0.1}, "takes no option roughnes"),
+    ({"roughness": 0.5}, "roughness must be in [0, 0.05]"),
+    ({"obs_noise": -1}, "obs_noise must be in [0, 5]"),
+    ({"randomize": "friction=1.5:0.5"}, "range must have low <= high"),
+    ({"randomize": "friction=0:1"}, "friction must be in [0.01, 3], got 0.0"),
+    ({"randomize": {"scale": (2, 4)}}, "randomize cannot draw 'scale'"),
+    ({"randomize": "thrust_to_weight"}, "NAME=LOW:HIGH"),
 ])
 def test_a_bad_physics_option_is_one_clear_error(options, message):
     with pytest.raises(ValueError, match=None) as caught:
         PitEscapeEnv.check_options(options)
     assert message in str(caught.value)
+
+
+def random_throttle(env: PitEscapeEnv, seed: int, steps: int = 200) -> np.ndarray:
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    states = []
+    for _ in range(steps):
+        env.advance(int(rng.integers(3)))
+        states.append(env.data.qpos.copy())
+    return np.array(states)
+
+
+def test_roughness_lays_bumps_of_that_height_the_same_for_the_same_seed():
+    env = make(roughness=0.01)
+    smooth = make().model.hfield_data.copy()
+    _, info = env.reset(seed=7)
+    bumps = (env.model.hfield_data - smooth) * env.model.hfield_size[0, 2]
+    assert np.std(bumps) == pytest.approx(0.01, rel=1e-3)  # metres
+    assert np.array_equal(bumps[:terrain.PIT_NCOL], bumps[terrain.PIT_NCOL:])  # the profile is extruded
+    env.reset(seed=7)
+    assert np.array_equal((env.model.hfield_data - smooth) * env.model.hfield_size[0, 2], bumps)
+    _, other = env.reset(seed=8)
+    assert other["physics"]["bumps_seed"] != info["physics"]["bumps_seed"]
+    assert np.array_equal(random_throttle(make(roughness=0.01), 3), random_throttle(make(roughness=0.01), 3))
+    assert not np.array_equal(random_throttle(make(roughness=0.01), 3), random_throttle(make(), 3))
+
+
+def test_a_randomised_reset_builds_exactly_the_env_of_the_options_it_drew():
+    ranges = {"thrust_to_weight": (0.3, 0.5), "friction": (0.5, 1.5), "mass_scale": (0.8, 1.5), "depth_scale": (0.8, 1.2)}
+    env = make(randomize=ranges)
+    _, info = env.reset(seed=11)
+    drawn = info["physics"]
+    assert set(drawn) == set(ranges) and all(low <= drawn[k] <= high for k, (low, high) in ranges.items())
+    fixed = make(**drawn)
+    assert env.physics == fixed.physics
+    steps = []
+    for e in (env, fixed):
+        rng = np.random.default_rng(0)
+        if e is fixed:
+            e.reset(seed=11)
+        steps.append([e.advance(int(rng.integers(3)))[0] for _ in range(100)] + e.data.qpos.tolist())
+    assert steps[0] == steps[1]
+    _, again = make(randomize=ranges).reset(seed=11)
+    assert again["physics"] == drawn
+    _, other = env.reset(seed=12)
+    assert other["physics"] != drawn
+
+
+def test_the_drawn_options_go_into_the_episodes_record():
+    env = make(randomize="thrust_to_weight=0.35:0.45, roughness=0:0.005")
+    recorder = TrajectoryRecorder()
+    run_episode(env, PaperGrid(20), RockingPolicy(env), max_steps=50, learn=False, seed=5, recorder=recorder)
+    assert recorder.physics == env.episode_physics() and set(recorder.physics) == {"thrust_to_weight", "roughness", "bumps_seed"}
+
+
+def test_sensor_noise_is_in_grid_cells_and_touches_neither_the_physics_nor_the_reward():
+    noisy, clean = make(obs_noise=2.0), make()
+    noisy.reset(seed=0)
+    clean.reset(seed=0)
+    errors, rewards = [], []
+    for t in range(300):
+        action = (PUSH_RIGHT, PUSH_LEFT)[(t // 40) % 2]
+        sensed = noisy.sensed_state()
+        errors.append(np.subtract(sensed, noisy.paper_state()) / NOISE_CELL)
+        rewards.append((noisy.advance(action)[0], clean.advance(action)[0]))
+        assert clean.sensed_state() == clean.paper_state()
+    assert np.std(errors, axis=0) == pytest.approx([2.0, 2.0], rel=0.15)
+    assert all(a == b for a, b in rewards)
+    assert np.array_equal(noisy.data.qpos, clean.data.qpos)

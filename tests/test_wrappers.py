@@ -115,15 +115,15 @@ def test_a_state_lies_within_half_a_cell_of_its_cell_centre(x, v):
     assert abs(cx - x) <= 1.7 / 40 + 1e-6 and abs(cv - v) <= 0.14 / 40 + 1e-6
 
 
-def test_paper_state_clips_to_the_papers_box_and_needs_paper_state():
+def test_paper_state_clips_to_the_papers_box_and_needs_sensed_state():
     env = PaperState(gym.make("selfrescue_mj/PaperMountainCar-v0"))
     obs, _ = env.reset(options={"x": -0.5, "v": 0.0})
     np.testing.assert_array_equal(obs, np.float32([-0.5, 0.0]))
     # A rover's mapped state can leave the box (its end wall stops it at x = -1.15, but a fast
     # rover passes v = 0.07 on the plateau): the observation stays inside.
-    env.unwrapped.paper_state = lambda: (-1.5, 0.2)
+    env.unwrapped.sensed_state = lambda: (-1.5, 0.2)
     assert env.observation(None).tolist() == pytest.approx([X_MIN, V_MAX])
-    env.unwrapped.paper_state = lambda: (0.9, -0.3)
+    env.unwrapped.sensed_state = lambda: (0.9, -0.3)
     assert env.observation(None).tolist() == pytest.approx([X_GOAL, -V_MAX])
-    with pytest.raises(TypeError, match="paper_state"):
+    with pytest.raises(TypeError, match="sensed_state"):
         PaperState(gym.make("MountainCar-v0"))

@@ -79,10 +79,26 @@ def add_config_arguments(parser: argparse.ArgumentParser, *, many: bool = False,
         if name == "bins":
             kwargs.update(type=int, nargs="+", metavar="N")
         elif many:
-            kwargs.update(type=kind, nargs="+", metavar=name.upper())
+            kwargs.update(type=_flag_type(kind), nargs="+", metavar=name.upper())
         else:
-            kwargs.update(type=kind, metavar=name.upper())
+            kwargs.update(type=_flag_type(kind), metavar=name.upper())
         group.add_argument(flag(name), **kwargs)
+
+
+def _flag_type(kind):
+    """argparse's type for a flag: a parser of the option's own (such as randomize's ranges)
+    reports its ValueError as the flag's error, where argparse would only say "invalid value"."""
+    if kind in (int, float, str):
+        return kind
+
+    def parse(text: str):
+        try:
+            return kind(text)
+        except ValueError as err:
+            raise argparse.ArgumentTypeError(str(err)) from None
+
+    parse.__name__ = kind.__name__
+    return parse
 
 
 def given_options(args: argparse.Namespace) -> dict[str, Any]:

@@ -111,6 +111,10 @@ class PaperMountainCarEnv(gym.Env):
         """The current (x, v) in paper units."""
         return self._x, self._v
 
+    def sensed_state(self) -> tuple[float, float]:
+        """What the learner observes: the state itself (the model has no sensors to be noisy)."""
+        return self._x, self._v
+
     OPTIONS: dict = {}
     """Keyword options for ``gymnasium.make`` beyond ``reward``: none yet."""
 

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from collections.abc import Mapping
 
 import gymnasium
 import mujoco
@@ -13,6 +15,7 @@ from selfrescue_mj import assets, rewards, terrain
 from selfrescue_mj.envs.actions import THROTTLE, throttle
 from selfrescue_mj.envs.starts import start_state
 from selfrescue_mj.errors import SetupError
+from selfrescue_mj.grid import PAPER_HIGH, PAPER_LOW
 
 N_SUBSTEPS = 8
 """Physics steps per decision: timestep = decision_period(S) / N_SUBSTEPS (3.99 ms at S = 4)."""
@@ -34,6 +37,48 @@ SCALE_RANGE = (2.0, 8.0)
 """The S (metres per paper unit) the model is made for. Below 2 the pit's bottom and crest, of
 radius S/3, are too tight for the 0.3 m wheelbase; above 8 the timestep, dt(S) / N_SUBSTEPS,
 passes 5.6 ms, where the stiff tyres begin to chatter (at 8 ms they never escape)."""
+NOISE_CELL = tuple(float(w) for w in (PAPER_HIGH - PAPER_LOW) / 20)
+"""One cell of the paper's 20 x 20 grid in (x, v), paper units: obs_noise's unit."""
+NUMERIC_OPTIONS = {
+    **{name: (bounds, text, getattr(assets.PitPhysics, name)) for name, (bounds, text) in assets.PHYSICS_OPTIONS.items()},
+    "roughness": ((0.0, 0.05), "standard deviation, metres, of random bumps laid on the track at every reset "
+                  f"(terrain.bumps: smooth over {terrain.BUMP_LENGTH} paper units)", 0.0),
+    "obs_noise": ((0.0, 5.0), "standard deviation of Gaussian noise on the (x, v) the learner senses, in cells of the "
+                  "paper's 20 x 20 grid", 0.0),
+}
+"""Every numeric option after S: (closed range, help, default)."""
+RANDOMIZABLE = (*assets.PHYSICS_OPTIONS, "roughness")
+"""The options ``randomize`` may draw."""
+
+
+def parse_ranges(value) -> dict[str, list[float]]:
+    """``randomize``'s ranges from a mapping {name: (low, high)} or text "name=low:high,...",
+    checked for names and order (ValueError naming what is wrong)."""
+    if isinstance(value, str):
+        pairs = {}
+        for item in filter(None, (part.strip() for part in value.split(","))):
+            name, sep, bounds = item.partition("=")
+            low, colon, high = bounds.partition(":")
+            if not (sep and colon):
+                raise ValueError(f"randomize takes NAME=LOW:HIGH items separated by commas, got {item!r}")
+            pairs[name.strip()] = (low, high)
+        value = pairs
+    if not isinstance(value, Mapping):
+        raise ValueError(f"randomize must map option names to (low, high), got {value!r}")
+    ranges = {}
+    for name, bounds in value.items():
+        if name not in RANDOMIZABLE:
+            raise ValueError(f"randomize cannot draw {name!r}; it draws {', '.join(RANDOMIZABLE)}")
+        try:
+            low, high = (float(b) for b in bounds)
+        except (TypeError, ValueError):
+            raise ValueError(f"randomize's {name} must be two numbers (low, high), got {bounds!r}") from None
+        if not low <= high:  # NaN fails this too
+            raise ValueError(f"randomize's {name} range must have low <= high, got [{low}, {high}]")
+        ranges[name] = [low, high]
+    return dict(sorted(ranges.items()))
+
+
 SETTLED_STARTS_KEPT = 1024
 """Settled start states kept for reuse: a reset from a start seen before restores its settled
 physics state instead of settling again (0.5 s of physics), to the last bit the same."""
@@ -210,8 +255,10 @@ class PitEscapeEnv(gymnasium.Env):
     metadata = {"render_modes": ["rgb_array"]}
     OPTIONS = {
         "scale": (float, terrain.DEFAULT_SCALE, f"PitEscape: S, metres per paper unit, in [{SCALE_RANGE[0]:g}, {SCALE_RANGE[1]:g}]"),
-        **{name: (float, getattr(assets.PitPhysics, name), f"PitEscape: {text}, in [{low:g}, {high:g}]")
-           for name, ((low, high), text) in assets.PHYSICS_OPTIONS.items()},
+        **{name: (float, default, f"PitEscape: {text}, in [{low:g}, {high:g}]")
+           for name, ((low, high), text, default) in NUMERIC_OPTIONS.items()},
+        "randomize": (parse_ranges, None, "PitEscape: ranges drawn uniformly at every reset, as NAME=LOW:HIGH,... "
+                      f"over {', '.join(RANDOMIZABLE)} (info['physics'] says what was drawn)"),
     }
     """Keyword options for ``gymnasium.make`` that change the physics: (type, default, help) by name."""
 
@@ -224,18 +271,26 @@ class PitEscapeEnv(gymnasium.Env):
         checked = {}
         for name, value in options.items():
             kind = cls.OPTIONS[name][0]
+            if kind is parse_ranges:
+                if value is not None:
+                    checked[name] = parse_ranges(value)
+                continue
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
                 raise ValueError(f"{name} must be a number, got {value!r}")
             checked[name] = kind(value)
         scale = checked.get("scale", terrain.DEFAULT_SCALE)
         if not SCALE_RANGE[0] <= scale <= SCALE_RANGE[1]:  # NaN fails this too
             raise ValueError(f"scale must be in [{SCALE_RANGE[0]:g}, {SCALE_RANGE[1]:g}] metres per paper unit, got {scale}")
-        for name, ((low, high), _) in assets.PHYSICS_OPTIONS.items():
-            if name in checked and not low <= checked[name] <= high:
-                raise ValueError(f"{name} must be in [{low:g}, {high:g}], got {checked[name]}")
-        trench = checked.get("trench_half_width", terrain.TRENCH_HALF_WIDTH)
-        if trench > scale * terrain.PIT_HALF_WIDTH:
-            raise ValueError(f"trench_half_width {trench} m is wider than the heightfield at S = {scale:g} "
+        for name, ((low, high), _, _) in NUMERIC_OPTIONS.items():
+            values = [checked[name]] if name in checked else []
+            values += checked.get("randomize", {}).get(name, [])
+            for value in values:
+                if not low <= value <= high:
+                    raise ValueError(f"{name} must be in [{low:g}, {high:g}], got {value}")
+        widest = max([checked.get("trench_half_width", terrain.TRENCH_HALF_WIDTH),
+                      *checked.get("randomize", {}).get("trench_half_width", [])])
+        if widest > scale * terrain.PIT_HALF_WIDTH:
+            raise ValueError(f"trench_half_width {widest} m is wider than the heightfield at S = {scale:g} "
                              f"({scale * terrain.PIT_HALF_WIDTH:g} m either side)")
         return checked
 
@@ -256,16 +311,38 @@ class PitEscapeEnv(gymnasium.Env):
         self.render_mode = render_mode
         checked = self.check_options({"scale": scale, **physics})
         self.scale = checked.pop("scale")
-        self.physics = assets.PitPhysics(**checked)
-        self._depth = self.physics.depth_scale
+        self.roughness = checked.pop("roughness", 0.0)
+        self.obs_noise = checked.pop("obs_noise", 0.0)
+        self.randomize: dict[str, list[float]] = checked.pop("randomize", {})
+        self.nominal = assets.PitPhysics(**checked)
+        """The pit's physics as given; with ``randomize`` each reset draws around it (``physics``)."""
         self.n_substeps = N_SUBSTEPS
         self._dt = terrain.decision_period(self.scale)
         self.metadata = {**type(self).metadata, "render_fps": round(1.0 / self._dt)}  # follows S
-        self.model = m = assets.load_pit(self.scale, N_SUBSTEPS, **checked)
-        self.data = mujoco.MjData(m)
-        self._render_size, self._camera = (int(width), int(height)), m.camera(camera_name).id
+        self._render_size, self._camera_name = (int(width), int(height)), camera_name
         self._renderer: mujoco.Renderer | None = None
         self.action_space = spaces.Discrete(len(THROTTLE))
+        self._drawn: dict[str, float] = {}
+        self._bumps_seed: int | None = None
+        self._build(self.nominal)
+        self.observation_space = self._observation_box()
+        self._obs_low_list = self.observation_space.low.tolist()
+        self._obs_high_list = self.observation_space.high.tolist()
+        self._place(terrain.X_BOTTOM, 0.0)
+
+    def _build(self, physics: assets.PitPhysics) -> None:
+        """Compile the pit with ``physics`` and look up what the env reads of it. A randomised
+        reset calls it again, so ``model`` and ``data`` are new objects after such a reset."""
+        self.physics = physics
+        self._depth = physics.depth_scale
+        self.model = m = assets.load_pit(self.scale, N_SUBSTEPS, **{name: getattr(physics, name) for name in physics.differs()})
+        self.data = mujoco.MjData(m)
+        self._camera = m.camera(self._camera_name).id
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        self._pit_hfield = m.hfield("pit").id
+        self._smooth_elevation = m.hfield_data.copy()  # the profile without bumps
         self._qpos, self._qvel = self.data.qpos, self.data.qvel  # views into mjData, valid for its life
         root = m.joint("root")
         self._root_q, self._root_v = int(root.qposadr[0]), int(root.dofadr[0])
@@ -285,12 +362,8 @@ class PitEscapeEnv(gymnasium.Env):
         self._x_range = (s * float(columns[0]), s * float(columns[-1]))
         self._half_width = s * terrain.PIT_HALF_WIDTH
         self._z_floor = s * (self._depth * low - terrain.PIT_BASE_DEPTH - terrain.OFF_TERRAIN_DROP)
-        self.observation_space = self._observation_box()
-        self._obs_low_list = self.observation_space.low.tolist()
-        self._obs_high_list = self.observation_space.high.tolist()
         self._state_kind = mujoco.mjtState.mjSTATE_INTEGRATION
         self._settled: dict[float, np.ndarray] = {}
-        self._place(terrain.X_BOTTOM, 0.0)
 
     # --- what the physics is -----------------------------------------------------------------
     @property
@@ -301,6 +374,24 @@ class PitEscapeEnv(gymnasium.Env):
     def paper_state(self) -> tuple[float, float]:
         """The rover's (x, v) in paper units, unclipped: x = chassis X / S, v = dX/dt * dt / S."""
         return (float(self._qpos[self._root_q]) / self.scale, float(self._qvel[self._root_v]) * self._dt / self.scale)
+
+    def sensed_state(self) -> tuple[float, float]:
+        """What the learner observes: ``paper_state()`` with, under ``obs_noise``, Gaussian noise
+        of obs_noise cells of the paper's 20 x 20 grid (0.085 in x, 0.007 in v per cell) drawn
+        from the env's generator. Rewards and the episode's end read the true state."""
+        x, v = self.paper_state()
+        if self.obs_noise:
+            noise = self.np_random.standard_normal(2)
+            x += self.obs_noise * NOISE_CELL[0] * float(noise[0])
+            v += self.obs_noise * NOISE_CELL[1] * float(noise[1])
+        return x, v
+
+    def episode_physics(self) -> dict[str, float | int] | None:
+        """What this episode's reset drew (randomised options, the bumps' seed), or None if nothing."""
+        drawn = dict(self._drawn)
+        if self._bumps_seed is not None:
+            drawn["bumps_seed"] = self._bumps_seed
+        return drawn or None
 
     def chassis_up_cosine(self) -> float:
         """Cosine of the angle between the chassis' up axis and the terrain normal beneath it."""
@@ -344,9 +435,34 @@ class PitEscapeEnv(gymnasium.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         x0, v0 = start_state(options, self.np_random)
+        roughness = self.roughness
+        if self.randomize:
+            self._drawn = {name: float(self.np_random.uniform(low, high)) for name, (low, high) in self.randomize.items()}
+            physics = dataclasses.replace(self.nominal, **{k: v for k, v in self._drawn.items() if k in assets.PHYSICS_OPTIONS})
+            roughness = self._drawn.get("roughness", roughness)
+            if physics != self.physics:
+                self._build(physics)
         check_grounded_start(x0, v0, self._depth)
+        self._roughen(roughness)
         self._place(x0, v0)
         return self._get_obs(), self._get_reset_info()
+
+    def _roughen(self, roughness: float) -> None:
+        """Lay fresh bumps of standard deviation ``roughness`` metres on the heightfield (from the
+        env's generator), or smooth it again; settled starts of another ground are forgotten."""
+        if roughness == 0.0 and self._bumps_seed is None:
+            return
+        m = self.model
+        self._settled.clear()
+        self._bumps_seed = None
+        elevation = self._smooth_elevation
+        if roughness > 0.0:
+            self._bumps_seed = int(self.np_random.integers(2**63))
+            bumps = terrain.bumps(np.random.default_rng(self._bumps_seed))
+            elevation = elevation + np.tile(roughness * bumps / m.hfield_size[self._pit_hfield, 2], terrain.PIT_NROW)
+        m.hfield_data[:] = elevation
+        if self._renderer is not None:
+            mujoco.mjr_uploadHField(m, self._renderer._mjr_context, self._pit_hfield)
 
     def render(self):
         """An RGB frame (height x width x 3, uint8) from the env's camera, or None without render_mode."""
@@ -370,7 +486,11 @@ class PitEscapeEnv(gymnasium.Env):
 
     def _get_reset_info(self) -> dict:
         x, v = self.paper_state()
-        return {"paper_x": x, "paper_v": v, "rescued": False, "failure": None}
+        info = {"paper_x": x, "paper_v": v, "rescued": False, "failure": None}
+        drawn = self.episode_physics()
+        if drawn is not None:
+            info["physics"] = drawn
+        return info
 
     def _get_obs(self) -> np.ndarray:
         # Plain floats (tolist) and a Python clip: numpy on single elements would cost more than

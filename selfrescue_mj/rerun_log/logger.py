@@ -112,6 +112,7 @@ class TrainingLogger:
             "first_escape": first_escape,
             "config": self.config.to_json(),
             "q_note": "q is the table when the episode ended",
+            **({"physics": trajectory.physics} if trajectory.physics is not None else {}),
         }
         self._send_episode(episode, step0, trajectory.arrays(), learner.table(self._grid), metadata)
         self.logged.append(episode)
