@@ -188,3 +188,38 @@ def single_life(decisions: dict[str, np.ndarray], references: dict[str, float], 
         ax.set(ylabel=f"{unit} until the first escape", yscale="log", title=title, xlim=(-0.6, len(decisions) - 0.4 + 0.9))
         fig.tight_layout()
     return fig
+
+
+def capability_map(success: dict[str, np.ndarray], labels: dict[str, list[list[str]]], rows: tuple[str, Sequence[float]],
+                   columns: tuple[str, Sequence[float]], lines: dict[str, tuple[np.ndarray, np.ndarray, dict]], title: str) -> plt.Figure:
+    """One heat map per policy of the success from the starts (0 to 1) over a grid of two env
+    options, each cell labelled (``labels``, e.g. the median escape from the bottom), with
+    boundary ``lines`` (name: (column values, row values, plot style)) drawn on every panel.
+    The axes are the options' values in grid order, evenly spaced; the lines are placed on them
+    by interpolation, so a boundary between two values falls between their cells."""
+    (row_name, row_values), (column_name, column_values) = rows, columns
+    row_values, column_values = list(row_values), list(column_values)
+
+    def place(values, axis_values):
+        return np.interp(values, axis_values, np.arange(len(axis_values)), left=np.nan, right=np.nan)
+
+    policies = list(success)
+    with _style():
+        fig, axes = plt.subplots(1, len(policies), figsize=(2.9 * len(policies) + 0.8, 3.2), squeeze=False, sharey=True)
+        for ax, policy in zip(axes[0], policies, strict=True):
+            image = ax.imshow(success[policy], origin="lower", cmap="RdYlGn", vmin=0.0, vmax=1.0, aspect="auto")
+            for i in range(len(row_values)):
+                for j in range(len(column_values)):
+                    ax.text(j, i, labels[policy][i][j], ha="center", va="center", fontsize=6.5)
+            for name, (xs, ys, style) in lines.items():
+                ax.plot(place(np.asarray(xs, float), column_values), place(np.asarray(ys, float), row_values), label=name, **style)
+            ax.set_xticks(range(len(column_values)), [f"{v:g}" for v in column_values])
+            ax.set_yticks(range(len(row_values)), [f"{v:g}" for v in row_values])
+            ax.set(xlabel=column_name, title=policy)
+            ax.grid(False)
+        axes[0][0].set_ylabel(row_name)
+        if lines:
+            axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.25, 1.0), fontsize=7)
+        fig.colorbar(image, ax=axes[0].tolist(), fraction=0.02, pad=0.01, label="success from the starts")
+        fig.suptitle(title)
+    return fig

@@ -25,6 +25,7 @@ COMMANDS = {
     "min-time": "selfrescue_mj.cli.min_time",
     "reproduce": "selfrescue_mj.cli.reproduce",
     "learners": "selfrescue_mj.cli.learners",
+    "capability": "selfrescue_mj.cli.capability",
     "animate": "selfrescue_mj.cli.animate",
     "fidelity": "selfrescue_mj.cli.fidelity",
     "soak": "selfrescue_mj.cli.soak",

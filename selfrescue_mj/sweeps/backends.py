@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ctypes
+import functools
 import multiprocessing
 import os
 import signal
@@ -37,21 +38,26 @@ class LocalBackend:
 
     def run(self, batches: list[list[Task]], out_dir: str, version: str) -> Iterator[list[Outcome]]:
         """Each batch's outcomes as soon as it is done (in the order they finish)."""
+        return self.map(functools.partial(run_batch, out_dir=out_dir, version=version), batches)
+
+    def map(self, function, items: list) -> Iterator:
+        """``function(item)`` of every item, each as soon as it is done (in the order they finish);
+        ``function`` must be importable (the workers are fresh interpreters)."""
         if self.jobs == 1:
-            for batch in batches:
-                yield run_batch(batch, out_dir, version)
+            for item in items:
+                yield function(item)
             return
         # Fresh interpreters, not forks: no copy of the parent's threads (tqdm's monitor) or locks.
         context = multiprocessing.get_context("spawn")
-        pool = ProcessPoolExecutor(max_workers=min(self.jobs, max(1, len(batches))), mp_context=context, initializer=_die_with_parent)
+        pool = ProcessPoolExecutor(max_workers=min(self.jobs, max(1, len(items))), mp_context=context, initializer=_die_with_parent)
         try:
-            waiting: set[Future] = {pool.submit(run_batch, batch, out_dir, version) for batch in batches}
+            waiting: set[Future] = {pool.submit(function, item) for item in items}
             while waiting:
                 finished, waiting = wait(waiting, return_when=FIRST_COMPLETED)
                 for future in finished:
                     yield future.result()
         finally:
-            # On Ctrl-C or an error: no new batch starts, and running ones are stopped; what was
+            # On Ctrl-C or an error: no new item starts, and running ones are stopped; what was
             # appended stands and a re-run resumes from it.
             for process in list(getattr(pool, "_processes", {}).values()):
                 if process.is_alive():

@@ -240,11 +240,13 @@ class SweepFolder:
         data = "".join(_csv_line(o.row) for o in outcomes)
         trials = "".join(json.dumps(o.trials) + "\n" for o in outcomes if o.trials is not None)
         if trials:
-            _append(self.path / TRIALS_FILE, trials)
-        _append(self.path / RESULTS_FILE, data, header=",".join(COLUMNS) + "\n")
+            append_synced(self.path / TRIALS_FILE, trials)
+        append_synced(self.path / RESULTS_FILE, data, header=",".join(COLUMNS) + "\n")
 
 
-def _append(path: Path, data: str, header: str = "") -> None:
+def append_synced(path: Path, data: str, header: str = "") -> None:
+    """Append ``data`` to ``path`` in one write and fsync it (``header`` first if the file is new
+    or empty); never through a symlink."""
     fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW, 0o644)
     try:
         if header and os.fstat(fd).st_size == 0:

@@ -1,0 +1,413 @@
+"""Where self-rescue works: the rover across motors and surfaces, and across pits and payloads.
+
+Two maps, each a grid of two PitEscape options (``MAPS``). In every cell five ways of getting out
+are measured from the bottom at rest and from ``STARTS`` starts in [-0.6, -0.4]:
+
+* ``full_throttle``, driving straight out (u = +1 throughout);
+* ``rocking``, pushing along the motion, u = sign(v);
+* ``nominal``, the paper's Q-learner with the heuristic reward trained in the nominal pit
+  (``SEEDS`` seeds, ``TRIALS`` trials each);
+* ``randomized``, the same learner trained with ``randomize`` over the map's ranges (the same
+  seeds and trials);
+* ``scratch``, the same learner trained in that cell from nothing (``SCRATCH_SEEDS`` seeds),
+  which also gives the trials to its first escape.
+
+The three learners are trained by the sweep engine (``selfrescue_mj.sweeps``; the scratch runs
+are one sweep over the map's grid, evaluated in their own cells by the engine); the fixed and
+transferred policies are evaluated cell by cell in worker processes, each result appended to
+``evaluations.csv`` as it comes, so an interrupted map resumes. Two boundaries are found by
+bisection on the rover in each row of the map: the least motor (or, on the second map, the
+largest payload) with which full throttle drives out from the bottom, and the same for rocking.
+Rocking bounds every policy of the three throttles: at each instant its power, |F v|, is the most
+any of them can deliver, so where rocking cannot pump enough energy the learned policies cannot
+either (``boundary``; a pointwise argument, checked against the learners in the map, not a proof
+for trajectories that differ).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from selfrescue_mj.config import TrainConfig
+from selfrescue_mj.envs import ROVER_ENV_ID
+from selfrescue_mj.stats import bootstrap_median_ci
+from selfrescue_mj.sweeps.engine import append_synced, run_sweep
+from selfrescue_mj.sweeps.spec import SweepSpec
+
+
+@dataclass(frozen=True)
+class CapabilityMap:
+    """A grid of two env options: ``rows`` down the figure, ``columns`` across."""
+
+    name: str
+    rows: tuple[str, tuple[float, ...]]
+    columns: tuple[str, tuple[float, ...]]
+    boundary_axis: str
+    """The option the boundaries are bisected on, per row of the other."""
+    title: str
+
+    def cells(self) -> list[dict[str, float]]:
+        (r, rows), (c, columns) = self.rows, self.columns
+        return [{r: a, c: b} for a in rows for b in columns]
+
+    def ranges(self) -> dict[str, tuple[float, float]]:
+        """The map's extent: what the randomised learner is trained over."""
+        return {name: (min(values), max(values)) for name, values in (self.rows, self.columns)}
+
+
+MAPS = {
+    "motor_surface": CapabilityMap(
+        "motor_surface", ("thrust_to_weight", (0.25, 0.3, 0.35, 0.4, 0.5, 0.6)), ("friction", (0.1, 0.2, 0.35, 0.6, 1.5)),
+        "thrust_to_weight", "motor (thrust over weight) against tyre friction"),
+    "pit_load": CapabilityMap(
+        "pit_load", ("depth_scale", (0.75, 1.0, 1.25, 1.5)), ("mass_scale", (0.5, 1.0, 2.0, 3.0)),
+        "mass_scale", "pit depth against payload (chassis mass over nominal)"),
+}
+"""The maps; the nominal rover (0.4, 1.5; depth 1, mass 1) is a cell of each."""
+POLICIES = ("full_throttle", "rocking", "nominal", "randomized", "scratch")
+FIXED = ("full_throttle", "rocking")
+"""The policies that are rules, not learned."""
+TRIALS = 200
+SEEDS = 3
+SCRATCH_SEEDS = 2
+STARTS = 100
+"""Evaluation starts per cell, the same draw (seed 0) in every cell and for every policy."""
+BASE = {"env_id": ROVER_ENV_ID, "reward": "heuristic", "episodes": TRIALS}
+"""What every learner of the maps shares: the paper's Q-learner on its defaults (20 x 20, alpha
+0.5, gamma 0.95, epsilon 0.1) with the heuristic reward."""
+QUICK = {"trials": 3, "seeds": 1, "starts": 2, "max_steps": 150}
+"""``quick`` (the tests, reproduce --quick): one seed of a few short trials, two starts, and only
+the first two values of each axis."""
+EVALUATION_COLUMNS = ("map", "policy", "seed", "row", "column", "bottom_escaped", "bottom_steps", "success_rate", "median_steps")
+BISECTION_STEPS = 8
+"""Bisection halvings per boundary point: the boundary to 1/256 of its bracket."""
+
+
+def _map(name: str, quick: bool) -> CapabilityMap:
+    grid = MAPS[name]
+    if not quick:
+        return grid
+    (r, rows), (c, columns) = grid.rows, grid.columns
+    return CapabilityMap(grid.name, (r, rows[:2]), (c, columns[:2]), grid.boundary_axis, grid.title)
+
+
+def _sizes(quick: bool) -> tuple[int, int, int, int, int]:
+    """(trials, seeds, scratch seeds, starts, max steps)."""
+    if quick:
+        return QUICK["trials"], QUICK["seeds"], QUICK["seeds"], QUICK["starts"], QUICK["max_steps"]
+    return TRIALS, SEEDS, SCRATCH_SEEDS, STARTS, TrainConfig.max_steps
+
+
+def learner_specs(grid: CapabilityMap, quick: bool) -> dict[str, SweepSpec]:
+    """The engine's sweeps of one map: the nominal learners, the randomised ones, those from scratch."""
+    trials, seeds, scratch_seeds, starts, max_steps = _sizes(quick)
+    base = {**BASE, "episodes": trials, "max_steps": max_steps}
+    randomize = ",".join(f"{name}={low}:{high}" for name, (low, high) in grid.ranges().items())
+    (r, rows), (c, columns) = grid.rows, grid.columns
+    return {
+        "nominal": SweepSpec(base=base, seeds=seeds, save_runs=True, description="the nominal learner"),
+        "randomized": SweepSpec(base={**base, "randomize": randomize}, seeds=seeds, save_runs=True,
+                                description=f"the learner trained over {randomize}"),
+        "scratch": SweepSpec(base=base, grid=({r: rows, c: columns},), seeds=scratch_seeds, starts=starts,
+                             description=f"the learner trained in each cell of {grid.name}"),
+    }
+
+
+# --- evaluating one policy in one cell (in a worker) --------------------------------------------
+def full_throttle_escape(config: TrainConfig, start: float | None = None) -> tuple[bool, int]:
+    """Full throttle from rest at ``start`` (default the bottom) in ``config``'s env: (escaped,
+    decisions; the step cap for a failure).
+
+    The first time the rover moves away from the goal it has stalled, and it is given up: under
+    a constant push the energy less the motor's work can only fall (contacts lose some), so it
+    never again climbs higher than it has.
+    """
+    from selfrescue_mj.terrain import X_BOTTOM
+
+    env = config.make_env().unwrapped
+    try:
+        env.reset(seed=config.seed, options={"x": X_BOTTOM if start is None else start, "v": 0.0})
+        for t in range(config.max_steps):
+            _, terminated, info = env.advance(2)
+            if terminated:
+                return bool(info["rescued"]), t + 1 if info["rescued"] else config.max_steps
+            if info["paper_v"] < 0.0:
+                break
+        return False, config.max_steps
+    finally:
+        env.close()
+
+
+def evaluate_cell(item: tuple[str, str, int, dict[str, float], str, int, int]) -> dict[str, Any]:
+    """One row of evaluations.csv: ``(map, policy, seed, cell, run folder or "", starts, max_steps)``."""
+    from selfrescue_mj import runs
+    from selfrescue_mj.evaluation import evaluate_policy
+
+    name, policy, seed, cell, run_dir, starts, max_steps = item
+    grid = MAPS[name]
+    config = TrainConfig(**{**BASE, "max_steps": max_steps}, env_kwargs=dict(cell))
+    row = {"map": name, "policy": policy, "seed": seed, "row": cell[grid.rows[0]], "column": cell[grid.columns[0]]}
+    if policy == "full_throttle":
+        rng = np.random.default_rng(0)
+        xs = rng.uniform(-0.6, -0.4, size=starts)
+        bottom = full_throttle_escape(config)
+        results = [full_throttle_escape(config, float(x)) for x in xs]
+        steps = [s for _, s in results]
+        return {**row, "bottom_escaped": int(bottom[0]), "bottom_steps": bottom[1],
+                "success_rate": float(np.mean([ok for ok, _ in results])), "median_steps": float(np.median(steps))}
+    if policy == "rocking":
+        report = evaluate_policy(config, None, starts=starts, seed=0, rocking=True)["rocking"]
+    else:
+        trained = runs.load_config(run_dir)
+        learner, _ = runs.load_table(run_dir, trained)
+        learner.rng = np.random.default_rng(seed)  # ties broken as evaluate_run breaks them
+        report = evaluate_policy(config, learner, starts=starts, seed=0, rocking=False)
+    return {**row, "bottom_escaped": int(report["bottom_escaped"]), "bottom_steps": report["bottom_steps"],
+            "success_rate": report["success_rate"], "median_steps": report["median_steps"]}
+
+
+def _key(row: dict[str, Any]) -> tuple:
+    return (row["map"], row["policy"], int(row["seed"]), float(row["row"]), float(row["column"]))
+
+
+def read_evaluations(path: Path) -> list[dict[str, Any]]:
+    """evaluations.csv's rows, typed; a torn last line (a crash mid-write) left out."""
+    if not path.is_file():
+        return []
+    data = path.read_text()
+    data = data[:data.rfind("\n") + 1]
+    rows = []
+    for row in csv.DictReader(io.StringIO(data)):
+        rows.append({**row, "seed": int(row["seed"]), "row": float(row["row"]), "column": float(row["column"]),
+                     "bottom_escaped": int(row["bottom_escaped"]), "bottom_steps": int(row["bottom_steps"]),
+                     "success_rate": float(row["success_rate"]), "median_steps": float(row["median_steps"])})
+    return rows
+
+
+def _csv_line(row: dict[str, Any]) -> str:
+    buffer = io.StringIO()
+    csv.writer(buffer, lineterminator="\n").writerow([row[c] for c in EVALUATION_COLUMNS])
+    return buffer.getvalue()
+
+
+# --- the boundaries -----------------------------------------------------------------------------
+def _escapes(config: TrainConfig, rule: str) -> bool:
+    if rule == "full_throttle":
+        return full_throttle_escape(config)[0]
+    from selfrescue_mj.evaluation import evaluate_policy
+
+    return bool(evaluate_policy(config, None, starts=1, seed=0, rocking=True)["rocking"]["bottom_escaped"])
+
+
+def boundary(grid: CapabilityMap, rule: str, other_value: float, bracket: tuple[float, float], max_steps: int) -> float | None:
+    """Where ``rule`` (full_throttle or rocking) from the bottom stops escaping along the map's
+    boundary axis, the other option at ``other_value``: bisected within ``bracket`` (None if the
+    rule escapes at neither end or at both, so the boundary is outside it). More motor helps; more
+    payload hurts, so the search runs toward escaping either way."""
+    (r, _), (c, _) = grid.rows, grid.columns
+    other = c if grid.boundary_axis == r else r
+
+    def escapes(value: float) -> bool:
+        config = TrainConfig(**{**BASE, "max_steps": max_steps}, env_kwargs={grid.boundary_axis: value, other: other_value})
+        return _escapes(config, rule)
+
+    low, high = bracket
+    at_low, at_high = escapes(low), escapes(high)
+    if at_low == at_high:
+        return None
+    for _ in range(BISECTION_STEPS):
+        middle = (low + high) / 2
+        if escapes(middle) == at_low:
+            low = middle
+        else:
+            high = middle
+    return (low + high) / 2
+
+
+BRACKETS = {"thrust_to_weight": (0.05, 0.85), "mass_scale": (0.5, 4.0)}
+"""Where each boundary axis is bisected: below the motor that flips the rover over backwards on
+the crest (0.88 of its weight, see the env card), so that escaping is monotone in the bracket; a
+payload of 0.5 leaves the motor 0.77 of the lighter rover's weight."""
+
+
+def boundary_item(item: tuple[str, str, float, int]) -> dict[str, Any]:
+    """One boundary point (in a worker): ``(map, rule, other value, max_steps)``."""
+    name, rule, other_value, max_steps = item
+    grid = MAPS[name]
+    return {"map": name, "rule": rule, "other": other_value,
+            "value": boundary(grid, rule, other_value, BRACKETS[grid.boundary_axis], max_steps)}
+
+
+# --- the whole map ------------------------------------------------------------------------------
+def capability(name: str, out: Path, backend, *, quick: bool = False, progress: bool = True) -> dict[str, Any]:
+    """Run (or resume) one map under ``out``: the learners' sweeps, every policy in every cell,
+    the boundaries. Returns the rows and the summaries."""
+    grid = _map(name, quick)
+    trials, seeds, scratch_seeds, starts, max_steps = _sizes(quick)
+    specs = learner_specs(grid, quick)
+    folder = out / grid.name
+    sweeps = {kind: run_sweep(spec, folder / kind, backend, progress=progress) for kind, spec in specs.items()}
+    run_dirs = {kind: {int(row["seed"]): str(folder / kind / "runs" / row["task"]) for row in sweeps[kind]}
+                for kind in ("nominal", "randomized")}
+    path = folder / "evaluations.csv"
+    done = {_key(row) for row in read_evaluations(path)}
+    items = []
+    for cell in grid.cells():
+        for policy in POLICIES:
+            if policy == "scratch":
+                continue  # the engine evaluated each in its own cell
+            for seed in ((0,) if policy in FIXED else range(seeds)):
+                item = (grid.name, policy, seed, cell, run_dirs.get(policy, {}).get(seed, ""), starts, max_steps)
+                key = (grid.name, policy, seed, cell[grid.rows[0]], cell[grid.columns[0]])
+                if key not in done:
+                    items.append(item)
+    bar = _bar(len(items), progress, f"{grid.name}: policies in cells")
+    for row in backend.map(evaluate_cell, items):
+        append_synced(path, _csv_line(row), header=",".join(EVALUATION_COLUMNS) + "\n")
+        bar.update(1)
+    bar.close()
+    boundaries = _boundaries(grid, folder, backend, max_steps, progress)
+    evaluations = read_evaluations(path)
+    scratch = [{"map": grid.name, "policy": "scratch", "seed": int(row["seed"]),
+                "row": float(json.loads(row["env_kwargs"])[grid.rows[0]]), "column": float(json.loads(row["env_kwargs"])[grid.columns[0]]),
+                "bottom_escaped": int(row["bottom_escaped"]), "bottom_steps": int(row["bottom_steps"]),
+                "success_rate": float(row["success_rate"]), "median_steps": float(row["median_steps"]),
+                "first_escape": int(row["first_escape"]) if row["first_escape"] else None} for row in sweeps["scratch"]]
+    return {"map": grid, "rows": evaluations + scratch, "boundaries": boundaries, "trials": trials, "starts": starts,
+            "max_steps": max_steps, "seeds": seeds, "scratch_seeds": scratch_seeds}
+
+
+def _boundaries(grid: CapabilityMap, folder: Path, backend, max_steps: int, progress: bool) -> list[dict[str, Any]]:
+    """The bisected boundaries, cached in boundaries.json (a list of points)."""
+    path = folder / "boundaries.json"
+    (r, rows), (_, columns) = grid.rows, grid.columns
+    others = columns if grid.boundary_axis == r else rows
+    wanted = [(grid.name, rule, float(value), max_steps) for rule in FIXED for value in others]
+    cached = json.loads(path.read_text()) if path.is_file() else []
+    have = {(p["rule"], p["other"]) for p in cached}
+    items = [item for item in wanted if (item[1], item[2]) not in have]
+    if items:
+        from selfrescue_mj.files import write_text_atomic
+
+        bar = _bar(len(items), progress, f"{grid.name}: boundaries")
+        for point in backend.map(boundary_item, items):
+            cached.append(point)
+            write_text_atomic(path, json.dumps(cached, indent=1) + "\n")
+            bar.update(1)
+        bar.close()
+    return [p for p in cached if (p["map"], p["rule"], p["other"], max_steps) in set(wanted)]
+
+
+def _bar(total: int, enabled: bool, what: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, disable=not enabled or total == 0, desc=what, unit="item", dynamic_ncols=True)
+
+
+# --- summaries ----------------------------------------------------------------------------------
+def cell_summaries(result: dict[str, Any], rng: np.random.Generator) -> dict[tuple[str, float, float], dict[str, Any]]:
+    """By (policy, row value, column value): the mean success from the starts over seeds, the
+    median greedy escape from the bottom (a failure counts as the step cap + 1) with its
+    interval, and for scratch the median trials to the first escape."""
+    cap = result["max_steps"]
+    groups: dict[tuple[str, float, float], list[dict[str, Any]]] = {}
+    for row in result["rows"]:
+        groups.setdefault((row["policy"], row["row"], row["column"]), []).append(row)
+    out = {}
+    for key, rows in groups.items():
+        bottom = [r["bottom_steps"] if r["bottom_escaped"] else cap + 1 for r in rows]
+        low, high = bootstrap_median_ci(bottom, rng) if len(bottom) > 1 else (float(bottom[0]), float(bottom[0]))
+        summary = {"runs": len(rows), "success": float(np.mean([r["success_rate"] for r in rows])),
+                   "worst_success": float(min(r["success_rate"] for r in rows)),
+                   "bottom": float(np.median(bottom)), "bottom_ci": (low, high),
+                   "bottom_escaped": sum(r["bottom_escaped"] for r in rows)}
+        if key[0] == "scratch":
+            firsts = [r["first_escape"] if r["first_escape"] is not None else result["trials"] + 1 for r in rows]
+            summary["first_escape"] = float(np.median(firsts))
+        out[key] = summary
+    return out
+
+
+def table(result: dict[str, Any], summaries: dict) -> list[str]:
+    """A markdown table per policy: success from the starts (mean over seeds) and the median
+    escape from the bottom, cell by cell."""
+    grid = result["map"]
+    (r, rows), (c, columns) = grid.rows, grid.columns
+    cap = result["max_steps"]
+    lines = []
+    for policy in POLICIES:
+        lines += ["", f"**{policy}**: success from {result['starts']} starts (mean over seeds), median decisions from the bottom"
+                  + (", median trials to the first escape" if policy == "scratch" else ""), "",
+                  "| " + r + " \\ " + c + " | " + " | ".join(f"{v:g}" for v in columns) + " |",
+                  "|---|" + "---|" * len(columns)]
+        for a in rows:
+            cells = []
+            for b in columns:
+                s = summaries.get((policy, a, b))
+                if s is None:
+                    cells.append("")
+                    continue
+                bottom = "never" if s["bottom"] > cap else f"{s['bottom']:g}"
+                text = f"{100 * s['success']:.0f}% / {bottom}"
+                if policy == "scratch":
+                    first = s["first_escape"]
+                    text += " / " + ("none" if first > result["trials"] else f"{first:g}")
+                cells.append(text)
+            lines.append(f"| {a:g} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def analytic_straight_out(grid: CapabilityMap, values: np.ndarray) -> np.ndarray:
+    """The work-energy threshold of driving straight out (terrain.straight_out_thrust) on the
+    map's boundary axis, at each value of the other axis (NaN where it does not apply)."""
+    from selfrescue_mj import terrain
+
+    if grid.name == "motor_surface":
+        return np.full(values.shape, terrain.straight_out_thrust())
+    # Payload: the motor's 0.4 of the unloaded 10 kg pushes 4 / (9.6 m + 0.4) of the loaded weight.
+    out = []
+    for depth in values:
+        needed = terrain.straight_out_thrust(float(depth))
+        out.append((terrain.THRUST_TO_WEIGHT * 10.0 / needed - 0.4) / 9.6)
+    return np.array(out)
+
+
+
+def draw(result: dict[str, Any], summaries: dict, folder: Path) -> list[Path]:
+    """The map's heat maps, one panel per policy, with the bisected and the analytic boundaries."""
+    from selfrescue_mj import figures
+
+    grid = result["map"]
+    (r, rows), (_, columns) = grid.rows, grid.columns
+    cap = result["max_steps"]
+    success, labels = {}, {}
+    for policy in POLICIES:
+        success[policy] = np.array([[summaries[(policy, a, b)]["success"] if (policy, a, b) in summaries else np.nan
+                                     for b in columns] for a in rows])
+        labels[policy] = [[("x" if summaries[(policy, a, b)]["bottom"] > cap else f"{summaries[(policy, a, b)]['bottom']:.0f}")
+                           if (policy, a, b) in summaries else "" for b in columns] for a in rows]
+    lines = {}
+    styles = {"full_throttle": dict(color="black", linewidth=1.4), "rocking": dict(color="navy", linewidth=1.4, linestyle="--")}
+    for rule in FIXED:
+        points = sorted((p["other"], p["value"]) for p in result["boundaries"] if p["rule"] == rule and p["value"] is not None)
+        if points:
+            others, values = (np.array(v) for v in zip(*points, strict=True))
+            xy = (others, values) if grid.boundary_axis == r else (values, others)
+            lines[f"{rule.replace('_', ' ')} escapes from the bottom (bisected)"] = (*xy, styles[rule])
+    if grid.name == "motor_surface":
+        fine = np.linspace(min(columns), max(columns), 50)
+        lines["straight out, work and energy (0.575)"] = (fine, analytic_straight_out(grid, fine), dict(color="0.4", linewidth=0.9, linestyle=":"))
+        lines["tyres spin on flat ground (thrust = friction)"] = (fine, fine, dict(color="purple", linewidth=0.9, linestyle="-."))
+    else:
+        fine = np.linspace(min(rows), max(rows), 50)
+        lines["straight out, work and energy"] = (analytic_straight_out(grid, fine), fine, dict(color="0.4", linewidth=0.9, linestyle=":"))
+    title = (f"Where the rover gets out: {grid.title}\ncolour: success from {result['starts']} starts; "
+             f"number: median decisions from the bottom (x: never within {cap})")
+    return figures.save(figures.capability_map(success, labels, grid.rows, grid.columns, lines, title), folder, f"capability_{grid.name}")

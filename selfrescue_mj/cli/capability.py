@@ -1,0 +1,49 @@
+"""Where self-rescue works: heat maps of the rover's escapes over motor x tyre friction and pit depth x payload, for rules and learned policies.
+
+Per cell of each map (selfrescue_mj.capability.MAPS): full throttle, rocking u = sign(v), the
+paper's Q-learner (heuristic reward) trained in the nominal pit, the same trained with the
+map's ranges randomised, and the same trained in that cell from scratch; from the bottom and
+from 100 starts. The learners run on the sweep engine; every result is appended as it comes,
+so a second run resumes (and, once done, only prints and draws).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+SUMMARY = "heat maps of where the rover escapes (motor x friction, depth x payload) for rules and learned policies"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    from selfrescue_mj.capability import MAPS
+
+    p.add_argument("--map", choices=(*MAPS, "all"), default="all", help="which map (default: all)")
+    p.add_argument("--quick", action="store_true", help="2 x 2 cells, one seed of a few short trials: a smoke test")
+    p.add_argument("--out", type=Path, default=None, help="where the sweeps and evaluations go (default: logs/capability)")
+    p.add_argument("--figures", type=Path, default=None, metavar="DIR", help="also draw the heat maps into DIR")
+    p.add_argument("--jobs", type=int, default=None, help="parallel runs (default: every core here)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from selfrescue_mj.capability import MAPS, capability, cell_summaries, draw, table
+    from selfrescue_mj.sweeps.backends import LocalBackend
+
+    backend = LocalBackend(args.jobs)
+    out = args.out or Path("logs") / ("capability_quick" if args.quick else "capability")
+    for name in MAPS if args.map == "all" else (args.map,):
+        result = capability(name, out, backend, quick=args.quick, progress=not args.quiet)
+        summaries = cell_summaries(result, np.random.default_rng(0))
+        print(f"\n## {result['map'].title}")
+        for line in table(result, summaries):
+            print(line)
+        for point in sorted(result["boundaries"], key=lambda p: (p["rule"], p["other"])):
+            where = "outside the bracket" if point["value"] is None else f"{result['map'].boundary_axis} {point['value']:.3f}"
+            print(f"{point['rule']} boundary at {point['other']:g}: {where}")
+        if args.figures is not None:
+            for path in draw(result, summaries, args.figures):
+                print(f"wrote {path}")
+    return 0
