@@ -71,6 +71,15 @@ MAPS = {
         "mass_scale", "pit depth against payload (chassis mass over nominal)"),
 }
 """The maps; the nominal rover (0.4, 1.5; depth 1, mass 1) is a cell of each."""
+TRANSFERS = {
+    "transfer_scale": CapabilityMap("transfer_scale", ("scale", (2.0, 3.0, 4.0, 6.0, 8.0)), ("obs_noise", (0.0,)), "scale",
+                                    "the pit's size S, metres per paper unit (trained at 4)"),
+    "transfer_noise": CapabilityMap("transfer_noise", ("obs_noise", (0.0, 0.5, 1.0, 1.5, 2.0)), ("scale", (4.0,)), "obs_noise",
+                                    "sensor noise on (x, v), grid cells (trained without)"),
+}
+"""The policies of the first map moved to another pit size and to noisy sensors: one axis each."""
+TRANSFER_POLICIES = ("rocking", "nominal", "randomized")
+GRIDS = {**MAPS, **TRANSFERS}
 POLICIES = ("full_throttle", "rocking", "nominal", "randomized", "scratch")
 FIXED = ("full_throttle", "rocking")
 """The policies that are rules, not learned."""
@@ -151,7 +160,7 @@ def evaluate_cell(item: tuple[str, str, int, dict[str, float], str, int, int]) -
     from selfrescue_mj.evaluation import evaluate_policy
 
     name, policy, seed, cell, run_dir, starts, max_steps = item
-    grid = MAPS[name]
+    grid = GRIDS[name]
     config = TrainConfig(**{**BASE, "max_steps": max_steps}, env_kwargs=dict(cell))
     row = {"map": name, "policy": policy, "seed": seed, "row": cell[grid.rows[0]], "column": cell[grid.columns[0]]}
     if policy == "full_throttle":
@@ -231,10 +240,10 @@ def boundary(grid: CapabilityMap, rule: str, other_value: float, bracket: tuple[
     return (low + high) / 2
 
 
-BRACKETS = {"thrust_to_weight": (0.05, 0.85), "mass_scale": (0.5, 4.0)}
-"""Where each boundary axis is bisected: below the motor that flips the rover over backwards on
-the crest (0.88 of its weight, see the env card), so that escaping is monotone in the bracket; a
-payload of 0.5 leaves the motor 0.77 of the lighter rover's weight."""
+BRACKETS = {"thrust_to_weight": (0.05, 0.8), "mass_scale": (0.5, 4.0)}
+"""Where each boundary axis is bisected: below the motors that can flip the rover over backwards
+on the crest (from 0.83 of its weight, see the env card), so that escaping is monotone in the
+bracket; a payload of 0.5 leaves the motor 0.77 of the lighter rover's weight."""
 
 
 def boundary_item(item: tuple[str, str, float, int]) -> dict[str, Any]:
@@ -282,6 +291,53 @@ def capability(name: str, out: Path, backend, *, quick: bool = False, progress: 
                 "first_escape": int(row["first_escape"]) if row["first_escape"] else None} for row in sweeps["scratch"]]
     return {"map": grid, "rows": evaluations + scratch, "boundaries": boundaries, "trials": trials, "starts": starts,
             "max_steps": max_steps, "seeds": seeds, "scratch_seeds": scratch_seeds}
+
+
+def transfer(out: Path, backend, *, quick: bool = False, progress: bool = True) -> dict[str, dict[str, Any]]:
+    """The first map's nominal and randomised learners, and rocking, at other scales and with
+    sensor noise (``TRANSFERS``), from the bottom and the starts; resumes like ``capability``."""
+    source = _map("motor_surface", quick)
+    trials, seeds, _, starts, max_steps = _sizes(quick)
+    specs = learner_specs(source, quick)
+    folder = out / source.name
+    run_dirs = {}
+    for kind in ("nominal", "randomized"):
+        rows = run_sweep(specs[kind], folder / kind, backend, progress=progress)
+        run_dirs[kind] = {int(row["seed"]): str(folder / kind / "runs" / row["task"]) for row in rows}
+    results = {}
+    for name, grid in TRANSFERS.items():
+        path = out / name / "evaluations.csv"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        done = {_key(row) for row in read_evaluations(path)}
+        items = [(name, policy, seed, cell, run_dirs.get(policy, {}).get(seed, ""), starts, max_steps)
+                 for cell in grid.cells() for policy in TRANSFER_POLICIES for seed in ((0,) if policy in FIXED else range(seeds))
+                 if (name, policy, seed, cell[grid.rows[0]], cell[grid.columns[0]]) not in done]
+        bar = _bar(len(items), progress, f"{name}: policies")
+        for row in backend.map(evaluate_cell, items):
+            append_synced(path, _csv_line(row), header=",".join(EVALUATION_COLUMNS) + "\n")
+            bar.update(1)
+        bar.close()
+        results[name] = {"map": grid, "rows": read_evaluations(path), "boundaries": [], "trials": trials, "starts": starts,
+                         "max_steps": max_steps, "seeds": seeds, "scratch_seeds": 0}
+    return results
+
+
+def draw_transfer(results: dict[str, dict[str, Any]], folder: Path) -> list[Path]:
+    """Success from the starts and the escape from the bottom against S and against sensor noise."""
+    from selfrescue_mj import figures
+
+    panels = {}
+    for name, result in results.items():
+        grid = result["map"]
+        _, values = grid.rows
+        panels[grid.title] = {policy: {"x": list(values),
+                                       "success": [[r["success_rate"] for r in result["rows"] if r["policy"] == policy and r["row"] == v] for v in values],
+                                       "bottom": [[r["bottom_steps"] if r["bottom_escaped"] else result["max_steps"] + 1
+                                                   for r in result["rows"] if r["policy"] == policy and r["row"] == v] for v in values]}
+                              for policy in TRANSFER_POLICIES}
+    cap = next(iter(results.values()))["max_steps"]
+    starts = next(iter(results.values()))["starts"]
+    return figures.save(figures.transfer(panels, cap, starts), folder, "capability_transfer")
 
 
 def _boundaries(grid: CapabilityMap, folder: Path, backend, max_steps: int, progress: bool) -> list[dict[str, Any]]:
@@ -335,14 +391,14 @@ def cell_summaries(result: dict[str, Any], rng: np.random.Generator) -> dict[tup
     return out
 
 
-def table(result: dict[str, Any], summaries: dict) -> list[str]:
+def table(result: dict[str, Any], summaries: dict, policies: tuple[str, ...] = POLICIES) -> list[str]:
     """A markdown table per policy: success from the starts (mean over seeds) and the median
     escape from the bottom, cell by cell."""
     grid = result["map"]
     (r, rows), (c, columns) = grid.rows, grid.columns
     cap = result["max_steps"]
     lines = []
-    for policy in POLICIES:
+    for policy in policies:
         lines += ["", f"**{policy}**: success from {result['starts']} starts (mean over seeds), median decisions from the bottom"
                   + (", median trials to the first escape" if policy == "scratch" else ""), "",
                   "| " + r + " \\ " + c + " | " + " | ".join(f"{v:g}" for v in columns) + " |",

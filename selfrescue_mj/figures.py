@@ -223,3 +223,36 @@ def capability_map(success: dict[str, np.ndarray], labels: dict[str, list[list[s
         fig.colorbar(image, ax=axes[0].tolist(), fraction=0.02, pad=0.01, label="success from the starts")
         fig.suptitle(title)
     return fig
+
+
+POLICY_COLORS = {"rocking": "0.35", "nominal": "#d62728", "randomized": "#1f77b4"}
+"""The transfer figure's colours: the rule, and the heuristic learner trained nominal or randomised."""
+
+
+def transfer(panels: dict[str, dict[str, dict[str, list]]], cap: int, starts: int) -> plt.Figure:
+    """Per condition axis (a column of panels): success from the starts (top) and decisions from
+    the bottom (bottom, a failure at cap + 1) against the condition's value, one colour per
+    policy, each seed a dot and the median a line. ``panels`` maps the axis title to policy ->
+    {"x": values, "success": [per value, per seed], "bottom": [per value, per seed]}."""
+    with _style():
+        fig, axes = plt.subplots(2, len(panels), figsize=(4.6 * len(panels), 5.6), squeeze=False)
+        for j, (title, policies) in enumerate(panels.items()):
+            for k, (policy, data) in enumerate(policies.items()):
+                color = POLICY_COLORS.get(policy, f"C{k}")
+                xs = np.arange(len(data["x"])) + (k - 1) * 0.08
+                for i, key in enumerate(("success", "bottom")):
+                    ax = axes[i][j]
+                    for x, seeds in zip(xs, data[key], strict=True):
+                        ax.scatter(np.full(len(seeds), x), seeds, s=10, color=color, alpha=0.6, linewidths=0)
+                    ax.plot(xs, [np.median(seeds) if seeds else np.nan for seeds in data[key]], color=color, marker="o",
+                            markersize=3, label=policy)
+            for i in range(2):
+                axes[i][j].set_xticks(range(len(data["x"])), [f"{v:g}" for v in data["x"]])
+                axes[i][j].set_xlabel(title)
+            axes[0][j].set(ylabel=f"success from {starts} starts", ylim=(-0.05, 1.05))
+            axes[1][j].set(ylabel="decisions from the bottom")
+            axes[1][j].axhline(cap + 1, color="0.5", linewidth=0.6, linestyle=":")
+            axes[0][j].legend(loc="lower left")
+        fig.suptitle(f"The policies of the nominal pit elsewhere (dots: seeds; the dotted line: never within {cap})")
+        fig.tight_layout()
+    return fig

@@ -76,9 +76,9 @@ def test_a_motor_of_eight_tenths_of_the_weight_drives_straight_out_and_the_paper
 
 
 def test_a_motor_of_nine_tenths_of_the_weight_flips_the_rover_over_backwards_on_the_crest():
-    # The motor is an ideal torque source: from 0.88 of the weight up, the rover reaches 2.8 m/s
+    # The motor is an ideal torque source: from 0.87 of the weight up, the rover reaches 2.8 m/s
     # by the steepest point, bounces onto its rear wheels past it, and the unopposed reaction of
-    # the wheels' torque pitches it over (terrain.straight_out_thrust's window is 0.575 to 0.86).
+    # the wheels' torque pitches it over (the window of driving out is 0.575 to 0.82).
     env = make(thrust_to_weight=0.9)
     env.reset()
     for _ in range(200):

@@ -18,7 +18,8 @@ SUMMARY = "heat maps of where the rover escapes (motor x friction, depth x paylo
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from selfrescue_mj.capability import MAPS
 
-    p.add_argument("--map", choices=(*MAPS, "all"), default="all", help="which map (default: all)")
+    p.add_argument("--map", choices=(*MAPS, "transfer", "all"), default="all",
+                   help="which map (transfer: the first map's policies at other scales and with sensor noise; default: all)")
     p.add_argument("--quick", action="store_true", help="2 x 2 cells, one seed of a few short trials: a smoke test")
     p.add_argument("--out", type=Path, default=None, help="where the sweeps and evaluations go (default: logs/capability)")
     p.add_argument("--figures", type=Path, default=None, metavar="DIR", help="also draw the heat maps into DIR")
@@ -29,12 +30,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from selfrescue_mj.capability import MAPS, capability, cell_summaries, draw, table
+    from selfrescue_mj.capability import MAPS, TRANSFER_POLICIES, capability, cell_summaries, draw, draw_transfer, table, transfer
     from selfrescue_mj.sweeps.backends import LocalBackend
 
     backend = LocalBackend(args.jobs)
     out = args.out or Path("logs") / ("capability_quick" if args.quick else "capability")
-    for name in MAPS if args.map == "all" else (args.map,):
+    for name in MAPS if args.map == "all" else () if args.map == "transfer" else (args.map,):
         result = capability(name, out, backend, quick=args.quick, progress=not args.quiet)
         summaries = cell_summaries(result, np.random.default_rng(0))
         print(f"\n## {result['map'].title}")
@@ -45,5 +46,14 @@ def run(args: argparse.Namespace) -> int:
             print(f"{point['rule']} boundary at {point['other']:g}: {where}")
         if args.figures is not None:
             for path in draw(result, summaries, args.figures):
+                print(f"wrote {path}")
+    if args.map in ("transfer", "all"):
+        results = transfer(out, backend, quick=args.quick, progress=not args.quiet)
+        for result in results.values():
+            print(f"\n## {result['map'].title}")
+            for line in table(result, cell_summaries(result, np.random.default_rng(0)), TRANSFER_POLICIES):
+                print(line)
+        if args.figures is not None:
+            for path in draw_transfer(results, args.figures):
                 print(f"wrote {path}")
     return 0
