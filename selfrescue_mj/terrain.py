@@ -98,7 +98,7 @@ def pit_curvature(x: float) -> float:
     return -3.0 * math.sin(3.0 * x) if x < X_CREST else 0.0
 
 
-def straight_out_thrust(depth_scale: float = 1.0, samples: int = 20_001) -> float:
+def straight_out_thrust(depth_scale: float = 1.0, samples: int = 20_001, *, paper: bool = False) -> float:
     """The least thrust-to-weight with which full throttle from rest at the bottom reaches the goal.
 
     Work and energy along the track: from rest at X_BOTTOM under a constant tractive force F the
@@ -110,13 +110,21 @@ def straight_out_thrust(depth_scale: float = 1.0, samples: int = 20_001) -> floa
     point: the momentum gathered at the bottom carries the rover up slopes steeper than its
     motor can hold (sin(45 deg) = 0.707 of the weight at x = 0, the thrust that climbs from rest
     anywhere). Sampled on ``samples`` points, trapezoidal arc length.
+
+    ``paper=True`` gives equation (1)'s own threshold on FORCE / GRAVITY: its motor pushes along
+    x, not along the track, and its valley has no plateau, so the work is F times the distance
+    in x and the rise follows ``height``.
     """
     xs = np.linspace(X_BOTTOM, X_GOAL, samples)
-    rise = depth_scale * (along(pit_height, xs) - pit_height(X_BOTTOM))
-    grade = depth_scale * along(pit_slope, xs)
-    step = np.sqrt(1.0 + grade * grade)
-    track = np.concatenate([[0.0], np.cumsum((step[1:] + step[:-1]) / 2.0 * np.diff(xs))])
-    return float(np.max(rise[1:] / track[1:]))
+    profile = height if paper else pit_height
+    rise = depth_scale * (along(profile, xs) - profile(X_BOTTOM))
+    if not paper:
+        grade = depth_scale * along(pit_slope, xs)
+        step = np.sqrt(1.0 + grade * grade)
+        distance = np.concatenate([[0.0], np.cumsum((step[1:] + step[:-1]) / 2.0 * np.diff(xs))])
+    else:
+        distance = xs - X_BOTTOM
+    return float(np.max(rise[1:] / distance[1:]))
 
 
 def decision_period(scale: float = DEFAULT_SCALE, gravity: float = STANDARD_GRAVITY) -> float:

@@ -161,3 +161,43 @@ def test_advance_is_step_without_the_observation():
         obs, reward, terminated, _, info = stepped.step(int(action))
         assert advanced.advance(int(action)) == (reward, terminated, info)
         assert tuple(obs) == tuple(np.float32(advanced.paper_state()))
+
+
+def test_the_paper_models_constants_as_options_default_to_the_papers_and_are_checked():
+    from selfrescue_mj import terrain
+
+    actions = np.random.default_rng(2).integers(3, size=400).tolist()
+    runs = []
+    for kwargs in ({}, {"force": terrain.FORCE, "gravity": terrain.GRAVITY}):
+        env = gym.make("selfrescue_mj/PaperMountainCar-v0", max_episode_steps=10**6, **kwargs).unwrapped
+        env.reset()
+        states = []
+        for action in actions:
+            env.advance(action)
+            states.append(env.paper_state())
+        runs.append(states)
+    assert runs[0] == runs[1]
+    for bad, message in (({"force": -0.001}, "force must be in [0, 0.005]"), ({"gravity": float("nan")}, "gravity must be in"),
+                         ({"force": "strong"}, "force must be a number"), ({"friction": 1.0}, "takes no option friction")):
+        with pytest.raises(ValueError) as caught:
+            gym.make("selfrescue_mj/PaperMountainCar-v0", **bad)
+        assert message in str(caught.value)
+
+
+@pytest.mark.parametrize("gravity", [0.0025, 0.004])
+def test_full_throttle_drives_out_of_equation_1_just_above_the_work_energy_threshold(gravity):
+    from selfrescue_mj import terrain
+
+    def drives_out(force: float) -> bool:
+        env = gym.make("selfrescue_mj/PaperMountainCar-v0", force=force, gravity=gravity).unwrapped
+        env.reset()
+        for _ in range(3000):
+            _, rescued, _ = env.advance(2)
+            if rescued:
+                return True
+            if env.paper_state()[1] < 0.0:
+                return False  # stalled: it rolls back
+        return False
+
+    ratio = terrain.straight_out_thrust(paper=True)  # 0.725: along x, no plateau
+    assert drives_out(1.03 * ratio * gravity) and not drives_out(0.97 * ratio * gravity)

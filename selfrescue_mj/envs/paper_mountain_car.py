@@ -12,7 +12,13 @@ from selfrescue_mj.dynamics import paper_step
 from selfrescue_mj.envs.actions import THROTTLE, throttle
 from selfrescue_mj.envs.starts import start_state
 from selfrescue_mj.rewards import get_reward
-from selfrescue_mj.terrain import V_MAX, X_GOAL, X_MIN, decision_period
+from selfrescue_mj.terrain import FORCE, GRAVITY, V_MAX, X_GOAL, X_MIN, decision_period
+
+PHYSICS_OPTIONS = {
+    "force": ((0.0, 0.005), FORCE, "PaperMountainCar: the motor's change of v per step at full throttle"),
+    "gravity": ((0.0005, 0.01), GRAVITY, "PaperMountainCar: gravity's change of v per step per unit of slope"),
+}
+"""Equation (1)'s two constants as options: (closed range, default, help)."""
 
 
 class PaperMountainCarEnv(gym.Env):
@@ -83,19 +89,28 @@ class PaperMountainCarEnv(gym.Env):
 
     ## Arguments
 
-    ``gymnasium.make("selfrescue_mj/PaperMountainCar-v0", reward="standard")``; ``reward`` is a
-    name in ``selfrescue_mj.rewards.REWARDS``, anything else raises ValueError listing them.
+    ``gymnasium.make("selfrescue_mj/PaperMountainCar-v0", reward="standard", force=0.001,
+    gravity=0.0025)``; ``reward`` is a name in ``selfrescue_mj.rewards.REWARDS``, anything else
+    raises ValueError listing them. ``force`` (in [0, 0.005]) and ``gravity`` (in [0.0005,
+    0.01]) are equation (1)'s constants, the motor's and gravity's change of v per step; the
+    motor drives straight out from the bottom when force / gravity exceeds the largest mean
+    grade over x from the bottom, 0.725 (``terrain.straight_out_thrust(paper=True)``: its work
+    is force times the distance in x), and that ratio is the rover's thrust_to_weight. The rewards keep the paper's constants (``energy`` measures the potential
+    with gravity 0.0025), and the compiled training kernel runs only the defaults.
 
     ## Version History
 
-    * v0: first version.
+    * v0: first version (``force`` and ``gravity`` added as options, their defaults unchanged).
     """
 
     metadata = {"render_modes": [], "render_fps": 30}
 
-    def __init__(self, reward: str = "standard", render_mode: str | None = None):
+    def __init__(self, reward: str = "standard", render_mode: str | None = None, **physics):
         if render_mode is not None:
             raise ValueError(f"PaperMountainCar-v0 has no render modes, got render_mode={render_mode!r}")
+        checked = self.check_options(physics)
+        self.force = checked.get("force", FORCE)
+        self.gravity = checked.get("gravity", GRAVITY)
         self.reward_name = reward
         self._reward = get_reward(reward)
         self.render_mode = render_mode
@@ -115,16 +130,24 @@ class PaperMountainCarEnv(gym.Env):
         """What the learner observes: the state itself (the model has no sensors to be noisy)."""
         return self._x, self._v
 
-    OPTIONS: dict = {}
-    """Keyword options for ``gymnasium.make`` beyond ``reward``: none yet."""
+    OPTIONS = {name: (float, default, f"{text}, in [{low:g}, {high:g}]") for name, ((low, high), default, text) in PHYSICS_OPTIONS.items()}
+    """Keyword options for ``gymnasium.make`` beyond ``reward``: (type, default, help) by name."""
 
     @classmethod
     def check_options(cls, options) -> dict:
-        """The env's keyword options, checked (ValueError naming an unknown one)."""
+        """The env's keyword options, checked (ValueError naming an unknown one or a bad value)."""
         unknown = set(options) - set(cls.OPTIONS)
         if unknown:
-            raise ValueError(f"PaperMountainCar-v0 takes no option {', '.join(sorted(unknown))}")
-        return dict(options)
+            raise ValueError(f"PaperMountainCar-v0 takes no option {', '.join(sorted(unknown))}; its options: {', '.join(cls.OPTIONS)}")
+        checked = {}
+        for name, value in options.items():
+            (low, high), _, _ = PHYSICS_OPTIONS[name]
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+                raise ValueError(f"{name} must be a number, got {value!r}")
+            if not low <= value <= high:  # NaN fails this too
+                raise ValueError(f"{name} must be in [{low:g}, {high:g}], got {value}")
+            checked[name] = float(value)
+        return checked
 
     def step(self, action):
         reward, rescued, info = self.advance(action)
@@ -135,7 +158,7 @@ class PaperMountainCarEnv(gym.Env):
         loop reads ``paper_state()``)."""
         x, v = self._x, self._v
         u = throttle(action)
-        x_next, v_next = paper_step(x, v, u)
+        x_next, v_next = paper_step(x, v, u, self.force, self.gravity)
         self._x, self._v = x_next, v_next
         reward, terms = self._reward(x, v, u, x_next, v_next)
         rescued = x_next >= X_GOAL

@@ -93,7 +93,7 @@ def _train(task: Task):
     installed, else the training loop. Returns its metrics rows, a function that gives the learner
     it ended with (built only when evaluation or a run folder needs it), and which learner ran."""
     config = task.config
-    if config.env_id == PAPER_ENV_ID and config.learner == "q_learning" and not task.probe:
+    if config.env_id == PAPER_ENV_ID and config.learner == "q_learning" and not task.probe and not config.env_kwargs:
         from selfrescue_mj import fast
 
         if fast.available():
