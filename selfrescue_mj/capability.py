@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from selfrescue_mj.config import TrainConfig
-from selfrescue_mj.envs import ROVER_ENV_ID
+from selfrescue_mj.envs import PAPER_ENV_ID, ROVER_ENV_ID
 from selfrescue_mj.stats import bootstrap_median_ci
 from selfrescue_mj.sweeps.engine import append_synced, run_sweep
 from selfrescue_mj.sweeps.spec import SweepSpec
@@ -52,6 +52,11 @@ class CapabilityMap:
     boundary_axis: str
     """The option the boundaries are bisected on, per row of the other."""
     title: str
+    env_id: str = ROVER_ENV_ID
+
+    def base(self, max_steps: int) -> dict[str, Any]:
+        """The options every learner and evaluation of the map shares."""
+        return {**BASE, "env_id": self.env_id, "max_steps": max_steps}
 
     def cells(self) -> list[dict[str, float]]:
         (r, rows), (c, columns) = self.rows, self.columns
@@ -69,8 +74,12 @@ MAPS = {
     "pit_load": CapabilityMap(
         "pit_load", ("depth_scale", (0.75, 1.0, 1.25, 1.5)), ("mass_scale", (0.5, 1.0, 2.0, 3.0)),
         "mass_scale", "pit depth against payload (chassis mass over nominal)"),
+    "paper_force_gravity": CapabilityMap(
+        "paper_force_gravity", ("force", (0.0005, 0.00075, 0.001, 0.00125, 0.0015, 0.002)), ("gravity", (0.0015, 0.0025, 0.004)),
+        "force", "equation (1): the motor's force against gravity (the rover's first map, without tyres)", PAPER_ENV_ID),
 }
-"""The maps; the nominal rover (0.4, 1.5; depth 1, mass 1) is a cell of each."""
+"""The maps; the nominal rover (0.4, 1.5; depth 1, mass 1) and the paper's car (0.001, 0.0025)
+are a cell of each."""
 TRANSFERS = {
     "transfer_scale": CapabilityMap("transfer_scale", ("scale", (2.0, 3.0, 4.0, 6.0, 8.0)), ("obs_noise", (0.0,)), "scale",
                                     "the pit's size S, metres per paper unit (trained at 4)"),
@@ -104,7 +113,7 @@ def _map(name: str, quick: bool) -> CapabilityMap:
     if not quick:
         return grid
     (r, rows), (c, columns) = grid.rows, grid.columns
-    return CapabilityMap(grid.name, (r, rows[:2]), (c, columns[:2]), grid.boundary_axis, grid.title)
+    return CapabilityMap(grid.name, (r, rows[:2]), (c, columns[:2]), grid.boundary_axis, grid.title, grid.env_id)
 
 
 def _sizes(quick: bool) -> tuple[int, int, int, int, int]:
@@ -117,7 +126,7 @@ def _sizes(quick: bool) -> tuple[int, int, int, int, int]:
 def learner_specs(grid: CapabilityMap, quick: bool) -> dict[str, SweepSpec]:
     """The engine's sweeps of one map: the nominal learners, the randomised ones, those from scratch."""
     trials, seeds, scratch_seeds, starts, max_steps = _sizes(quick)
-    base = {**BASE, "episodes": trials, "max_steps": max_steps}
+    base = {**grid.base(max_steps), "episodes": trials}
     randomize = ",".join(f"{name}={low}:{high}" for name, (low, high) in grid.ranges().items())
     (r, rows), (c, columns) = grid.rows, grid.columns
     return {
@@ -147,7 +156,7 @@ def full_throttle_escape(config: TrainConfig, start: float | None = None) -> tup
             _, terminated, info = env.advance(2)
             if terminated:
                 return bool(info["rescued"]), t + 1 if info["rescued"] else config.max_steps
-            if info["paper_v"] < 0.0:
+            if env.paper_state()[1] < 0.0:
                 break
         return False, config.max_steps
     finally:
@@ -161,7 +170,7 @@ def evaluate_cell(item: tuple[str, str, int, dict[str, float], str, int, int]) -
 
     name, policy, seed, cell, run_dir, starts, max_steps = item
     grid = GRIDS[name]
-    config = TrainConfig(**{**BASE, "max_steps": max_steps}, env_kwargs=dict(cell))
+    config = TrainConfig(**grid.base(max_steps), env_kwargs=dict(cell))
     row = {"map": name, "policy": policy, "seed": seed, "row": cell[grid.rows[0]], "column": cell[grid.columns[0]]}
     if policy == "full_throttle":
         rng = np.random.default_rng(0)
@@ -224,7 +233,7 @@ def boundary(grid: CapabilityMap, rule: str, other_value: float, bracket: tuple[
     other = c if grid.boundary_axis == r else r
 
     def escapes(value: float) -> bool:
-        config = TrainConfig(**{**BASE, "max_steps": max_steps}, env_kwargs={grid.boundary_axis: value, other: other_value})
+        config = TrainConfig(**grid.base(max_steps), env_kwargs={grid.boundary_axis: value, other: other_value})
         return _escapes(config, rule)
 
     low, high = bracket
@@ -240,7 +249,7 @@ def boundary(grid: CapabilityMap, rule: str, other_value: float, bracket: tuple[
     return (low + high) / 2
 
 
-BRACKETS = {"thrust_to_weight": (0.05, 0.8), "mass_scale": (0.5, 4.0)}
+BRACKETS = {"thrust_to_weight": (0.05, 0.8), "mass_scale": (0.5, 4.0), "force": (0.0, 0.005)}
 """Where each boundary axis is bisected: below the motors that can flip the rover over backwards
 on the crest (from 0.83 of its weight, see the env card), so that escaping is monotone in the
 bracket; a payload of 0.5 leaves the motor 0.77 of the lighter rover's weight."""
@@ -249,7 +258,7 @@ bracket; a payload of 0.5 leaves the motor 0.77 of the lighter rover's weight.""
 def boundary_item(item: tuple[str, str, float, int]) -> dict[str, Any]:
     """One boundary point (in a worker): ``(map, rule, other value, max_steps)``."""
     name, rule, other_value, max_steps = item
-    grid = MAPS[name]
+    grid = GRIDS[name]
     return {"map": name, "rule": rule, "other": other_value,
             "value": boundary(grid, rule, other_value, BRACKETS[grid.boundary_axis], max_steps)}
 
@@ -427,6 +436,8 @@ def analytic_straight_out(grid: CapabilityMap, values: np.ndarray) -> np.ndarray
 
     if grid.name == "motor_surface":
         return np.full(values.shape, terrain.straight_out_thrust())
+    if grid.name == "paper_force_gravity":  # force against gravity: the ratio along x
+        return terrain.straight_out_thrust(paper=True) * values
     # Payload: the motor's 0.4 of the unloaded 10 kg pushes 4 / (9.6 m + 0.4) of the loaded weight.
     out = []
     for depth in values:
@@ -457,7 +468,11 @@ def draw(result: dict[str, Any], summaries: dict, folder: Path) -> list[Path]:
             others, values = (np.array(v) for v in zip(*points, strict=True))
             xy = (others, values) if grid.boundary_axis == r else (values, others)
             lines[f"{rule.replace('_', ' ')} escapes from the bottom (bisected)"] = (*xy, styles[rule])
-    if grid.name == "motor_surface":
+    if grid.name == "paper_force_gravity":
+        fine = np.linspace(min(columns), max(columns), 50)
+        lines["straight out, work and energy (force = 0.725 gravity)"] = (fine, analytic_straight_out(grid, fine),
+                                                                          dict(color="0.4", linewidth=0.9, linestyle=":"))
+    elif grid.name == "motor_surface":
         fine = np.linspace(min(columns), max(columns), 50)
         lines["straight out, work and energy (0.575)"] = (fine, analytic_straight_out(grid, fine), dict(color="0.4", linewidth=0.9, linestyle=":"))
         lines["tyres spin on flat ground (thrust = friction)"] = (fine, fine, dict(color="purple", linewidth=0.9, linestyle="-."))

@@ -201,3 +201,15 @@ def test_full_throttle_drives_out_of_equation_1_just_above_the_work_energy_thres
 
     ratio = terrain.straight_out_thrust(paper=True)  # 0.725: along x, no plateau
     assert drives_out(1.03 * ratio * gravity) and not drives_out(0.97 * ratio * gravity)
+
+
+def test_randomised_constants_are_drawn_per_reset_from_the_seed_and_reported():
+    env = gym.make("selfrescue_mj/PaperMountainCar-v0", randomize="force=0.0008:0.0012,gravity=0.002:0.003").unwrapped
+    _, info = env.reset(seed=3)
+    drawn = info["physics"]
+    assert 0.0008 <= drawn["force"] <= 0.0012 and 0.002 <= drawn["gravity"] <= 0.003
+    assert (env.force, env.gravity) == (drawn["force"], drawn["gravity"]) and env.episode_physics() == drawn
+    assert env.reset(seed=3)[1]["physics"] == drawn
+    assert env.reset(seed=4)[1]["physics"] != drawn
+    with pytest.raises(ValueError, match="cannot draw 'friction'"):
+        gym.make("selfrescue_mj/PaperMountainCar-v0", randomize="friction=1:2")

@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
         for line in table(result, summaries):
             print(line)
         for point in sorted(result["boundaries"], key=lambda p: (p["rule"], p["other"])):
-            where = "outside the bracket" if point["value"] is None else f"{result['map'].boundary_axis} {point['value']:.3f}"
+            where = "outside the bracket" if point["value"] is None else f"{result['map'].boundary_axis} {point['value']:.4g}"
             print(f"{point['rule']} boundary at {point['other']:g}: {where}")
         if args.figures is not None:
             for path in draw(result, summaries, args.figures):

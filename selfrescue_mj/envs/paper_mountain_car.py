@@ -9,6 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from selfrescue_mj.dynamics import paper_step
+from selfrescue_mj.envs import randomize
 from selfrescue_mj.envs.actions import THROTTLE, throttle
 from selfrescue_mj.envs.starts import start_state
 from selfrescue_mj.rewards import get_reward
@@ -97,6 +98,8 @@ class PaperMountainCarEnv(gym.Env):
     grade over x from the bottom, 0.725 (``terrain.straight_out_thrust(paper=True)``: its work
     is force times the distance in x), and that ratio is the rover's thrust_to_weight. The rewards keep the paper's constants (``energy`` measures the potential
     with gravity 0.0025), and the compiled training kernel runs only the defaults.
+    ``randomize="force=LOW:HIGH,gravity=LOW:HIGH"`` (or a mapping) draws them anew at every
+    reset from the env's generator; ``info["physics"]`` of the reset says what was drawn.
 
     ## Version History
 
@@ -109,8 +112,11 @@ class PaperMountainCarEnv(gym.Env):
         if render_mode is not None:
             raise ValueError(f"PaperMountainCar-v0 has no render modes, got render_mode={render_mode!r}")
         checked = self.check_options(physics)
-        self.force = checked.get("force", FORCE)
-        self.gravity = checked.get("gravity", GRAVITY)
+        self.nominal = {"force": checked.get("force", FORCE), "gravity": checked.get("gravity", GRAVITY)}
+        self.ranges: dict[str, list[float]] = checked.get("randomize", {})
+        """What ``randomize`` draws at each reset: option -> [low, high]."""
+        self.force, self.gravity = self.nominal["force"], self.nominal["gravity"]
+        self._drawn: dict[str, float] = {}
         self.reward_name = reward
         self._reward = get_reward(reward)
         self.render_mode = render_mode
@@ -130,7 +136,10 @@ class PaperMountainCarEnv(gym.Env):
         """What the learner observes: the state itself (the model has no sensors to be noisy)."""
         return self._x, self._v
 
-    OPTIONS = {name: (float, default, f"{text}, in [{low:g}, {high:g}]") for name, ((low, high), default, text) in PHYSICS_OPTIONS.items()}
+    OPTIONS = {
+        **{name: (float, default, f"{text}, in [{low:g}, {high:g}]") for name, ((low, high), default, text) in PHYSICS_OPTIONS.items()},
+        "randomize": (randomize.ranges, None, f"{randomize.RANDOMIZE_HELP}; PaperMountainCar draws {', '.join(PHYSICS_OPTIONS)}"),
+    }
     """Keyword options for ``gymnasium.make`` beyond ``reward``: (type, default, help) by name."""
 
     @classmethod
@@ -141,12 +150,20 @@ class PaperMountainCarEnv(gym.Env):
             raise ValueError(f"PaperMountainCar-v0 takes no option {', '.join(sorted(unknown))}; its options: {', '.join(cls.OPTIONS)}")
         checked = {}
         for name, value in options.items():
-            (low, high), _, _ = PHYSICS_OPTIONS[name]
+            if name == "randomize":
+                if value is not None:
+                    checked[name] = randomize.ranges(value, tuple(PHYSICS_OPTIONS))
+                continue
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
                 raise ValueError(f"{name} must be a number, got {value!r}")
-            if not low <= value <= high:  # NaN fails this too
-                raise ValueError(f"{name} must be in [{low:g}, {high:g}], got {value}")
             checked[name] = float(value)
+        for name, ((low, high), _, _) in PHYSICS_OPTIONS.items():
+            for value in [checked[name]] if name in checked else []:
+                if not low <= value <= high:  # NaN fails this too
+                    raise ValueError(f"{name} must be in [{low:g}, {high:g}], got {value}")
+            for value in checked.get("randomize", {}).get(name, []):
+                if not low <= value <= high:
+                    raise ValueError(f"{name} must be in [{low:g}, {high:g}], got {value}")
         return checked
 
     def step(self, action):
@@ -165,7 +182,15 @@ class PaperMountainCarEnv(gym.Env):
         info = {**terms, "rescued": rescued}
         return reward, rescued, info
 
+    def episode_physics(self) -> dict[str, float] | None:
+        """What this episode's reset drew under ``randomize``, or None."""
+        return dict(self._drawn) or None
+
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         self._x, self._v = start_state(options, self.np_random)
-        return np.array((self._x, self._v), dtype=np.float32), {}
+        if self.ranges:
+            self._drawn = randomize.draw(self.ranges, self.np_random)
+            drawn = {**self.nominal, **self._drawn}
+            self.force, self.gravity = drawn["force"], drawn["gravity"]
+        return np.array((self._x, self._v), dtype=np.float32), {"physics": self._drawn} if self._drawn else {}

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
 
 import gymnasium
 import mujoco
@@ -12,6 +11,7 @@ import numpy as np
 from gymnasium import spaces
 
 from selfrescue_mj import assets, rewards, terrain
+from selfrescue_mj.envs import randomize
 from selfrescue_mj.envs.actions import THROTTLE, throttle
 from selfrescue_mj.envs.starts import start_state
 from selfrescue_mj.errors import SetupError
@@ -49,34 +49,6 @@ NUMERIC_OPTIONS = {
 """Every numeric option after S: (closed range, help, default)."""
 RANDOMIZABLE = (*assets.PHYSICS_OPTIONS, "roughness")
 """The options ``randomize`` may draw."""
-
-
-def parse_ranges(value) -> dict[str, list[float]]:
-    """``randomize``'s ranges from a mapping {name: (low, high)} or text "name=low:high,...",
-    checked for names and order (ValueError naming what is wrong)."""
-    if isinstance(value, str):
-        pairs = {}
-        for item in filter(None, (part.strip() for part in value.split(","))):
-            name, sep, bounds = item.partition("=")
-            low, colon, high = bounds.partition(":")
-            if not (sep and colon):
-                raise ValueError(f"randomize takes NAME=LOW:HIGH items separated by commas, got {item!r}")
-            pairs[name.strip()] = (low, high)
-        value = pairs
-    if not isinstance(value, Mapping):
-        raise ValueError(f"randomize must map option names to (low, high), got {value!r}")
-    ranges = {}
-    for name, bounds in value.items():
-        if name not in RANDOMIZABLE:
-            raise ValueError(f"randomize cannot draw {name!r}; it draws {', '.join(RANDOMIZABLE)}")
-        try:
-            low, high = (float(b) for b in bounds)
-        except (TypeError, ValueError):
-            raise ValueError(f"randomize's {name} must be two numbers (low, high), got {bounds!r}") from None
-        if not low <= high:  # NaN fails this too
-            raise ValueError(f"randomize's {name} range must have low <= high, got [{low}, {high}]")
-        ranges[name] = [low, high]
-    return dict(sorted(ranges.items()))
 
 
 SETTLED_STARTS_KEPT = 1024
@@ -258,8 +230,7 @@ class PitEscapeEnv(gymnasium.Env):
         "scale": (float, terrain.DEFAULT_SCALE, f"PitEscape: S, metres per paper unit, in [{SCALE_RANGE[0]:g}, {SCALE_RANGE[1]:g}]"),
         **{name: (float, default, f"PitEscape: {text}, in [{low:g}, {high:g}]")
            for name, ((low, high), text, default) in NUMERIC_OPTIONS.items()},
-        "randomize": (parse_ranges, None, "PitEscape: ranges drawn uniformly at every reset, as NAME=LOW:HIGH,... "
-                      f"over {', '.join(RANDOMIZABLE)} (info['physics'] says what was drawn)"),
+        "randomize": (randomize.ranges, None, f"{randomize.RANDOMIZE_HELP}; PitEscape draws {', '.join(RANDOMIZABLE)}"),
     }
     """Keyword options for ``gymnasium.make`` that change the physics: (type, default, help) by name."""
 
@@ -272,9 +243,9 @@ class PitEscapeEnv(gymnasium.Env):
         checked = {}
         for name, value in options.items():
             kind = cls.OPTIONS[name][0]
-            if kind is parse_ranges:
+            if name == "randomize":
                 if value is not None:
-                    checked[name] = parse_ranges(value)
+                    checked[name] = randomize.ranges(value, RANDOMIZABLE)
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
                 raise ValueError(f"{name} must be a number, got {value!r}")
@@ -314,7 +285,8 @@ class PitEscapeEnv(gymnasium.Env):
         self.scale = checked.pop("scale")
         self.roughness = checked.pop("roughness", 0.0)
         self.obs_noise = checked.pop("obs_noise", 0.0)
-        self.randomize: dict[str, list[float]] = checked.pop("randomize", {})
+        self.ranges: dict[str, list[float]] = checked.pop("randomize", {})
+        """What ``randomize`` draws at each reset: option -> [low, high]."""
         self.nominal = assets.PitPhysics(**checked)
         """The pit's physics as given; with ``randomize`` each reset draws around it (``physics``)."""
         self.n_substeps = N_SUBSTEPS
@@ -437,8 +409,8 @@ class PitEscapeEnv(gymnasium.Env):
         super().reset(seed=seed)
         x0, v0 = start_state(options, self.np_random)
         roughness = self.roughness
-        if self.randomize:
-            self._drawn = {name: float(self.np_random.uniform(low, high)) for name, (low, high) in self.randomize.items()}
+        if self.ranges:
+            self._drawn = randomize.draw(self.ranges, self.np_random)
             physics = dataclasses.replace(self.nominal, **{k: v for k, v in self._drawn.items() if k in assets.PHYSICS_OPTIONS})
             roughness = self._drawn.get("roughness", roughness)
             if physics != self.physics:
