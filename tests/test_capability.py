@@ -67,3 +67,9 @@ def test_a_quick_map_measures_every_policy_in_every_cell_and_resumes(tmp_path):
     table = capability.table(result, summaries)
     assert sum(line.startswith("**") for line in table) == len(capability.POLICIES)
     assert not any(math.isnan(s["success"]) for s in summaries.values())
+    from selfrescue_mj.capability_text import write_capability
+
+    page = write_capability(tmp_path / "docs", {"pit_load": result}, None, {"capability_pit_load"}, quick=True, machine="here",
+                            seconds=1.0).read_text()
+    assert "## pit depth against payload" in page and "figures/capability_pit_load.png" in page
+    assert f"Of {len(grid.cells())} cells, each gets out" in page and "| 1 | " in page  # the boundary row at depth 1

@@ -22,21 +22,36 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="which map (transfer: the first map's policies at other scales and with sensor noise; default: all)")
     p.add_argument("--quick", action="store_true", help="2 x 2 cells, one seed of a few short trials: a smoke test")
     p.add_argument("--out", type=Path, default=None, help="where the sweeps and evaluations go (default: logs/capability)")
-    p.add_argument("--figures", type=Path, default=None, metavar="DIR", help="also draw the heat maps into DIR")
+    p.add_argument("--figures", type=Path, default=None, metavar="DIR", help="also draw the heat maps into DIR (default with --docs: DOCS/figures)")
+    p.add_argument("--docs", type=Path, default=None, metavar="DIR", help="also write DIR/CAPABILITY.md, every map's tables, boundaries and findings (with --map all)")
     p.add_argument("--jobs", type=int, default=None, help="parallel runs (default: every core here)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
 
 def run(args: argparse.Namespace) -> int:
+    import time
+
     import numpy as np
 
     from selfrescue_mj.capability import MAPS, TRANSFER_POLICIES, capability, cell_summaries, draw, draw_transfer, table, transfer
     from selfrescue_mj.sweeps.backends import LocalBackend
 
+    if args.docs is not None and args.map != "all":
+        raise ValueError("--docs writes every map's page: use it with --map all")
+    if args.docs is not None:  # before any run: a page that cannot be written is known now
+        from selfrescue_mj.files import check_writable
+
+        if args.docs.exists() and not args.docs.is_dir():
+            raise ValueError(f"--docs {args.docs} is a file, not a folder")
+        args.docs.mkdir(parents=True, exist_ok=True)
+        check_writable(args.docs / "CAPABILITY.md")
+    started = time.perf_counter()
     backend = LocalBackend(args.jobs)
     out = args.out or Path("logs") / ("capability_quick" if args.quick else "capability")
+    figures = args.figures if args.figures is not None else (args.docs / "figures" if args.docs is not None else None)
+    results, drawn = {}, set()
     for name in MAPS if args.map == "all" else () if args.map == "transfer" else (args.map,):
-        result = capability(name, out, backend, quick=args.quick, progress=not args.quiet)
+        result = results[name] = capability(name, out, backend, quick=args.quick, progress=not args.quiet)
         summaries = cell_summaries(result, np.random.default_rng(0))
         print(f"\n## {result['map'].title}")
         for line in table(result, summaries):
@@ -44,16 +59,26 @@ def run(args: argparse.Namespace) -> int:
         for point in sorted(result["boundaries"], key=lambda p: (p["rule"], p["other"])):
             where = "outside the bracket" if point["value"] is None else f"{result['map'].boundary_axis} {point['value']:.4g}"
             print(f"{point['rule']} boundary at {point['other']:g}: {where}")
-        if args.figures is not None:
-            for path in draw(result, summaries, args.figures):
+        if figures is not None:
+            for path in draw(result, summaries, figures):
                 print(f"wrote {path}")
+            drawn.add(f"capability_{name}")
+    transfers = None
     if args.map in ("transfer", "all"):
-        results = transfer(out, backend, quick=args.quick, progress=not args.quiet)
-        for result in results.values():
+        transfers = transfer(out, backend, quick=args.quick, progress=not args.quiet)
+        for result in transfers.values():
             print(f"\n## {result['map'].title}")
             for line in table(result, cell_summaries(result, np.random.default_rng(0)), TRANSFER_POLICIES):
                 print(line)
-        if args.figures is not None:
-            for path in draw_transfer(results, args.figures):
+        if figures is not None:
+            for path in draw_transfer(transfers, figures):
                 print(f"wrote {path}")
+            drawn.add("capability_transfer")
+    if args.docs is not None:
+        from selfrescue_mj.capability_text import write_capability
+        from selfrescue_mj.reproduce import machine
+
+        path = write_capability(args.docs, results, transfers, drawn, quick=args.quick, machine=machine(),
+                                seconds=time.perf_counter() - started)
+        print(f"wrote {path}")
     return 0
