@@ -15,6 +15,8 @@ from selfrescue_mj.terrain import V_MAX, X_GOAL, X_MIN
 
 FAILURES_KEPT = 20
 """The failed episodes whose start and length the report lists."""
+TURNED_DEGREES = 45.0
+"""A rover whose heading passes this has turned in its trench (PitEscape-v0's defect)."""
 
 
 @dataclass
@@ -36,6 +38,10 @@ class SoakReport:
     """MuJoCo's warnings (mjtWarning names), counted over every substep."""
     failed_starts: list = field(default_factory=list)
     """(x0, v0, kind, decisions) of the first FAILURES_KEPT failed episodes."""
+    largest_heading: float = 0.0
+    """The most the rover turned from the track at the end of any decision, degrees."""
+    turned: int = 0
+    """Episodes in which the heading passed TURNED_DEGREES."""
 
     def merge(self, other: SoakReport) -> SoakReport:
         self.decisions += other.decisions
@@ -47,6 +53,8 @@ class SoakReport:
         self.nan_states += other.nan_states
         self.mujoco_warnings.update(other.mujoco_warnings)
         self.failed_starts = (self.failed_starts + other.failed_starts)[:FAILURES_KEPT]
+        self.largest_heading = max(self.largest_heading, other.largest_heading)
+        self.turned += other.turned
         return self
 
     def lines(self) -> list[str]:
@@ -54,7 +62,8 @@ class SoakReport:
         warnings = ", ".join(f"{kind} {n}" for kind, n in sorted(self.mujoco_warnings.items())) or "none"
         out = [f"{self.decisions:,} decisions in {self.episodes:,} episodes ({self.refused_starts:,} starts refused and drawn again)",
                f"rescues {self.rescues:,}, time limits {self.truncations:,}, failures: {failures}",
-               f"MuJoCo warnings: {warnings}; decisions with NaN or infinite state: {self.nan_states}"]
+               f"MuJoCo warnings: {warnings}; decisions with NaN or infinite state: {self.nan_states}",
+               f"largest heading off the track: {self.largest_heading:.1f} degrees; episodes turned past {TURNED_DEGREES:g}: {self.turned}"]
         out += [f"  failed: start x0 = {x:+.4f}, v0 = {v:+.4f}: {kind} after {n} decisions" for x, v, kind, n in self.failed_starts]
         return out
 
@@ -81,13 +90,17 @@ def soak(decisions: int, seed: int, scale: float | None = None, max_steps: int =
             continue
         report.episodes += 1
         before = _warning_counts(env.data)
+        heading = 0.0
         for step in range(1, max_steps + 1):
             obs, _, terminated, _, info = env.step(int(rng.integers(3)))
             report.decisions += 1
+            heading = max(heading, env.heading_degrees())
             if not (np.isfinite(obs).all() and np.isfinite(env.data.qpos).all() and np.isfinite(env.data.qvel).all()):
                 report.nan_states += 1
             if terminated or step == max_steps or report.decisions >= decisions:
                 break
+        report.largest_heading = max(report.largest_heading, heading)
+        report.turned += heading > TURNED_DEGREES
         counts = _warning_counts(env.data)
         for name, n in zip(names, counts - before, strict=True):
             if n > 0:

@@ -290,12 +290,13 @@ def test_from_any_accepted_start_random_throttle_gives_no_nan_no_warning_and_no_
     assert [w.number for w in rover_env.data.warning] == warnings
 
 
-def test_a_soak_of_ten_thousand_decisions_sees_no_warning_nan_or_failure():
+def test_a_soak_of_ten_thousand_decisions_sees_no_warning_nan_failure_or_turn():
     from selfrescue_mj.soak import soak
 
     report = soak(10_000, seed=0)
     assert report.decisions == 10_000 and report.episodes >= 5
     assert report.nan_states == 0 and not report.mujoco_warnings and not report.failures, report.lines()
+    assert report.turned == 0 and 0.0 < report.largest_heading < 10.0, report.lines()
 
 
 # --- writes that fail part-way leave the old file ------------------------------------------------------

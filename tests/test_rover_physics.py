@@ -152,12 +152,6 @@ def test_no_flip_and_no_lost_contact_crossing_the_steepest_part_faster_than_rock
     assert longest <= N_SUBSTEPS // 2
 
 
-def heading_degrees(env: PitEscapeEnv) -> float:
-    """The angle between the chassis' x axis, projected on the ground, and the track (world X)."""
-    axis = env.data.body("chassis").xmat.reshape(3, 3)[:, 0]
-    return math.degrees(math.atan2(abs(axis[1]), axis[0]))
-
-
 @pytest.mark.filterwarnings("ignore:.*PitEscape-v0 is out of date")
 @pytest.mark.parametrize("env_id, turns", [("selfrescue_mj/PitEscape-v1", False), ("selfrescue_mj/PitEscape-v0", True)])
 def test_random_throttle_turns_the_rover_in_v0s_trench_and_not_in_v1s(env_id, turns):
@@ -171,8 +165,10 @@ def test_random_throttle_turns_the_rover_in_v0s_trench_and_not_in_v1s(env_id, tu
     headings = []
     for _ in range(1500):
         _, terminated, _ = env.advance(int(rng.integers(3)))
-        headings.append(heading_degrees(env))
+        headings.append(env.heading_degrees())
         assert not terminated
+    axis = env.data.body("chassis").xmat.reshape(3, 3)[:, 0]  # the heading, from MuJoCo's own rotation matrix
+    assert headings[-1] == pytest.approx(math.degrees(math.atan2(abs(axis[1]), axis[0])), abs=1e-6)
     env.close()
     if turns:
         assert headings[-1] > 80.0  # stuck sideways

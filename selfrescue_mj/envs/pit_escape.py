@@ -366,6 +366,15 @@ class PitEscapeEnv(gymnasium.Env):
             drawn["bumps_seed"] = self._bumps_seed
         return drawn or None
 
+    def heading_degrees(self) -> float:
+        """How far the rover has turned from the track: the angle, in degrees, between the
+        chassis' x axis projected on the ground and world X (0 square to the track, 90 sideways)."""
+        q = self._qpos
+        i = self._root_q
+        w, qx, qy, qz = q[i + 3], q[i + 4], q[i + 5], q[i + 6]
+        axis_x, axis_y = 1.0 - 2.0 * (qy * qy + qz * qz), 2.0 * (qx * qy + w * qz)
+        return math.degrees(math.atan2(abs(axis_y), axis_x))
+
     def chassis_up_cosine(self) -> float:
         """Cosine of the angle between the chassis' up axis and the terrain normal beneath it."""
         q = self._qpos
