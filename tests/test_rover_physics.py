@@ -167,6 +167,7 @@ def test_random_throttle_turns_the_rover_in_v0s_trench_and_not_in_v1s(env_id, tu
         _, terminated, _ = env.advance(int(rng.integers(3)))
         headings.append(env.heading_degrees())
         assert not terminated
+    mujoco.mj_kinematics(env.model, env.data)  # xmat lags mj_step's integration by a substep
     axis = env.data.body("chassis").xmat.reshape(3, 3)[:, 0]  # the heading, from MuJoCo's own rotation matrix
     assert headings[-1] == pytest.approx(math.degrees(math.atan2(abs(axis[1]), axis[0])), abs=1e-6)
     env.close()
