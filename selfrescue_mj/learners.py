@@ -48,9 +48,9 @@ PARALLEL = ("ppo",)
 order in which trials ended: the table leaves it out for them."""
 LIFE_CAP_ROVER = 30_000
 """The learners' single lives on the rover end here (958 simulated s, 16 minutes), not at the
-reproduce section's 200,000: a life that stays long at the bottom turns the rover sideways in
-its trench for good (terrain.TRENCH_HALF_WIDTH), and the decisions beyond would measure that
-defect at 200 CPU-seconds a life. On the paper's model every life uses reproduce's cap."""
+reproduce section's 200,000, which would cost 200 CPU-seconds a life of every learner that does
+not get out. (It was set when PitEscape-v0's rover turned sideways in long lives; v1 does not,
+terrain.TRENCH_HALF_WIDTH.) On the paper's model every life uses reproduce's cap."""
 CURVE_START = 100
 """The first environment step count of the learning curves (their axis is logarithmic)."""
 QUICK = {"trials": 6, "seeds": 2, "starts": 3, "timesteps": 4000, "max_steps": 200}

@@ -10,6 +10,7 @@ import numpy as np
 
 from selfrescue_mj.files import write_text_atomic
 from selfrescue_mj.grid import PaperGrid
+from selfrescue_mj.learners import LIFE_CAP_ROVER
 from selfrescue_mj.stats import bootstrap_median_ci, permutation_p_value
 from selfrescue_mj.sweeps.tables import SUMMARY_SEED, censored_trials, group, summarise
 from selfrescue_mj.terrain import X_BOTTOM, X_GOAL, decision_period
@@ -146,22 +147,16 @@ def _single_life_words(single, dt: float) -> str:
 
 
 def _rover_life_caveat(single) -> list[str]:
-    """When the rover's standard-reward lives mostly never get out: why, as far as it is known."""
+    """When the rover's standard-reward lives mostly never get out: what is known not to be the cause."""
     section = single.get("rover")
     if section is None:
         return []
     values = np.asarray(section.extra["decisions"]["standard"])
     if np.sum(values >= section.rows[0]["max_steps"]) * 2 <= len(values):
         return []
-    return ["", "**Not the learner alone.** A rover that never gets out has not only failed to learn: left rocking at the bottom "
-            "for thousands of decisions it turns sideways in its trench and sticks there, its throttle pushing across the track "
-            "(18 of 20 such lives had turned 90 degrees within 10,000 decisions). Much random throttle does it within a trial too: "
-            "uniformly random throttle turned 4 of 5 rovers within 600 to 840 decisions, and at epsilon 0.5 (n = 20) 20 of 100 "
-            "trials ended turned, at epsilon 0.3 14 of 100, against none at epsilon 0.1. So the rover's Fig. 4 cells at epsilon "
-            "0.3 and 0.5, and the deep learners' early, exploring trials, measure this defect in part; the cells at epsilon 0.1 "
-            "and the heuristic's do not. This is a defect of PitEscape-v0 that the single life found; `selfrescue_mj/terrain.py` "
-            "(TRENCH_HALF_WIDTH) records it, and a later version of the env must stop the yaw before these figures say anything "
-            "about the standard reward or high exploration on the rover."]
+    return ["", "**The learner, not the trench.** PitEscape-v0's trench let a rover left rocking at the bottom for thousands of "
+            "decisions turn sideways and stick; v1's walls stand 15 mm beside the tyres, and random throttle no longer turns it "
+            "(`selfrescue_mj/terrain.py`, TRENCH_HALF_WIDTH; `tests/test_rover_physics.py`). These lives are v1's."]
 
 
 def _grid_analysis(minimum) -> list[str]:
@@ -239,8 +234,7 @@ def _learners(learners: dict, drawn: dict) -> list[str]:
                       "breaks ties between equal values, and some seeds break them alike (distinct training runs: "
                       + ", ".join(repeated) + "), so their intervals are narrower than independent runs would give.")
         L.append(words)
-        caveat = (" On the rover a life that stays long at the bottom can turn sideways in the trench and stick (the single-life "
-                  "section above), so its long lives measure that defect as much as the learner.") if env == "rover" else ""
+        caveat = f" On the rover a life ends at {LIFE_CAP_ROVER:,} decisions." if env == "rover" else ""
         L += ["", "Single life, each method learning from scratch in one unbroken attempt (no reset; DQN within its step budget, "
               "of which its exploration schedule is a fraction; PPO left out: it learns from 16 robots at once, not one)."
               f"{caveat}", "", *result["single_life"], ""]
