@@ -15,13 +15,13 @@ are measured from the bottom at rest and from ``STARTS`` starts in [-0.6, -0.4]:
 The three learners are trained by the sweep engine (``selfrescue_mj.sweeps``; the scratch runs
 are one sweep over the map's grid, evaluated in their own cells by the engine); the fixed and
 transferred policies are evaluated cell by cell in worker processes, each result appended to
-``evaluations.csv`` as it comes, so an interrupted map resumes. Two boundaries are found by
-bisection on the rover in each row of the map: the least motor (or, on the second map, the
-largest payload) with which full throttle drives out from the bottom, and the same for rocking.
+``evaluations.csv`` as it comes, so an interrupted map resumes. The escape windows of the two
+rules are searched on the rover in each row of the map (``window``): the range of motor (or, on
+the second map, of payload) in which full throttle, or rocking, gets out from the bottom.
 Rocking bounds every policy of the three throttles: at each instant its power, |F v|, is the most
 any of them can deliver, so where rocking cannot pump enough energy the learned policies cannot
-either (``boundary``; a pointwise argument, checked against the learners in the map, not a proof
-for trajectories that differ).
+either (a pointwise argument, checked against the learners in the map, not a proof for
+trajectories that differ).
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ class CapabilityMap:
     rows: tuple[str, tuple[float, ...]]
     columns: tuple[str, tuple[float, ...]]
     boundary_axis: str
-    """The option the boundaries are bisected on, per row of the other."""
+    """The option the escape windows are searched along, one per value of the other."""
     title: str
     env_id: str = ROVER_ENV_ID
 
@@ -105,7 +105,7 @@ QUICK = {"trials": 3, "seeds": 1, "starts": 2, "max_steps": 150}
 the first two values of each axis."""
 EVALUATION_COLUMNS = ("map", "policy", "seed", "row", "column", "bottom_escaped", "bottom_steps", "success_rate", "median_steps")
 BISECTION_STEPS = 8
-"""Bisection halvings per boundary point: the boundary to 1/256 of its bracket."""
+"""Bisection halvings per window edge: the edge to 1/256 of a scan step."""
 
 
 def _map(name: str, quick: bool) -> CapabilityMap:
@@ -215,7 +215,7 @@ def _csv_line(row: dict[str, Any]) -> str:
     return buffer.getvalue()
 
 
-# --- the boundaries -----------------------------------------------------------------------------
+# --- the escape windows -------------------------------------------------------------------------
 def _escapes(config: TrainConfig, rule: str) -> bool:
     if rule == "full_throttle":
         return full_throttle_escape(config)[0]
@@ -224,43 +224,60 @@ def _escapes(config: TrainConfig, rule: str) -> bool:
     return bool(evaluate_policy(config, None, starts=1, seed=0, rocking=True)["rocking"]["bottom_escaped"])
 
 
-def boundary(grid: CapabilityMap, rule: str, other_value: float, bracket: tuple[float, float], max_steps: int) -> float | None:
-    """Where ``rule`` (full_throttle or rocking) from the bottom stops escaping along the map's
-    boundary axis, the other option at ``other_value``: bisected within ``bracket`` (None if the
-    rule escapes at neither end or at both, so the boundary is outside it). More motor helps; more
-    payload hurts, so the search runs toward escaping either way."""
+def window(grid: CapabilityMap, rule: str, other_value: float, bracket: tuple[float, float], max_steps: int) -> dict[str, Any]:
+    """Where along the map's boundary axis ``rule`` (full_throttle or rocking) gets out from the
+    bottom, the other option at ``other_value``: ``SCAN_POINTS`` values across ``bracket``, then
+    each edge of the first run of escapes bisected. Escaping need not be monotone: a stronger
+    motor spins the tyres on slippery ground or flips the rover, a lighter rover flips.
+
+    ``{"low": edge, "high": edge, "found": bool, "more": bool}``: ``low`` None when the rule
+    escapes at the bracket's low end already, ``high`` None when it still does at the high end;
+    ``found`` False when no scanned value escapes; ``more`` when a later scanned value escapes
+    again past the first window.
+    """
     (r, _), (c, _) = grid.rows, grid.columns
     other = c if grid.boundary_axis == r else r
 
     def escapes(value: float) -> bool:
-        config = TrainConfig(**grid.base(max_steps), env_kwargs={grid.boundary_axis: value, other: other_value})
+        config = TrainConfig(**grid.base(max_steps), env_kwargs={grid.boundary_axis: float(value), other: other_value})
         return _escapes(config, rule)
 
-    low, high = bracket
-    at_low, at_high = escapes(low), escapes(high)
-    if at_low == at_high:
-        return None
-    for _ in range(BISECTION_STEPS):
-        middle = (low + high) / 2
-        if escapes(middle) == at_low:
-            low = middle
-        else:
-            high = middle
-    return (low + high) / 2
+    def edge(fails: float, succeeds: float) -> float:
+        for _ in range(BISECTION_STEPS):
+            middle = (fails + succeeds) / 2
+            if escapes(middle):
+                succeeds = middle
+            else:
+                fails = middle
+        return (fails + succeeds) / 2
+
+    values = np.linspace(*bracket, SCAN_POINTS)
+    outcomes = [escapes(v) for v in values]
+    if not any(outcomes):
+        return {"low": None, "high": None, "found": False, "more": False}
+    first = outcomes.index(True)
+    last = first
+    while last + 1 < len(outcomes) and outcomes[last + 1]:
+        last += 1
+    return {"low": None if first == 0 else edge(values[first - 1], values[first]),
+            "high": None if last == len(outcomes) - 1 else edge(values[last + 1], values[last]),
+            "found": True, "more": any(outcomes[last + 1:])}
 
 
-BRACKETS = {"thrust_to_weight": (0.05, 0.8), "mass_scale": (0.5, 4.0), "force": (0.0, 0.005)}
-"""Where each boundary axis is bisected: below the motors that can flip the rover over backwards
-on the crest (from 0.83 of its weight, see the env card), so that escaping is monotone in the
-bracket; a payload of 0.5 leaves the motor 0.77 of the lighter rover's weight."""
+BRACKETS = {"thrust_to_weight": (0.05, 1.0), "mass_scale": (0.25, 4.0), "force": (0.0, 0.005)}
+"""Where each window is searched: the options' ranges, or (the motor) to 1.0 of the weight, past
+the motors that flip the rover over backwards on the crest (some from 0.83, each tried from
+0.95; see the env card)."""
+SCAN_POINTS = 17
+"""Values scanned across a bracket before the edges are bisected: a window narrower than a
+sixteenth of the bracket can be missed."""
 
 
-def boundary_item(item: tuple[str, str, float, int]) -> dict[str, Any]:
-    """One boundary point (in a worker): ``(map, rule, other value, max_steps)``."""
+def window_item(item: tuple[str, str, float, int]) -> dict[str, Any]:
+    """One window (in a worker): ``(map, rule, other value, max_steps)``."""
     name, rule, other_value, max_steps = item
     grid = GRIDS[name]
-    return {"map": name, "rule": rule, "other": other_value,
-            "value": boundary(grid, rule, other_value, BRACKETS[grid.boundary_axis], max_steps)}
+    return {"map": name, "rule": rule, "other": other_value, **window(grid, rule, other_value, BRACKETS[grid.boundary_axis], max_steps)}
 
 
 # --- the whole map ------------------------------------------------------------------------------
@@ -291,14 +308,14 @@ def capability(name: str, out: Path, backend, *, quick: bool = False, progress: 
         append_synced(path, _csv_line(row), header=",".join(EVALUATION_COLUMNS) + "\n")
         bar.update(1)
     bar.close()
-    boundaries = _boundaries(grid, folder, backend, max_steps, progress)
+    windows = _windows(grid, folder, backend, max_steps, progress)
     evaluations = read_evaluations(path)
     scratch = [{"map": grid.name, "policy": "scratch", "seed": int(row["seed"]),
                 "row": float(json.loads(row["env_kwargs"])[grid.rows[0]]), "column": float(json.loads(row["env_kwargs"])[grid.columns[0]]),
                 "bottom_escaped": int(row["bottom_escaped"]), "bottom_steps": int(row["bottom_steps"]),
                 "success_rate": float(row["success_rate"]), "median_steps": float(row["median_steps"]),
                 "first_escape": int(row["first_escape"]) if row["first_escape"] else None} for row in sweeps["scratch"]]
-    return {"map": grid, "rows": evaluations + scratch, "boundaries": boundaries, "trials": trials, "starts": starts,
+    return {"map": grid, "rows": evaluations + scratch, "windows": windows, "trials": trials, "starts": starts,
             "max_steps": max_steps, "seeds": seeds, "scratch_seeds": scratch_seeds}
 
 
@@ -326,7 +343,7 @@ def transfer(out: Path, backend, *, quick: bool = False, progress: bool = True) 
             append_synced(path, _csv_line(row), header=",".join(EVALUATION_COLUMNS) + "\n")
             bar.update(1)
         bar.close()
-        results[name] = {"map": grid, "rows": read_evaluations(path), "boundaries": [], "trials": trials, "starts": starts,
+        results[name] = {"map": grid, "rows": read_evaluations(path), "windows": [], "trials": trials, "starts": starts,
                          "max_steps": max_steps, "seeds": seeds, "scratch_seeds": 0}
     return results
 
@@ -349,9 +366,10 @@ def draw_transfer(results: dict[str, dict[str, Any]], folder: Path) -> list[Path
     return figures.save(figures.transfer(panels, cap, starts), folder, "capability_transfer")
 
 
-def _boundaries(grid: CapabilityMap, folder: Path, backend, max_steps: int, progress: bool) -> list[dict[str, Any]]:
-    """The bisected boundaries, cached in boundaries.json (a list of points)."""
-    path = folder / "boundaries.json"
+def _windows(grid: CapabilityMap, folder: Path, backend, max_steps: int, progress: bool) -> list[dict[str, Any]]:
+    """The rules' escape windows along the boundary axis, one per value of the other axis, kept
+    in windows.json as each is found."""
+    path = folder / "windows.json"
     (r, rows), (_, columns) = grid.rows, grid.columns
     others = columns if grid.boundary_axis == r else rows
     wanted = [(grid.name, rule, float(value), max_steps) for rule in FIXED for value in others]
@@ -361,13 +379,14 @@ def _boundaries(grid: CapabilityMap, folder: Path, backend, max_steps: int, prog
     if items:
         from selfrescue_mj.files import write_text_atomic
 
-        bar = _bar(len(items), progress, f"{grid.name}: boundaries")
-        for point in backend.map(boundary_item, items):
+        bar = _bar(len(items), progress, f"{grid.name}: escape windows")
+        for point in backend.map(window_item, items):
             cached.append(point)
             write_text_atomic(path, json.dumps(cached, indent=1) + "\n")
             bar.update(1)
         bar.close()
-    return [p for p in cached if (p["map"], p["rule"], p["other"], max_steps) in set(wanted)]
+    keys = {(rule, value) for _, rule, value, _ in wanted}
+    return [p for p in cached if (p["rule"], p["other"]) in keys]
 
 
 def _bar(total: int, enabled: bool, what: str):
@@ -461,13 +480,15 @@ def draw(result: dict[str, Any], summaries: dict, folder: Path) -> list[Path]:
         labels[policy] = [[("x" if summaries[(policy, a, b)]["bottom"] > cap else f"{summaries[(policy, a, b)]['bottom']:.0f}")
                            if (policy, a, b) in summaries else "" for b in columns] for a in rows]
     lines = {}
-    styles = {"full_throttle": dict(color="black", linewidth=1.4), "rocking": dict(color="navy", linewidth=1.4, linestyle="--")}
+    styles = {"full_throttle": dict(color="black", linewidth=1.4), "rocking": dict(color="navy", linewidth=1.4)}
     for rule in FIXED:
-        points = sorted((p["other"], p["value"]) for p in result["boundaries"] if p["rule"] == rule and p["value"] is not None)
-        if points:
-            others, values = (np.array(v) for v in zip(*points, strict=True))
-            xy = (others, values) if grid.boundary_axis == r else (values, others)
-            lines[f"{rule.replace('_', ' ')} escapes from the bottom (bisected)"] = (*xy, styles[rule])
+        for edge, dash in (("low", "-"), ("high", "--")):
+            points = sorted((p["other"], p[edge]) for p in result["windows"] if p["rule"] == rule and p[edge] is not None)
+            if points:
+                others, values = (np.array(v) for v in zip(*points, strict=True))
+                xy = (others, values) if grid.boundary_axis == r else (values, others)
+                side = "least" if edge == "low" else "most"
+                lines[f"{rule.replace('_', ' ')}: the {side} {grid.boundary_axis} that gets out"] = (*xy, {**styles[rule], "linestyle": dash})
     if grid.name == "paper_force_gravity":
         fine = np.linspace(min(columns), max(columns), 50)
         lines["straight out, work and energy (force = 0.725 gravity)"] = (fine, analytic_straight_out(grid, fine),

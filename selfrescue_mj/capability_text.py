@@ -1,4 +1,4 @@
-"""docs/CAPABILITY.md as text: every map's tables and figure, its boundaries against the physics, and what the numbers say, computed from the rows."""
+"""docs/CAPABILITY.md as text: every map's tables and figure, its escape windows against the physics, and what the numbers say, computed from the rows."""
 
 from __future__ import annotations
 
@@ -84,23 +84,30 @@ def _nominal_cell(grid: capability.CapabilityMap) -> tuple[float, float]:
     return nominal[grid.rows[0]], nominal[grid.columns[0]]
 
 
-def boundary_lines(result: dict[str, Any]) -> list[str]:
-    """The bisected boundaries beside the work-energy threshold where there is one."""
+def window_lines(result: dict[str, Any]) -> list[str]:
+    """The rules' escape windows beside the work-energy threshold of driving straight out."""
     grid = result["map"]
     (r, _), (c, _) = grid.rows, grid.columns
     other = c if grid.boundary_axis == r else r
-    points = sorted(result["boundaries"], key=lambda p: (p["other"], p["rule"]))
-    if not points:
+    low, high = capability.BRACKETS[grid.boundary_axis]
+    windows = result["windows"]
+    if not windows:
         return []
-    lines = [f"| {other} | full throttle from the bottom: {grid.boundary_axis} | work and energy | rocking from the bottom: {grid.boundary_axis} |",
-             "|---|---|---|---|"]
-    for value in sorted({p["other"] for p in points}):
-        found = {p["rule"]: p["value"] for p in points if p["other"] == value}
+
+    def text(w: dict[str, Any] | None) -> str:
+        if w is None:
+            return "-"
+        if not w["found"]:
+            return f"never in [{low:g}, {high:g}]"
+        start = f"< {low:g}" if w["low"] is None else f"{w['low']:.4g}"
+        end = f"> {high:g}" if w["high"] is None else f"{w['high']:.4g}"
+        return f"{start} to {end}" + (" (and again above)" if w["more"] else "")
+
+    lines = [f"| {other} | full throttle gets out for {grid.boundary_axis} | straight out by work and energy | "
+             f"rocking gets out for {grid.boundary_axis} |", "|---|---|---|---|"]
+    for value in sorted({w["other"] for w in windows}):
+        found = {w["rule"]: w for w in windows if w["other"] == value}
         analytic = float(capability.analytic_straight_out(grid, np.array([value]))[0])
-
-        def text(v):
-            return "outside the search" if v is None else f"{v:.4g}"
-
         lines.append(f"| {value:g} | {text(found.get('full_throttle'))} | {analytic:.4g} | {text(found.get('rocking'))} |")
     return lines
 
@@ -130,7 +137,8 @@ def write_capability(docs: Path, results: dict[str, dict[str, Any]], transfers: 
         if figure in drawn:
             lines += [f"![{grid.title}](figures/{figure}.png) ([SVG](figures/{figure}.svg))", ""]
         lines += findings(result, summaries)
-        lines += ["", "Boundaries, bisected from the bottom at rest:", "", *boundary_lines(result)]
+        lines += ["", f"Escape windows from the bottom at rest, along {grid.boundary_axis} ({capability.SCAN_POINTS} values scanned, "
+                  "each edge bisected; the work-and-energy threshold assumes the tyres grip):", "", *window_lines(result)]
         lines += capability.table(result, summaries)
         lines.append("")
     if transfers:

@@ -1,4 +1,4 @@
-"""The capability maps: every policy in every cell, resumable, with boundaries that match the physics."""
+"""The capability maps: every policy in every cell, resumable, with escape windows that match the physics."""
 
 from __future__ import annotations
 
@@ -12,18 +12,22 @@ from selfrescue_mj.config import TrainConfig
 from selfrescue_mj.sweeps.backends import LocalBackend
 
 
-def test_the_bisected_straight_out_boundary_is_the_work_energy_threshold():
-    # Full throttle from the bottom on the nominal tyres: the bisection's motor against
-    # terrain.straight_out_thrust (0.575; the chassis' own path makes the rover's 0.572).
-    found = capability.boundary(capability.MAPS["motor_surface"], "full_throttle", 1.5, capability.BRACKETS["thrust_to_weight"], 1000)
-    assert found == pytest.approx(terrain.straight_out_thrust(), abs=0.01)
-
-
-def test_rocking_escapes_with_a_weaker_motor_than_driving_straight_out():
+def test_full_throttles_window_opens_at_the_work_energy_threshold_and_closes_where_the_rover_flips():
+    # On the nominal tyres: the least motor that drives out against terrain.straight_out_thrust
+    # (0.575; the chassis' own path makes the rover's 0.573); the strongest in the flips' chaotic
+    # band, 0.83 to 0.94, where a motor 0.005 stronger may or may not flip the rover.
     grid = capability.MAPS["motor_surface"]
-    straight = capability.boundary(grid, "full_throttle", 1.5, capability.BRACKETS["thrust_to_weight"], 1000)
-    rocking = capability.boundary(grid, "rocking", 1.5, capability.BRACKETS["thrust_to_weight"], 1000)
-    assert rocking < terrain.THRUST_TO_WEIGHT < straight  # the paper's motor is between the two
+    found = capability.window(grid, "full_throttle", 1.5, capability.BRACKETS["thrust_to_weight"], 1000)
+    assert found["found"] and found["low"] == pytest.approx(terrain.straight_out_thrust(), abs=0.01)
+    assert 0.82 < found["high"] < 0.95
+
+
+def test_rocking_gets_out_with_a_weaker_motor_than_driving_straight_out_and_not_on_ice():
+    grid = capability.MAPS["motor_surface"]
+    rocking = capability.window(grid, "rocking", 1.5, capability.BRACKETS["thrust_to_weight"], 1000)
+    assert rocking["low"] < terrain.THRUST_TO_WEIGHT < terrain.straight_out_thrust()  # the paper's motor is between the two
+    ice = capability.window(grid, "rocking", 0.05, capability.BRACKETS["thrust_to_weight"], 1000)
+    assert not ice["found"]
 
 
 def test_full_throttle_gives_up_at_the_stall_and_escapes_with_a_strong_motor():
@@ -59,9 +63,9 @@ def test_a_quick_map_measures_every_policy_in_every_cell_and_resumes(tmp_path):
     # Full throttle and rocking are rules: the light rover in the shallow pit drives straight out.
     light = summaries[("full_throttle", 0.75, 0.5)]
     assert light["bottom_escaped"] == 1 and light["bottom"] < 100
-    # Boundaries bisected on the payload: full throttle gives out at a lighter load than rocking.
-    points = {(p["rule"], p["other"]): p["value"] for p in result["boundaries"]}
-    assert points[("full_throttle", 1.0)] < points[("rocking", 1.0)]
+    # Windows along the payload: full throttle gives out at a lighter load than rocking.
+    windows = {(w["rule"], w["other"]): w for w in result["windows"]}
+    assert windows[("full_throttle", 1.0)]["high"] <= windows[("rocking", 1.0)]["high"]
     paths = capability.draw(result, summaries, tmp_path / "figures")
     assert [p.suffix for p in paths] == [".png", ".svg"] and paths[0].read_bytes()[:4] == b"\x89PNG"
     table = capability.table(result, summaries)
@@ -72,4 +76,4 @@ def test_a_quick_map_measures_every_policy_in_every_cell_and_resumes(tmp_path):
     page = write_capability(tmp_path / "docs", {"pit_load": result}, None, {"capability_pit_load"}, quick=True, machine="here",
                             seconds=1.0).read_text()
     assert "## pit depth against payload" in page and "figures/capability_pit_load.png" in page
-    assert f"Of {len(grid.cells())} cells, each gets out" in page and "| 1 | " in page  # the boundary row at depth 1
+    assert f"Of {len(grid.cells())} cells, each gets out" in page and "| 1 | " in page  # the window row at depth 1

@@ -75,11 +75,11 @@ def test_a_motor_of_eight_tenths_of_the_weight_drives_straight_out_and_the_paper
     assert not full_throttle_from_the_bottom(make(thrust_to_weight=0.4))
 
 
-def test_a_motor_of_nine_tenths_of_the_weight_flips_the_rover_over_backwards_on_the_crest():
-    # The motor is an ideal torque source: from 0.87 of the weight up, the rover reaches 2.8 m/s
-    # by the steepest point, bounces onto its rear wheels past it, and the unopposed reaction of
-    # the wheels' torque pitches it over (the window of driving out is 0.575 to 0.82).
-    env = make(thrust_to_weight=0.9)
+def test_a_motor_as_strong_as_the_weight_flips_the_rover_over_backwards_on_the_crest():
+    # The motor is an ideal torque source: a strong one brings the rover to 2.8 m/s by the
+    # steepest point, it bounces onto its rear wheels past it, and the unopposed reaction of the
+    # wheels' torque pitches it over (some motors flip it from 0.83 of the weight, each tried from 0.95).
+    env = make(thrust_to_weight=1.0)
     env.reset()
     for _ in range(200):
         _, terminated, info = env.advance(PUSH_RIGHT)

@@ -23,7 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quick", action="store_true", help="2 x 2 cells, one seed of a few short trials: a smoke test")
     p.add_argument("--out", type=Path, default=None, help="where the sweeps and evaluations go (default: logs/capability)")
     p.add_argument("--figures", type=Path, default=None, metavar="DIR", help="also draw the heat maps into DIR (default with --docs: DOCS/figures)")
-    p.add_argument("--docs", type=Path, default=None, metavar="DIR", help="also write DIR/CAPABILITY.md, every map's tables, boundaries and findings (with --map all)")
+    p.add_argument("--docs", type=Path, default=None, metavar="DIR", help="also write DIR/CAPABILITY.md, every map's tables, escape windows and findings (with --map all)")
     p.add_argument("--jobs", type=int, default=None, help="parallel runs (default: every core here)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
@@ -56,9 +56,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"\n## {result['map'].title}")
         for line in table(result, summaries):
             print(line)
-        for point in sorted(result["boundaries"], key=lambda p: (p["rule"], p["other"])):
-            where = "outside the bracket" if point["value"] is None else f"{result['map'].boundary_axis} {point['value']:.4g}"
-            print(f"{point['rule']} boundary at {point['other']:g}: {where}")
+        from selfrescue_mj.capability_text import window_lines
+
+        for line in window_lines(result):
+            print(line)
         if figures is not None:
             for path in draw(result, summaries, figures):
                 print(f"wrote {path}")

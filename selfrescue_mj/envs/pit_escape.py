@@ -198,9 +198,10 @@ class PitEscapeEnv(gymnasium.Env):
       motor's work must exceed the potential gained at every point of the way; measured
       0.572-0.573), though holding still on the steepest slope, 45 degrees at x = 0, takes
       sin(45 deg) = 0.707: the rover's momentum carries it over. The motor is an ideal torque
-      source (no speed limit): from 0.87 up the rover, at 2.8 m/s on the steepest part, bounces
-      onto its rear wheels and the wheels' torque pitches it over backwards (``"flipped"``);
-      from 0.83 to 0.86 it flips at some values and not at others, chaotically (0.01 apart).
+      source (no speed limit): a strong motor brings the rover to 2.8 m/s by the steepest part,
+      where it bounces onto its rear wheels and the wheels' torque pitches it over backwards
+      (``"flipped"``). From 0.83 to 0.94 it flips at some values and not at others 0.005 apart
+      (chaotically: the bounce decides); at 0.95, 0.97 and 1.0 it flipped.
     * ``friction=1.5``: the tyres' sliding friction with the terrain (the tyres' geoms have
       contact priority, so theirs is used). Four driven wheels can push with at most friction
       times the normal force, friction * cos(theta) of the weight: below thrust_to_weight on
