@@ -40,6 +40,7 @@ from selfrescue_mj.envs import PAPER_ENV_ID, ROVER_ENV_ID
 from selfrescue_mj.stats import bootstrap_median_ci
 from selfrescue_mj.sweeps.engine import append_synced, run_sweep
 from selfrescue_mj.sweeps.spec import SweepSpec
+from selfrescue_mj.terrain import START_RANGE
 
 
 @dataclass(frozen=True)
@@ -101,8 +102,8 @@ BASE = {"env_id": ROVER_ENV_ID, "reward": "heuristic", "episodes": TRIALS}
 """What every learner of the maps shares: the paper's Q-learner on its defaults (20 x 20, alpha
 0.5, gamma 0.95, epsilon 0.1) with the heuristic reward."""
 QUICK = {"trials": 3, "seeds": 1, "starts": 2, "max_steps": 150}
-"""``quick`` (the tests, reproduce --quick): one seed of a few short trials, two starts, and only
-the first two values of each axis."""
+"""``quick`` (the tests, ``capability --quick``): one seed of a few short trials, two starts, and
+only the first two values of each axis."""
 EVALUATION_COLUMNS = ("map", "policy", "seed", "row", "column", "bottom_escaped", "bottom_steps", "success_rate", "median_steps")
 BISECTION_STEPS = 8
 """Bisection halvings per window edge: the edge to 1/256 of a scan step."""
@@ -173,8 +174,7 @@ def evaluate_cell(item: tuple[str, str, int, dict[str, float], str, int, int]) -
     config = TrainConfig(**grid.base(max_steps), env_kwargs=dict(cell))
     row = {"map": name, "policy": policy, "seed": seed, "row": cell[grid.rows[0]], "column": cell[grid.columns[0]]}
     if policy == "full_throttle":
-        rng = np.random.default_rng(0)
-        xs = rng.uniform(-0.6, -0.4, size=starts)
+        xs = np.random.default_rng(0).uniform(*START_RANGE, size=starts)  # the starts evaluate_policy draws with seed 0
         bottom = full_throttle_escape(config)
         results = [full_throttle_escape(config, float(x)) for x in xs]
         steps = [s for _, s in results]

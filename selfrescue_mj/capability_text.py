@@ -60,8 +60,12 @@ def findings(result: dict[str, Any], summaries: dict) -> list[str]:
         lines.append(text)
     differences = np.array([summaries[("randomized", *c)]["success"] - summaries[("nominal", *c)]["success"]
                             for c in cells if ("randomized", *c) in summaries and ("nominal", *c) in summaries])
+    both = [c for c in works["nominal"] if c in works["randomized"]]
+    speed = np.array([summaries[("randomized", *c)]["bottom"] / summaries[("nominal", *c)]["bottom"] for c in both])
     lines.append(f"- **randomized against nominal**, success from the starts, mean over the {differences.size} cells of the paired "
-                 f"difference [95% bootstrap interval over cells]: {_mean_ci(differences, rng)}.")
+                 f"difference [95% bootstrap interval over cells]: {_mean_ci(differences, rng)}; where both get out ({len(both)} "
+                 f"cells), randomized's decisions from the bottom over nominal's, mean less 1: "
+                 f"{_mean_ci(speed - 1.0, rng) if speed.size else '-'}.")
     nominal_cell = _nominal_cell(grid)
     if nominal_cell in cells:
         speeds = {policy: summaries.get((policy, *nominal_cell)) for policy in ("rocking", "nominal", "randomized")}

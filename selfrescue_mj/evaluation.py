@@ -30,13 +30,33 @@ def _rollouts(env, grid, policy, xs, max_steps: int) -> tuple[dict[str, Any], li
     return summary, episodes
 
 
+def against_minimum_time(env, grid, policy, config: TrainConfig) -> dict[str, Any] | None:
+    """The greedy ``policy`` from each of optimal.REFERENCE_STARTS against that start's minimum
+    time (None where the env has no searched reference): each start's decisions over its
+    minimum (a failure counts its step cap), their mean, and the bottom's."""
+    from selfrescue_mj.optimal import reference_times
+
+    reference = reference_times(config.env_id)
+    if reference is None:
+        return None
+    ratios, escaped = [], 0
+    for x0, fastest in zip(reference["starts"], reference["decisions"], strict=True):
+        result = run_episode(env, grid, policy, max_steps=config.max_steps, learn=False, options={"x": float(x0), "v": 0.0})
+        escaped += result.escaped
+        ratios.append((result.steps if result.escaped else config.max_steps) / fastest)
+    return {"starts": len(ratios), "escaped": escaped, "ratios": ratios, "mean_ratio": float(np.mean(ratios)),
+            "bottom_ratio": ratios[0], "how": reference["how"]}
+
+
 def evaluate_policy(config: TrainConfig, policy, *, starts: int = 100, seed: int = 0, start_range=START_RANGE,
-                    rocking: bool = True) -> dict[str, Any]:
+                    rocking: bool = True, reference: bool = False) -> dict[str, Any]:
     """The greedy ``policy`` (a QLearner, or None for rocking alone) of ``config``'s env, grid and
     step cap, from the bottom at rest and from ``starts`` x drawn uniformly in ``start_range`` at
     rest with ``seed``; with ``rocking``, the rocking policy from the same starts for reference
-    (``"rocking"``). Steps of a trial that did not escape count as its full length (the step
-    cap), so a failure never flatters the mean or median."""
+    (``"rocking"``); with ``reference``, the policy against the per-start minimum times
+    (``"minimum_time"``, ``against_minimum_time``; the nominal envs only). Steps of a trial that did
+    not escape count as its full length (the step cap), so a failure never flatters the mean or
+    median."""
     if isinstance(starts, bool) or not isinstance(starts, int) or starts < 1:
         raise ValueError(f"--starts must be a whole number of at least 1, got {starts!r}")
     env, grid = config.make_env(), config.grid()
@@ -47,6 +67,8 @@ def evaluate_policy(config: TrainConfig, policy, *, starts: int = 100, seed: int
             learned, episodes = _rollouts(env, grid, policy, xs, config.max_steps)
             report.update(learned)
             report["episodes"] = episodes
+            if reference and not config.env_kwargs:
+                report["minimum_time"] = against_minimum_time(env, grid, policy, config)
         if rocking:
             report["rocking"] = _rollouts(env, grid, RockingPolicy(env), xs, config.max_steps)[0]
     finally:
@@ -63,7 +85,7 @@ def evaluate_run(run_dir: str | os.PathLike, starts: int = 100, seed: int = 0, s
     config = runs.load_config(run_dir)
     learner, meta = runs.load_table(run_dir, config)
     learner.rng = np.random.default_rng(seed)
-    report = evaluate_policy(config, learner, starts=starts, seed=seed, start_range=start_range)
+    report = evaluate_policy(config, learner, starts=starts, seed=seed, start_range=start_range, reference=True)
     return {"run_dir": str(run_dir), "episodes_trained": int(meta["episodes_done"]), **report}
 
 

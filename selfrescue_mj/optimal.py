@@ -10,13 +10,16 @@ search's 103 steps (tests/test_optimal.py), the check that it is not merely a lo
 from __future__ import annotations
 
 import itertools
+import json
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 from selfrescue_mj.dynamics import paper_step_array
-from selfrescue_mj.terrain import V_MAX, X_GOAL, X_MIN
+from selfrescue_mj.terrain import START_RANGE, V_MAX, X_BOTTOM, X_GOAL, X_MIN
 
 
 def minimum_time_escape(x0: float, v0: float = 0.0, cells: int = 2000, max_steps: int = 1000) -> list[int]:
@@ -146,3 +149,47 @@ def fastest_bang_bang(env: gym.Env, start: tuple[float, float], cap: int = 1000,
                 best, best_steps, improved = candidate, steps, True
                 break
     return best, best_steps
+
+
+# --- the per-start reference -------------------------------------------------------------------
+REFERENCE_STARTS = (X_BOTTOM, *(float(x) for x in np.linspace(*START_RANGE, 20)))
+"""The starts (at rest) whose fastest escapes every evaluation is held against: the bottom and 20
+evenly over Gymnasium's start range [-0.6, -0.4]."""
+REFERENCE_FILE = Path(__file__).with_name("minimum_times.json")
+"""The searched minimum times, by env id, as ``selfrescue-mj min-time --reference`` writes them."""
+
+
+def reference_search(env_id: str) -> dict[str, Any]:
+    """The fastest escape from each of REFERENCE_STARTS in ``env_id`` (its nominal options):
+    equation (1) by the breadth-first search, any other env by the switching-time search, each
+    replayed through the env before it counts."""
+    from selfrescue_mj.config import TrainConfig
+    from selfrescue_mj.envs import PAPER_ENV_ID
+
+    env = TrainConfig(env_id=env_id).make_env()
+    decisions = []
+    try:
+        for x0 in REFERENCE_STARTS:
+            if env_id == PAPER_ENV_ID:
+                actions = [u + 1 for u in minimum_time_escape(x0, 0.0)]
+            else:
+                control, steps = fastest_bang_bang(env, (x0, 0.0))
+                actions = control.actions(steps)
+            steps = escape_decisions(env, actions, (x0, 0.0))
+            if steps is None:
+                raise RuntimeError(f"the escape found from x0 = {x0} does not replay to an escape in {env_id}")
+            decisions.append(steps)
+    finally:
+        env.close()
+    how = "breadth-first search over equation (1)" if env_id == PAPER_ENV_ID else "bang-bang switching-time search in the env"
+    return {"starts": list(REFERENCE_STARTS), "decisions": decisions, "how": how}
+
+
+def reference_times(env_id: str) -> dict[str, Any] | None:
+    """``env_id``'s entry of REFERENCE_FILE (starts, decisions, how), or None if it has none."""
+    if not REFERENCE_FILE.is_file():
+        return None
+    entry = json.loads(REFERENCE_FILE.read_text()).get(env_id)
+    if entry is None or [round(x, 12) for x in entry["starts"]] != [round(x, 12) for x in REFERENCE_STARTS]:
+        return None  # another set of starts: searched again before it counts
+    return entry

@@ -70,3 +70,41 @@ def test_the_rovers_fastest_escape_found_pushes_left_first_and_beats_rocking():
     control, steps = fastest_bang_bang(env, (X_BOTTOM, 0.0), grid_step=8)
     assert control.first == PUSH_LEFT and steps <= 110  # 105 with the finer default grid
     assert escape_decisions(env, control.actions(steps), (X_BOTTOM, 0.0)) == steps  # replayed: the same escape
+
+
+@pytest.mark.parametrize("env_id", ["selfrescue_mj/PaperMountainCar-v0", "selfrescue_mj/PitEscape-v1"])
+def test_the_per_start_reference_is_searched_and_no_slower_than_rocking_from_any_start(env_id):
+    from selfrescue_mj.optimal import REFERENCE_STARTS, reference_times, rocking
+
+    reference = reference_times(env_id)
+    assert reference is not None, "selfrescue_mj/minimum_times.json lacks it: selfrescue-mj min-time --reference --env all"
+    assert len(reference["decisions"]) == len(REFERENCE_STARTS) == 21
+    env = gym.make(env_id)
+    for x0, fastest in zip(REFERENCE_STARTS, reference["decisions"], strict=True):
+        _, rocking_steps = rocking(env, (x0, 0.0), 1000)
+        assert rocking_steps is not None and fastest <= rocking_steps
+    env.close()
+
+
+def test_the_papers_reference_is_the_breadth_first_search_at_three_starts():
+    from selfrescue_mj.optimal import REFERENCE_STARTS, reference_times
+
+    reference = reference_times("selfrescue_mj/PaperMountainCar-v0")
+    assert reference["decisions"][0] == 103
+    for i in (1, 10, 20):
+        assert len(minimum_time_escape(REFERENCE_STARTS[i], 0.0)) == reference["decisions"][i]
+
+
+def test_evaluation_holds_a_policy_against_the_minimum_time_from_each_reference_start():
+    from selfrescue_mj.config import TrainConfig
+    from selfrescue_mj.evaluation import evaluate_policy
+    from selfrescue_mj.training import learn
+
+    config = TrainConfig(env_id="selfrescue_mj/PaperMountainCar-v0", episodes=100, seed=0)
+    learner, _, _ = learn(config)
+    report = evaluate_policy(config, learner, starts=5, reference=True)["minimum_time"]
+    assert report["starts"] == 21 and report["escaped"] == 21
+    assert all(r >= 0.99 for r in report["ratios"])  # the search's times are upper bounds: a policy may tie them
+    assert report["bottom_ratio"] == report["ratios"][0] and report["mean_ratio"] == pytest.approx(sum(report["ratios"]) / 21)
+    assert evaluate_policy(TrainConfig(env_id="selfrescue_mj/PaperMountainCar-v0", env_kwargs={"force": 0.0012}), learner, starts=2,
+                           reference=True).get("minimum_time") is None  # another pit: no reference

@@ -5,7 +5,9 @@ The report's keys: env_id, episodes_trained; bottom_escaped and bottom_steps (th
 from the bottom at rest); success_rate, mean_steps and median_steps over the starts (a start that
 did not escape counts its full step cap); start_range and seed (where the starts were drawn);
 rocking (the same for the hand-made policy u = sign(v), the reference every learned policy is
-held against); episodes (each start: x0, escaped, steps, failure).
+held against); episodes (each start: x0, escaped, steps, failure); minimum_time (on the nominal
+envs: the policy from the bottom and 20 starts evenly in the start range against each start's
+searched fastest escape, selfrescue_mj/minimum_times.json: ratios, mean_ratio, bottom_ratio).
 """
 
 from __future__ import annotations
@@ -43,7 +45,17 @@ def summary(report: dict) -> list[str]:
         f"mean {report['mean_steps']:.1f} steps, median {report['median_steps']:g} (a start that fails counts its step cap)",
         f"rocking u = sign(v), for reference: from the bottom {bottom(rocking)}; from the same starts {rocking['success_rate']:.0%} "
         f"escaped, mean {rocking['mean_steps']:.1f} steps",
+        *minimum_time_lines(report.get("minimum_time")),
     ]
+
+
+def minimum_time_lines(part: dict | None) -> list[str]:
+    """The policy against the per-start minimum times, if the env has them."""
+    if part is None:
+        return []
+    return [f"against the minimum time ({part['how']}) from the bottom and {part['starts'] - 1} starts evenly in "
+            f"[{START_RANGE[0]}, {START_RANGE[1]}]: {part['escaped']} of {part['starts']} escaped; decisions over the minimum "
+            f"{part['bottom_ratio']:.2f} from the bottom, {part['mean_ratio']:.2f} on average"]
 
 
 def run(args: argparse.Namespace) -> int:

@@ -1,8 +1,10 @@
 """The fastest escape from a start, found by search and checked by replaying it: equation (1) by breadth-first search, the rover by bang-bang switching times.
 
 The sequence is saved as an open-loop policy (JSON) that evaluate and replay take in place of a
-run folder. On the paper's model from the bottom: 103 steps; on the rover: 105 decisions, pushing
-left first (about 15 s of search).
+run folder. On the paper's model from the bottom: 103 steps; on the rover: 104 decisions, pushing
+left first (about 15 s of search). ``--reference`` searches the evaluations' per-start reference
+(the bottom and 20 starts) and writes it into selfrescue_mj/minimum_times.json, which ``evaluate``
+holds every policy against.
 """
 
 from __future__ import annotations
@@ -17,12 +19,15 @@ SUMMARY = "the fastest escape from a start, by search, saved as a policy that ev
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--env", default=ENV_IDS[0], help=f"one of {', '.join(ENV_IDS)}")
+    p.add_argument("--env", default=ENV_IDS[0], help=f"one of {', '.join(ENV_IDS)} (with --reference also all)")
     p.add_argument("--x0", type=float, default=X_BOTTOM, help="start x, paper units (default: the bottom, -pi/6)")
     p.add_argument("--v0", type=float, default=0.0, help="start v, paper units per step")
     p.add_argument("--scale", type=float, default=None, help="PitEscape: S, metres per paper unit (default: the env's)")
     p.add_argument("--out", type=Path, default=None, help="the policy file to write (default: logs/min_time/<env>_x<x0>_v<v0>.json)")
     p.add_argument("--force", action="store_true", help="let --out overwrite an existing file")
+    p.add_argument("--reference", action="store_true",
+                   help="search every start of the evaluations' per-start reference (the bottom and 20 evenly in [-0.6, -0.4]) "
+                        "on --env (or every nominal env with --env all) and write selfrescue_mj/minimum_times.json")
 
 
 def search(env_id: str, start: tuple[float, float], env_kwargs: dict):
@@ -43,7 +48,31 @@ def search(env_id: str, start: tuple[float, float], env_kwargs: dict):
     return control.actions(steps), f"bang-bang switching-time search: push {first} first, reverse at decisions {list(control.switches)}"
 
 
+def write_reference(env: str) -> None:
+    """Search the per-start reference of ``env`` (or of both nominal envs) and merge it into the file."""
+    import json
+
+    from selfrescue_mj.envs import ROVER_ENV_ID
+    from selfrescue_mj.files import write_text_atomic
+    from selfrescue_mj.optimal import REFERENCE_FILE, reference_search
+
+    env_ids = (ROVER_ENV_ID, PAPER_ENV_ID) if env == "all" else (env,)
+    for env_id in env_ids:
+        if env_id not in ENV_IDS:
+            raise ValueError(f"unknown env {env_id!r}; choose one of: {', '.join(ENV_IDS)} or all")
+    data = json.loads(REFERENCE_FILE.read_text()) if REFERENCE_FILE.is_file() else {}
+    for env_id in env_ids:
+        entry = data[env_id] = reference_search(env_id)
+        print(f"{env_id}: {entry['how']}; from the bottom {entry['decisions'][0]}, from the 20 starts "
+              f"{min(entry['decisions'][1:])} to {max(entry['decisions'][1:])} decisions")
+        write_text_atomic(REFERENCE_FILE, json.dumps(data, indent=1, sort_keys=True) + "\n")
+    print(f"wrote {REFERENCE_FILE}")
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.reference:
+        write_reference(args.env)
+        return 0
     from selfrescue_mj.evaluation import evaluate_open_loop
     from selfrescue_mj.policies import OpenLoopPolicy
     from selfrescue_mj.replay import check_output

@@ -216,6 +216,21 @@ class PitEscapeEnv(gymnasium.Env):
       at the same width, so every slope is depth_scale times the paper's. x = X / S and
       v = dX/dt * dt / S keep their meaning, but equation (1) with gravity 0.0025 * depth_scale
       is then the small-slope model the rover is compared with.
+    * ``roughness=0``: bumps laid on the heightfield at every reset, of this standard deviation in
+      metres, smooth over ``terrain.BUMP_LENGTH`` (0.2 m at S = 4), drawn from the env's
+      generator (a seed of their own, ``info["physics"]["bumps_seed"]``): a new rough pit each
+      trial, the same for the same seed. The rover's placement and the flip test still read the
+      smooth profile, so bumps should stay centimetres.
+    * ``obs_noise=0``: Gaussian noise on the (x, v) the learner senses (``sensed_state()``), in
+      cells of the paper's 20 x 20 grid (0.085 in x and 0.007 in v per cell), from the env's
+      generator; rewards, the episode's end and ``paper_state()`` stay true. The 7-number
+      observation has no noise.
+    * ``randomize=None``: ranges of any of trench_half_width, thrust_to_weight, friction,
+      mass_scale, depth_scale and roughness, as a mapping ``{name: (low, high)}`` or text
+      ``"name=low:high,..."``, drawn uniformly at every reset from the env's generator; the
+      model is compiled again when they change, so ``model`` and ``data`` are new objects then.
+      ``info["physics"]`` of the reset, ``episode_physics()`` and every saved episode say what
+      was drawn.
 
     ``PitEscapeEnv.OPTIONS`` lists the ranges; a value outside raises ValueError naming it.
 
