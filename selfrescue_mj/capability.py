@@ -315,8 +315,9 @@ def capability(name: str, out: Path, backend, *, quick: bool = False, progress: 
                 "bottom_escaped": int(row["bottom_escaped"]), "bottom_steps": int(row["bottom_steps"]),
                 "success_rate": float(row["success_rate"]), "median_steps": float(row["median_steps"]),
                 "first_escape": int(row["first_escape"]) if row["first_escape"] else None} for row in sweeps["scratch"]]
+    cpu = sum(float(row["cpu_seconds"]) for rows in sweeps.values() for row in rows)
     return {"map": grid, "rows": evaluations + scratch, "windows": windows, "trials": trials, "starts": starts,
-            "max_steps": max_steps, "seeds": seeds, "scratch_seeds": scratch_seeds}
+            "max_steps": max_steps, "seeds": seeds, "scratch_seeds": scratch_seeds, "learner_cpu_seconds": cpu}
 
 
 def transfer(out: Path, backend, *, quick: bool = False, progress: bool = True) -> dict[str, dict[str, Any]]:
@@ -500,6 +501,6 @@ def draw(result: dict[str, Any], summaries: dict, folder: Path) -> list[Path]:
     else:
         fine = np.linspace(min(rows), max(rows), 50)
         lines["straight out, work and energy"] = (analytic_straight_out(grid, fine), fine, dict(color="0.4", linewidth=0.9, linestyle=":"))
-    title = (f"Where the rover gets out: {grid.title}\ncolour: success from {result['starts']} starts; "
-             f"number: median decisions from the bottom (x: never within {cap})")
+    title = (f"Where it gets out: {grid.title}\ncolour: success from {result['starts']} starts; number: median decisions "
+             f"from the bottom (x: never within {cap}); window edges beyond the map's values are in the table")
     return figures.save(figures.capability_map(success, labels, grid.rows, grid.columns, lines, title), folder, f"capability_{grid.name}")

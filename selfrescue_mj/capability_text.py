@@ -136,7 +136,9 @@ def write_capability(docs: Path, results: dict[str, dict[str, Any]], transfers: 
         grid = result["map"]
         summaries = capability.cell_summaries(result, np.random.default_rng(SUMMARY_SEED))
         lines += [f"## {grid.title}", "", f"`selfrescue-mj capability --map {name}` ({len(_cells(grid))} cells; "
-                  f"seeds: {result['seeds']} of the nominal and randomised learners, {result['scratch_seeds']} in each cell).", ""]
+                  f"seeds: {result['seeds']} of the nominal and randomised learners, {result['scratch_seeds']} in each cell; "
+                  f"the learners' training and the scratch learners' evaluation took {result['learner_cpu_seconds'] / 60:.0f} "
+                  "CPU-minutes, as the sweep engine counts them, the other evaluations and the windows not counted).", ""]
         figure = f"capability_{name}"
         if figure in drawn:
             lines += [f"![{grid.title}](figures/{figure}.png) ([SVG](figures/{figure}.svg))", ""]

@@ -221,7 +221,7 @@ def capability_map(success: dict[str, np.ndarray], labels: dict[str, list[list[s
         if lines:
             axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.25, 1.0), fontsize=7)
         fig.colorbar(image, ax=axes[0].tolist(), fraction=0.02, pad=0.01, label="success from the starts")
-        fig.suptitle(title)
+        fig.suptitle(title, y=1.1)  # above the panels' own titles (save() crops to what is drawn)
     return fig
 
 
