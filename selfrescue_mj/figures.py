@@ -218,8 +218,9 @@ def capability_map(success: dict[str, np.ndarray], labels: dict[str, list[list[s
             ax.set(xlabel=column_name, title=policy)
             ax.grid(False)
         axes[0][0].set_ylabel(row_name)
-        if lines:
-            axes[0][-1].legend(loc="upper left", bbox_to_anchor=(1.25, 1.0), fontsize=7)
+        if lines:  # one legend for every panel, under them
+            handles, names = axes[0][0].get_legend_handles_labels()
+            fig.legend(handles, names, loc="upper center", bbox_to_anchor=(0.5, -0.02), ncol=3, fontsize=7, frameon=False)
         fig.colorbar(image, ax=axes[0].tolist(), fraction=0.02, pad=0.01, label="success from the starts")
         fig.suptitle(title, y=1.1)  # above the panels' own titles (save() crops to what is drawn)
     return fig
