@@ -365,6 +365,23 @@ def test_rover_terrain_matches_the_heightfield(rover_recording):
     np.testing.assert_allclose(vertices[[0, ncol], 1], [-model.hfield_size[h][1], model.hfield_size[h][1]])
 
 
+def test_a_deeper_pit_is_drawn_as_deep_as_its_heightfield():
+    from selfrescue_mj.envs.pit_escape import PitEscapeEnv
+    from selfrescue_mj.grid import PaperGrid
+
+    env = PitEscapeEnv(depth_scale=1.5)
+    scene = Scene.for_env(env, PaperGrid(20))
+    model = env.model
+    h = model.hfield("pit").id
+    geom = model.geom("pit")
+    ncol = model.hfield_ncol[h]
+    top = geom.pos[2] + model.hfield_size[h][2] * model.hfield_data[model.hfield_adr[h]: model.hfield_adr[h] + ncol]
+    vertices = np.asarray(terrain_mesh(scene.scale, scene.depth_scale).vertex_positions.as_arrow_array().to_pylist())
+    assert scene.depth_scale == 1.5
+    np.testing.assert_allclose(vertices[:ncol, 2], top, atol=1e-5)
+    env.close()
+
+
 def test_rover_bodies_follow_qpos_one_transform_per_state(rover_recording):
     model, scene, arrays, path = rover_recording
     positions, quats = scene.body_poses(arrays["qpos"])

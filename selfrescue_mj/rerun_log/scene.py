@@ -124,6 +124,8 @@ class Scene:
     model: mujoco.MjModel | None = None
     data: mujoco.MjData | None = field(default=None, repr=False)
     """Our own MjData: forward kinematics of a recorded qpos never touches the env's."""
+    depth_scale: float = 1.0
+    """The pit's depth over the paper's (PitEscape's ``depth_scale``): the terrain is drawn this deep."""
 
     @classmethod
     def for_env(cls, env: gym.Env, grid: PaperGrid) -> Scene:
@@ -131,11 +133,13 @@ class Scene:
         unwrapped env; the paper env has no model and is drawn in paper units) on ``grid``."""
         base = env.unwrapped
         model = getattr(base, "model", None)
+        physics = getattr(base, "physics", None)
         return cls(
             scale=float(base.scale) if model is not None else 1.0,
             dt=float(base.dt),
             centres=grid.centres(),
             model=model,
+            depth_scale=float(physics.depth_scale) if physics is not None else 1.0,
         )
 
     def __post_init__(self):
@@ -164,7 +168,7 @@ class Scene:
         """The terrain, the goal, the rover's geoms in their body frames and the phase frames, once."""
         s = self.scale
         if self.is_mujoco:
-            rec.log(TERRAIN, terrain_mesh(s), static=True)
+            rec.log(TERRAIN, terrain_mesh(s, self.depth_scale), static=True)
         else:  # the paper's valley as a curve, in paper units, up to the goal
             xs = np.linspace(X_MIN, X_GOAL, 200)
             rec.log(TERRAIN, rr.LineStrips3D([np.c_[xs, np.zeros_like(xs), along(height, xs)]], colors=[TERRAIN_COLOR], radii=0.005), static=True)
@@ -314,11 +318,13 @@ def table_images(q: np.ndarray, nx: int, nv: int) -> tuple[np.ndarray, np.ndarra
     return np.ascontiguousarray(policy), np.ascontiguousarray(value_colors(grid.max(axis=-1)))
 
 
-def terrain_mesh(scale: float) -> rr.Mesh3D:
-    """The pit's surface at the heightfield's columns, extruded across the heightfield's width, in metres."""
+def terrain_mesh(scale: float, depth_scale: float = 1.0) -> rr.Mesh3D:
+    """The pit's surface at the heightfield's columns, extruded across the heightfield's width, in
+    metres, ``depth_scale`` times the paper's depth (the smooth profile: a rough pit's bumps,
+    drawn per reset, are not in it)."""
     xs = pit_columns()
-    zs = along(pit_height, xs)
-    slope = along(pit_slope, xs)
+    zs = depth_scale * along(pit_height, xs)
+    slope = depth_scale * along(pit_slope, xs)
     y = PIT_HALF_WIDTH * scale
     n = len(xs)
     vertices = np.concatenate([np.c_[xs * scale, np.full(n, -y), zs * scale], np.c_[xs * scale, np.full(n, y), zs * scale]])
