@@ -193,6 +193,21 @@ def test_default_run_trains_the_rover_through_the_paper_state_grid(script, tmp_p
 
 @pytest.mark.slow
 @pytest.mark.subprocess
+def test_a_randomised_run_records_what_each_episode_drew(script, tmp_path):
+    from selfrescue_mj.trajectory import load_trajectory
+
+    out = tmp_path / "randomised"
+    script("train.py", "--randomize", "thrust_to_weight=0.35:0.45,friction=1:1.5", "--episodes", 2, "--max-steps", 60,
+           "--out", out, "--rerun", "--quiet")
+    config = json.loads((out / "config.json").read_text())["config"]
+    assert config["env_kwargs"] == {"randomize": {"friction": [1.0, 1.5], "thrust_to_weight": [0.35, 0.45]}}
+    drawn = [load_trajectory(path)[1]["physics"] for path in sorted((out / "episodes").glob("*.npz"))]
+    assert len(drawn) == 2 and drawn[0] != drawn[1]
+    assert all(0.35 <= d["thrust_to_weight"] <= 0.45 and 1.0 <= d["friction"] <= 1.5 for d in drawn)
+
+
+@pytest.mark.slow
+@pytest.mark.subprocess
 def test_rerun_on_resume_writes_a_new_recording_and_never_overwrites(script, tmp_path):
     out = tmp_path / "run"
     paper_run(script, out, "--episodes", 12, "--rerun")
