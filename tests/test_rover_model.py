@@ -147,3 +147,12 @@ def test_ten_seconds_of_random_throttle_raise_no_warning_and_no_nan(scale):
         mujoco.mj_step(model, data, nstep=N_SUBSTEPS)
     assert [w.number for w in data.warning] == [0] * len(data.warning)
     assert np.isfinite(data.qpos).all() and np.isfinite(data.qvel).all()
+
+
+def test_the_loaders_copies_of_rover_xml_numbers_match_it():
+    # assets keeps the tyres' friction and the rover's half width for the options' defaults and
+    # ranges; rover.xml is their source.
+    model = assets.load_pit()
+    wheel = model.geom("front_left_wheel")
+    assert wheel.friction[0] == assets.TYRE_FRICTION
+    assert abs(model.body("front_axle").pos[1] + wheel.pos[1]) + wheel.size[0] == pytest.approx(assets.ROVER_HALF_WIDTH)
