@@ -33,13 +33,18 @@ PRESETS: dict[str, dict[str, Any]] = {
     "sarsa_lambda": {"learner": "sarsa_lambda", "reward": "standard", "alpha": 1.5, "lam": 0.9, "gamma": 1.0, "epsilon": 0.0, "q_init": 0.0},
     "dqn": {"learner": "dqn", "reward": "standard"},
     "ppo": {"learner": "ppo", "reward": "standard"},
+    "near_optimal": {"learner": "q_learning", "reward": "energy_progress", "bins": (20, 20), "alpha": 0.3, "gamma": 0.95,
+                     "epsilon": 0.05, "q_init": 0.0, "episodes": 3000},
 }
 """Named sets of training options (``train --preset NAME``; flags given with it win):
 ``paper``, the paper's settings as this project reads them (docs/PAPER.md); ``sarsa_lambda``,
 Sutton & Barto's mountain-car learner (2nd edition, sections 10.1 and 12.7: replacing traces,
 lambda 0.9, alpha 1.5 over 8 tilings, no exploration, Q 0, undiscounted, the -1 reward);
 ``dqn`` and ``ppo``, Stable-Baselines3's with the RL Zoo's MountainCar-v0 hyperparameters on the
--1 reward they were tuned for (selfrescue_mj.baselines)."""
+-1 reward they were tuned for (selfrescue_mj.baselines); ``near_optimal``, the fastest settling
+of the paper's learner found so far (issue 13): the energy_progress reward, alpha 0.3, epsilon 0.05
+and 3000 trials, chosen on the paper model's seeds 0-19 among 20 to 40 cells, 300 to 3000 trials,
+alpha 0.2 to 0.5 and epsilon 0.02 to 0.1 (README, "Towards minimum time"); not yet measured on the rover."""
 MAX_EPISODES = 10_000_000
 """The most trials a run may ask for: far beyond any experiment here, short of a typo's 1e12."""
 MAX_STEPS_PER_EPISODE = 1_000_000
