@@ -19,7 +19,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     from selfrescue_mj.capability import MAPS
 
     p.add_argument("--map", choices=(*MAPS, "transfer", "all"), default="all",
-                   help="which map (transfer: the first map's policies at other scales and with sensor noise; default: all)")
+                   help="which map (transfer: the first map's policies at other scales and with sensor noise)")
     p.add_argument("--quick", action="store_true", help="2 x 2 cells, one seed of a few short trials: a smoke test")
     p.add_argument("--out", type=Path, default=None, help="where the sweeps and evaluations go (default: logs/capability)")
     p.add_argument("--figures", type=Path, default=None, metavar="DIR", help="also draw the heat maps into DIR (default with --docs: DOCS/figures)")
