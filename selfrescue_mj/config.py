@@ -44,7 +44,8 @@ lambda 0.9, alpha 1.5 over 8 tilings, no exploration, Q 0, undiscounted, the -1 
 -1 reward they were tuned for (selfrescue_mj.baselines); ``near_optimal``, the fastest settling
 of the paper's learner found so far (issue 13): the energy_progress reward, alpha 0.3, epsilon 0.05
 and 3000 trials, chosen on the paper model's seeds 0-19 among 20 to 40 cells, 300 to 3000 trials,
-alpha 0.2 to 0.5 and epsilon 0.02 to 0.1 (README, "Towards minimum time"); not yet measured on the rover."""
+alpha 0.2 to 0.5 and epsilon 0.02 to 0.1 (README, "Towards minimum time": within 5% of minimum
+time on the paper model, 25% over it on the rover)."""
 MAX_EPISODES = 10_000_000
 """The most trials a run may ask for: far beyond any experiment here, short of a typo's 1e12."""
 MAX_STEPS_PER_EPISODE = 1_000_000
