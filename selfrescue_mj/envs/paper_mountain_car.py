@@ -145,25 +145,8 @@ class PaperMountainCarEnv(gym.Env):
     @classmethod
     def check_options(cls, options) -> dict:
         """The env's keyword options, checked (ValueError naming an unknown one or a bad value)."""
-        unknown = set(options) - set(cls.OPTIONS)
-        if unknown:
-            raise ValueError(f"PaperMountainCar-v0 takes no option {', '.join(sorted(unknown))}; its options: {', '.join(cls.OPTIONS)}")
-        checked = {}
-        for name, value in options.items():
-            if name == "randomize":
-                if value is not None:
-                    checked[name] = randomize.ranges(value, tuple(PHYSICS_OPTIONS))
-                continue
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-                raise ValueError(f"{name} must be a number, got {value!r}")
-            checked[name] = float(value)
-        for name, ((low, high), _, _) in PHYSICS_OPTIONS.items():
-            for value in [checked[name]] if name in checked else []:
-                if not low <= value <= high:  # NaN fails this too
-                    raise ValueError(f"{name} must be in [{low:g}, {high:g}], got {value}")
-            for value in checked.get("randomize", {}).get(name, []):
-                if not low <= value <= high:
-                    raise ValueError(f"{name} must be in [{low:g}, {high:g}], got {value}")
+        checked = randomize.parse("PaperMountainCar-v0", options, tuple(PHYSICS_OPTIONS), tuple(PHYSICS_OPTIONS))
+        randomize.check_bounds(checked, {name: bounds for name, (bounds, _, _) in PHYSICS_OPTIONS.items()})
         return checked
 
     def step(self, action):

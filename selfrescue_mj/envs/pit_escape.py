@@ -253,28 +253,11 @@ class PitEscapeEnv(gymnasium.Env):
     @classmethod
     def check_options(cls, options) -> dict:
         """The env's physical options checked and converted (ValueError naming what is wrong)."""
-        unknown = set(options) - set(cls.OPTIONS)
-        if unknown:
-            raise ValueError(f"PitEscape takes no option {', '.join(sorted(unknown))}; its options: {', '.join(cls.OPTIONS)}")
-        checked = {}
-        for name, value in options.items():
-            kind = cls.OPTIONS[name][0]
-            if name == "randomize":
-                if value is not None:
-                    checked[name] = randomize.ranges(value, RANDOMIZABLE)
-                continue
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-                raise ValueError(f"{name} must be a number, got {value!r}")
-            checked[name] = kind(value)
+        checked = randomize.parse("PitEscape", options, [n for n in cls.OPTIONS if n != "randomize"], RANDOMIZABLE)
         scale = checked.get("scale", terrain.DEFAULT_SCALE)
         if not SCALE_RANGE[0] <= scale <= SCALE_RANGE[1]:  # NaN fails this too
             raise ValueError(f"scale must be in [{SCALE_RANGE[0]:g}, {SCALE_RANGE[1]:g}] metres per paper unit, got {scale}")
-        for name, ((low, high), _, _) in NUMERIC_OPTIONS.items():
-            values = [checked[name]] if name in checked else []
-            values += checked.get("randomize", {}).get(name, [])
-            for value in values:
-                if not low <= value <= high:
-                    raise ValueError(f"{name} must be in [{low:g}, {high:g}], got {value}")
+        randomize.check_bounds(checked, {name: bounds for name, (bounds, _, _) in NUMERIC_OPTIONS.items()})
         widest = max([checked.get("trench_half_width", terrain.TRENCH_HALF_WIDTH),
                       *checked.get("randomize", {}).get("trench_half_width", [])])
         if widest > scale * terrain.PIT_HALF_WIDTH:

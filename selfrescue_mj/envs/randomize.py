@@ -1,4 +1,4 @@
-"""Ranges of env options drawn at every reset (``randomize=``), read the same way by every env."""
+"""Ranges of env options drawn at every reset (``randomize=``), and the checks of every env's options, the same for every env."""
 
 from __future__ import annotations
 
@@ -43,3 +43,32 @@ def draw(ranges_: Mapping[str, list[float]], rng: np.random.Generator) -> dict[s
 
 RANDOMIZE_HELP = "ranges drawn uniformly at every reset, as NAME=LOW:HIGH,... (info['physics'] says what was drawn)"
 """The ``randomize`` option's help, the same for every env (each names what it can draw)."""
+
+
+def parse(env_name: str, options: Mapping, known: Collection[str], randomizable: Collection[str]) -> dict:
+    """``options`` by name, each known (``known`` or ``randomize``), each number a real number (as
+    a float) and ``randomize``'s ranges read (``ranges``) over ``randomizable``; ValueError naming
+    the first that is not."""
+    unknown = set(options) - set(known) - {"randomize"}
+    if unknown:
+        raise ValueError(f"{env_name} takes no option {', '.join(sorted(unknown))}; its options: {', '.join([*known, 'randomize'])}")
+    checked = {}
+    for name, value in options.items():
+        if name == "randomize":
+            if value is not None:
+                checked[name] = ranges(value, randomizable)
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise ValueError(f"{name} must be a number, got {value!r}")
+        checked[name] = float(value)
+    return checked
+
+
+def check_bounds(checked: Mapping, bounds: Mapping[str, tuple[float, float]]) -> None:
+    """ValueError unless each option of ``bounds`` given in ``checked`` (``parse``'s), and each end
+    of its ``randomize`` range, lies in its closed bounds (NaN never does)."""
+    for name, (low, high) in bounds.items():
+        values = [checked[name]] if name in checked else []
+        for value in [*values, *checked.get("randomize", {}).get(name, [])]:
+            if not low <= value <= high:
+                raise ValueError(f"{name} must be in [{low:g}, {high:g}], got {value}")
