@@ -187,17 +187,12 @@ def test_the_paper_models_constants_as_options_default_to_the_papers_and_are_che
 @pytest.mark.parametrize("gravity", [0.0025, 0.004])
 def test_full_throttle_drives_out_of_equation_1_just_above_the_work_energy_threshold(gravity):
     from selfrescue_mj import terrain
+    from selfrescue_mj.capability import full_throttle_escape
+    from selfrescue_mj.config import TrainConfig
 
-    def drives_out(force: float) -> bool:
-        env = gym.make("selfrescue_mj/PaperMountainCar-v0", force=force, gravity=gravity).unwrapped
-        env.reset()
-        for _ in range(3000):
-            _, rescued, _ = env.advance(2)
-            if rescued:
-                return True
-            if env.paper_state()[1] < 0.0:
-                return False  # stalled: it rolls back
-        return False
+    def drives_out(force: float) -> bool:  # full throttle from the bottom, given up when it rolls back
+        config = TrainConfig(env_id="selfrescue_mj/PaperMountainCar-v0", env_kwargs={"force": force, "gravity": gravity})
+        return full_throttle_escape(config)[0]
 
     ratio = terrain.straight_out_thrust(paper=True)  # 0.725: along x, no plateau
     assert drives_out(1.03 * ratio * gravity) and not drives_out(0.97 * ratio * gravity)

@@ -16,6 +16,8 @@ import pytest
 from conftest import flat_ground_rover
 
 from selfrescue_mj import assets, terrain
+from selfrescue_mj.capability import full_throttle_escape
+from selfrescue_mj.config import TrainConfig
 from selfrescue_mj.envs import ROVER_ENV_ID
 from selfrescue_mj.envs.pit_escape import NOISE_CELL, NUMERIC_OPTIONS, PitEscapeEnv
 from selfrescue_mj.grid import PaperGrid
@@ -32,16 +34,9 @@ def make(**physics) -> PitEscapeEnv:
     return gymnasium.make(ROVER_ENV_ID, max_episode_steps=10**6, **physics).unwrapped
 
 
-def full_throttle_from_the_bottom(env: PitEscapeEnv, cap: int = 3000) -> bool:
+def drives_out(**physics) -> bool:
     """Whether full throttle from rest at the bottom reaches the goal before the rover first rolls back."""
-    env.reset()
-    for _ in range(cap):
-        _, terminated, info = env.advance(PUSH_RIGHT)
-        if terminated:
-            return bool(info["rescued"])
-        if info["paper_v"] < 0.0:
-            return False  # it stopped short and rolls back: a stall
-    return False
+    return full_throttle_escape(TrainConfig(env_id=ROVER_ENV_ID, env_kwargs=physics))[0]
 
 
 def flat_ground_run(seconds: float = 0.5, **physics) -> tuple[float, float]:
@@ -71,8 +66,8 @@ def test_every_option_at_its_default_gives_the_same_trajectory_to_the_bit():
 
 
 def test_a_motor_of_eight_tenths_of_the_weight_drives_straight_out_and_the_papers_four_tenths_does_not():
-    assert full_throttle_from_the_bottom(make(thrust_to_weight=0.8))
-    assert not full_throttle_from_the_bottom(make(thrust_to_weight=0.4))
+    assert drives_out(thrust_to_weight=0.8)
+    assert not drives_out(thrust_to_weight=0.4)
 
 
 def test_a_motor_as_strong_as_the_weight_flips_the_rover_over_backwards_on_the_crest():
@@ -91,8 +86,8 @@ def test_a_motor_as_strong_as_the_weight_flips_the_rover_over_backwards_on_the_c
 @pytest.mark.parametrize("depth", [1.0, 0.75])
 def test_full_throttle_drives_out_just_above_the_work_energy_threshold_and_stalls_just_below(depth):
     critical = terrain.straight_out_thrust(depth)  # 0.575 at full depth, 0.471 at 0.75
-    assert full_throttle_from_the_bottom(make(thrust_to_weight=1.02 * critical, depth_scale=depth))
-    assert not full_throttle_from_the_bottom(make(thrust_to_weight=0.98 * critical, depth_scale=depth))
+    assert drives_out(thrust_to_weight=1.02 * critical, depth_scale=depth)
+    assert not drives_out(thrust_to_weight=0.98 * critical, depth_scale=depth)
 
 
 def test_a_deeper_pit_needs_a_stronger_motor_to_drive_straight_out():
@@ -100,7 +95,7 @@ def test_a_deeper_pit_needs_a_stronger_motor_to_drive_straight_out():
     assert thresholds == sorted(thresholds)
     # The shallow pit is escapable with the paper's motor; the paper's pit is not.
     assert thresholds[0] < terrain.THRUST_TO_WEIGHT < thresholds[2]
-    assert full_throttle_from_the_bottom(make(depth_scale=0.5))
+    assert drives_out(depth_scale=0.5)
 
 
 @pytest.mark.parametrize("thrust, mass_scale", [(0.4, 1.0), (0.25, 1.0), (0.6, 1.0), (0.4, 2.0), (0.4, 0.5)])
