@@ -1,6 +1,7 @@
 """Where self-rescue works: the rover across motors and surfaces, and across pits and payloads.
 
-Two maps, each a grid of two PitEscape options (``MAPS``). In every cell five ways of getting out
+Three maps, each a grid of two env options (``MAPS``: two of PitEscape's, and equation (1)'s
+force against gravity beside them). In every cell five ways of getting out
 are measured from the bottom at rest and from ``STARTS`` starts in [-0.6, -0.4]:
 
 * ``full_throttle``, driving straight out (u = +1 throughout);
@@ -217,11 +218,17 @@ def _csv_line(row: dict[str, Any]) -> str:
 
 # --- the escape windows -------------------------------------------------------------------------
 def _escapes(config: TrainConfig, rule: str) -> bool:
+    """Whether ``rule`` gets out from the bottom at rest in ``config``'s env within its step cap."""
     if rule == "full_throttle":
         return full_throttle_escape(config)[0]
-    from selfrescue_mj.evaluation import evaluate_policy
+    from selfrescue_mj.optimal import rocking
+    from selfrescue_mj.terrain import X_BOTTOM
 
-    return bool(evaluate_policy(config, None, starts=1, seed=0, rocking=True)["rocking"]["bottom_escaped"])
+    env = config.make_env()
+    try:
+        return rocking(env, (X_BOTTOM, 0.0), config.max_steps)[1] is not None
+    finally:
+        env.close()
 
 
 def window(grid: CapabilityMap, rule: str, other_value: float, bracket: tuple[float, float], max_steps: int) -> dict[str, Any]:

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from selfrescue_mj import capability, terrain
+from selfrescue_mj import capability
 from selfrescue_mj.files import write_text_atomic
 from selfrescue_mj.sweeps.tables import SUMMARY_SEED
 
@@ -83,9 +83,11 @@ def findings(result: dict[str, Any], summaries: dict) -> list[str]:
 
 
 def _nominal_cell(grid: capability.CapabilityMap) -> tuple[float, float]:
-    nominal = {"thrust_to_weight": terrain.THRUST_TO_WEIGHT, "friction": 1.5, "depth_scale": 1.0, "mass_scale": 1.0,
-               "force": terrain.FORCE, "gravity": terrain.GRAVITY, "scale": terrain.DEFAULT_SCALE, "obs_noise": 0.0}
-    return nominal[grid.rows[0]], nominal[grid.columns[0]]
+    """The map's cell of the env's own defaults (the nominal pit, or the paper's constants)."""
+    from selfrescue_mj.config import env_class
+
+    options = env_class(grid.env_id).OPTIONS
+    return options[grid.rows[0]][1], options[grid.columns[0]][1]
 
 
 def window_lines(result: dict[str, Any]) -> list[str]:
