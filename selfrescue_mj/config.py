@@ -21,9 +21,9 @@ LEARNERS = ("q_learning", "sarsa_lambda", "dqn", "ppo")
 with tile coding (selfrescue_mj.sarsa), and Stable-Baselines3's DQN and PPO (selfrescue_mj.baselines)."""
 DEEP_LEARNERS = ("dqn", "ppo")
 """The learners with their own hyperparameters (the RL Zoo's): the tabular options do not apply."""
-TABULAR_OPTIONS = ("bins", "alpha", "gamma", "epsilon", "q_init", "lam")
+TABULAR_OPTIONS = ("bins", "alpha", "gamma", "epsilon", "q_init", "lam", "select_every")
 """The options of the tabular learners alone, which a deep learner's config leaves at their defaults."""
-ADDED_FIELDS = {"learner": "q_learning", "lam": 0.9, "observation": "paper_state", "timesteps": 0}
+ADDED_FIELDS = {"learner": "q_learning", "lam": 0.9, "observation": "paper_state", "timesteps": 0, "select_every": 0}
 """Fields added after the first runs, with their defaults: a config writes them only when it sets
 them otherwise, so the config.json of an earlier run, and the key of an earlier sweep's task,
 stay what they were."""
@@ -34,7 +34,7 @@ PRESETS: dict[str, dict[str, Any]] = {
     "dqn": {"learner": "dqn", "reward": "standard"},
     "ppo": {"learner": "ppo", "reward": "standard"},
     "near_optimal": {"learner": "q_learning", "reward": "energy_progress", "bins": (20, 20), "alpha": 0.3, "gamma": 0.95,
-                     "epsilon": 0.05, "q_init": 0.0, "episodes": 3000},
+                     "epsilon": 0.05, "q_init": 0.0, "episodes": 3000, "select_every": 100},
 }
 """Named sets of training options (``train --preset NAME``; flags given with it win):
 ``paper``, the paper's settings as this project reads them (docs/PAPER.md); ``sarsa_lambda``,
@@ -42,10 +42,11 @@ Sutton & Barto's mountain-car learner (2nd edition, sections 10.1 and 12.7: repl
 lambda 0.9, alpha 1.5 over 8 tilings, no exploration, Q 0, undiscounted, the -1 reward);
 ``dqn`` and ``ppo``, Stable-Baselines3's with the RL Zoo's MountainCar-v0 hyperparameters on the
 -1 reward they were tuned for (selfrescue_mj.baselines); ``near_optimal``, the fastest settling
-of the paper's learner found so far (issue 13): the energy_progress reward, alpha 0.3, epsilon 0.05
-and 3000 trials, chosen on the paper model's seeds 0-19 among 20 to 40 cells, 300 to 3000 trials,
-alpha 0.2 to 0.5 and epsilon 0.02 to 0.1 (README, "Towards minimum time": within 5% of minimum
-time on the paper model, 25% over it on the rover)."""
+of the paper's learner found so far (issue 13, selfrescue_mj.near_optimal): the energy_progress
+reward, alpha 0.3, epsilon 0.05, 3000 trials, and the table of the fastest of the greedy attempts
+made every 100 trials (``select_every``), chosen on the paper model's seeds 0-19 among 20 to 40
+cells, 300 to 3000 trials, alpha 0.2 to 0.5, epsilon 0.02 to 0.1, gamma 0.95 to 1 and attempts
+every 50, 100 or 200 trials (docs/NEAR_OPTIMAL.md has the held-out figures)."""
 MAX_EPISODES = 10_000_000
 """The most trials a run may ask for: far beyond any experiment here, short of a typo's 1e12."""
 MAX_STEPS_PER_EPISODE = 1_000_000
@@ -117,6 +118,8 @@ class TrainConfig:
     """What dqn and ppo observe: paper_state, the paper's (x, v), or full, the rover's own 7 numbers (the tabular learners: the grid over paper_state)."""
     timesteps: int = 0
     """Environment steps dqn and ppo train for, ending sooner after --episodes trials (0: the RL Zoo's MountainCar budget, 120,000)."""
+    select_every: int = 0
+    """Every N trials (0: never) the greedy policy makes one attempt from the bottom at rest, and the run ends with the table of the fastest attempt that got out (the latest of equals), not the last table (q_learning only)."""
 
     def __post_init__(self):
         if self.learner not in LEARNERS:
@@ -141,6 +144,7 @@ class TrainConfig:
         _whole("episodes", self.episodes, 1, MAX_EPISODES)
         _whole("max_steps", self.max_steps, 1, MAX_STEPS_PER_EPISODE)
         _whole("checkpoint_every", self.checkpoint_every, 1, MAX_EPISODES)
+        _whole("select_every", self.select_every, 0, MAX_EPISODES)
         self._check_learner_options()
 
     def _check_learner_options(self) -> None:
@@ -160,6 +164,8 @@ class TrainConfig:
                 raise ConfigError(f"{self.learner} learns on the paper's (x, v): observation full is for dqn and ppo")
             if self.timesteps != 0:
                 raise ConfigError(f"{self.learner} trains for --episodes trials: timesteps is for dqn and ppo")
+            if self.select_every and self.learner != "q_learning":
+                raise ConfigError(f"select_every keeps a Q-table of q_learning, not a {self.learner} learner's")
 
     def learning(self):
         """The learner's hyperparameters: a QLearningConfig, or a SarsaLambdaConfig."""

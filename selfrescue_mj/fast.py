@@ -429,6 +429,8 @@ def train_runs(configs: Sequence[TrainConfig], *, stop_at_first_escape: bool = F
             raise ValueError(f"fast.train_runs runs only tabular Q-learning, not {config.learner}")
         if config.env_kwargs:
             raise ValueError(f"fast.train_runs runs equation (1) with the paper's constants, not {config.env_kwargs}")
+        if config.select_every:
+            raise ValueError("fast.train_runs keeps the last table; a select_every run trains in training.learn")
     if compiled is None:
         compiled = available()
     elif compiled and not available():

@@ -257,3 +257,33 @@ def transfer(panels: dict[str, dict[str, dict[str, list]]], cap: int, starts: in
         fig.suptitle(f"The policies of the nominal pit elsewhere (dots: seeds; the dotted line: never within {cap})")
         fig.tight_layout()
     return fig
+
+
+def near_optimal(per_seed: dict[str, dict[str, dict[str, list[float]]]], goals: dict[str, float], title: str) -> plt.Figure:
+    """Per env (columns) two strip plots (rows: ``goals``'s keys, e.g. the escape from the bottom
+    and the mean per-start ratio, each over minimum time): one point per seed and method, jittered
+    across, with the method's median as a bar and the goal as a dashed line."""
+    envs = list(per_seed)
+    keys = list(goals)
+    words = {"bottom_ratio": "from the bottom / minimum", "mean_ratio": "mean over starts of\nescape / minimum"}
+    jitter = np.random.default_rng(0)  # the points' spread only: the values are the seeds'
+    with _style():
+        fig, axes = plt.subplots(len(keys), len(envs), figsize=(4.6 * len(envs), 2.8 * len(keys)), squeeze=False)
+        for j, env in enumerate(envs):
+            methods = list(per_seed[env])
+            for i, key in enumerate(keys):
+                ax = axes[i][j]
+                for k, method in enumerate(methods):
+                    values = np.asarray(per_seed[env][method][key], dtype=float)
+                    if values.size:
+                        ax.scatter(k + jitter.uniform(-0.18, 0.18, values.size), values, s=9, alpha=0.6, color=f"C{k}")
+                        ax.hlines(np.median(values), k - 0.3, k + 0.3, color="k", lw=1.5)
+                ax.axhline(goals[key], color="0.3", ls="--", lw=1, label=f"goal {goals[key]:.2f}")
+                ax.axhline(1.0, color="0.6", lw=0.8)
+                ax.set_xticks(range(len(methods)), methods, fontsize=7)
+                ax.set_ylabel(words.get(key, key))
+                ax.legend(fontsize=7, loc="upper right")
+                if i == 0:
+                    ax.set_title(env)
+        fig.suptitle(title, y=1.02)
+    return fig

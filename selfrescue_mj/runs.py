@@ -19,9 +19,11 @@ from selfrescue_mj.files import refuse_symlink, write_text_atomic
 CONFIG_FILE, METRICS_FILE, TABLE_FILE = "config.json", "metrics.csv", "q_table.npz"
 PREVIOUS_TABLE_FILE = "q_table.prev.npz"
 """The checkpoint before the last: what a resume falls back to if the last cannot be read."""
+KEPT_TABLE_FILE = "q_table.kept.npz"
+"""With ``select_every``: the table of the fastest greedy attempt so far, which the run ends with."""
 LOCK_FILE = ".lock"
 """Held (flock) by the one process that writes into a run folder; it holds that process's pid."""
-RUN_FILES = (CONFIG_FILE, METRICS_FILE, TABLE_FILE, PREVIOUS_TABLE_FILE)
+RUN_FILES = (CONFIG_FILE, METRICS_FILE, TABLE_FILE, PREVIOUS_TABLE_FILE, KEPT_TABLE_FILE)
 METRICS_COLUMNS = ("episode", "steps", "escaped", "return", "epsilon", "wall_seconds")
 """One row per trial: its index from 0, decisions, 1 if it escaped, return, exploration, and the
 run's wall-clock seconds when it ended (counted across resumes)."""
@@ -139,6 +141,17 @@ def save_table(out: Path, learner: QLearner, config: TrainConfig, episodes_done:
     if table.is_file():
         os.replace(table, previous)
     learner.save(table, {**config.table_metadata(), "episodes_done": episodes_done})
+
+
+def save_kept(out: Path, learner: QLearner, config: TrainConfig, episodes_done: int, attempt_steps: int) -> None:
+    """q_table.kept.npz: ``learner`` (a copy holding the kept table) and the attempt that chose it."""
+    learner.save(_checked(out / KEPT_TABLE_FILE), {**config.table_metadata(), "episodes_done": episodes_done, "attempt_steps": attempt_steps})
+
+
+def load_kept(run_dir: str | os.PathLike, config: TrainConfig) -> tuple[QLearner, dict[str, Any]] | None:
+    """The kept table of an unfinished ``select_every`` run and its metadata, or None if it has none."""
+    path = _checked(Path(run_dir) / KEPT_TABLE_FILE)
+    return _fitting_table(path, config) if path.is_file() else None
 
 
 def load_table(run_dir: str | os.PathLike, config: TrainConfig, *, fall_back: bool = False) -> tuple[QLearner, dict[str, Any]]:

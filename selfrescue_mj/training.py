@@ -123,9 +123,13 @@ def _train(config: TrainConfig, out: Path, resume: bool, progress: bool, observe
     grid = config.grid()
     if learner is None:
         learner = new_learner(config)
+    selection = Selection(config, runs.load_kept(out, config) if resume and config.select_every else None)
 
     def checkpoint(done: int) -> None:
         runs.write_metrics(out, rows)
+        selection.save(out, learner, config)
+        if done == config.episodes:
+            selection.finish(learner)
         runs.save_table(out, learner, config, done)
 
     if observer is not None:
@@ -142,6 +146,7 @@ def _train(config: TrainConfig, out: Path, resume: bool, progress: bool, observe
             rows.append(metrics_row(config, episode, result, wall_offset + time.perf_counter() - t0))
             if observer is not None:
                 observer.on_episode(episode, result, recorder, learner)
+            selection.after_trial(env, grid, learner, config, episode + 1)
             recent.append(int(result.escaped))
             if progress:
                 bar.update(1)
@@ -254,6 +259,7 @@ def learn(config: TrainConfig, *, until_first_escape: bool = False, probe: bool 
     env, grid = config.make_env(), config.grid()
     probe_env = config.make_env() if probe else None
     learner = new_learner(config)
+    selection = Selection(config)
     rows, trained, greedy_escape = [], 0, None
     t0 = time.perf_counter()
     try:
@@ -261,10 +267,12 @@ def learn(config: TrainConfig, *, until_first_escape: bool = False, probe: bool 
             result = trial(env, grid, learner, config, episode)
             rows.append(metrics_row(config, episode, result, time.perf_counter() - t0))
             trained += result.steps
-            if probe_env is not None and greedy_escape is None and greedy_escapes_from_bottom(probe_env, grid, learner, config):
+            if probe_env is not None and greedy_escape is None and greedy_from_bottom(probe_env, grid, learner, config).escaped:
                 greedy_escape = trained
+            selection.after_trial(env, grid, learner, config, episode + 1)
             if until_first_escape and result.escaped:
                 break
+        selection.finish(learner)
     finally:
         env.close()
         if probe_env is not None:
@@ -272,13 +280,59 @@ def learn(config: TrainConfig, *, until_first_escape: bool = False, probe: bool 
     return learner, rows, greedy_escape
 
 
-def greedy_escapes_from_bottom(env, grid, learner, config: TrainConfig) -> bool:
-    """Whether ``learner``'s greedy policy escapes from the bottom at rest within the step cap.
-    Its generator (ties between equal values) is left as it was, so probing changes no training."""
+def greedy_from_bottom(env, grid, learner, config: TrainConfig) -> EpisodeResult:
+    """``learner``'s greedy policy from the bottom at rest, within the step cap. Its generator
+    (ties between equal values) is left as it was, so a probe changes no training."""
     rng = getattr(learner, "rng", None)
     state = None if rng is None else rng.bit_generator.state
     try:
-        return run_episode(env, grid, learner, max_steps=config.max_steps, learn=False, options={"x": X_BOTTOM, "v": 0.0}).escaped
+        return run_episode(env, grid, learner, max_steps=config.max_steps, learn=False, options={"x": X_BOTTOM, "v": 0.0})
     finally:
         if state is not None:
             rng.bit_generator.state = state
+
+
+class Selection:
+    """``select_every``'s choice of the table a run ends with.
+
+    Constant-alpha Q-learning on the coarse grid never settles: its greedy policy from the bottom
+    jumps between escapes of 105 and 130 steps from one hundred trials to the next, and the last
+    table is whichever it happened to be. So every ``select_every`` trials the greedy policy makes
+    one real attempt from the bottom at rest (where every trial starts), and the table of the
+    fastest attempt that got out is kept, the latest of equals. Training itself goes on from the
+    current table and is not changed by the attempts (``greedy_from_bottom``). A run none of
+    whose attempts got out ends with its last table. A run killed mid-way resumes with the kept
+    table of its checkpoint (runs.KEPT_TABLE_FILE), to the same end; a finished run extended to
+    more trials goes on from the table it ended with, the kept one. The attempts' decisions are
+    not trials and are not in metrics.csv: one per ``select_every`` trials, about 1% of training's
+    at 100.
+    """
+
+    def __init__(self, config: TrainConfig, kept: tuple[QLearner, dict[str, Any]] | None = None):
+        self.every = config.select_every
+        self.table = None if kept is None else kept[0].q
+        self.steps = None if kept is None else int(kept[1]["attempt_steps"])
+        self.episode = None if kept is None else int(kept[1]["episodes_done"])
+        self.changed = False
+        """Whether the kept table changed since the last ``save``."""
+
+    def after_trial(self, env, grid, learner: QLearner, config: TrainConfig, done: int) -> None:
+        """The attempt due after ``done`` trials, if one is."""
+        if not self.every or done % self.every:
+            return
+        result = greedy_from_bottom(env, grid, learner, config)
+        if result.escaped and (self.steps is None or result.steps <= self.steps):
+            self.table, self.steps, self.episode, self.changed = learner.q, result.steps, done, True
+
+    def save(self, out: Path, learner: QLearner, config: TrainConfig) -> None:
+        """The kept table to the run folder (for a resume), when it changed."""
+        if self.changed:
+            kept = QLearner(self.table.shape[0], self.table.shape[1], learner.config, learner.rng)
+            kept.q = self.table
+            runs.save_kept(out, kept, config, self.episode, self.steps)
+            self.changed = False
+
+    def finish(self, learner: QLearner) -> None:
+        """The run is over: ``learner`` takes the kept table, if there is one."""
+        if self.table is not None:
+            learner.q = self.table

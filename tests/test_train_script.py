@@ -253,12 +253,13 @@ def test_sarsa_lambda_trains_through_the_same_command_and_resumes_to_the_same_we
 
 
 def test_the_near_optimal_preset_settles_within_five_percent_of_minimum_time_on_a_held_out_seed(script, tmp_path):
-    # Seed 100, held out from the tuning on seeds 0-19: 105 steps against the minimum 103 (its
-    # seeds 100-139 have a median of 107.5, README "Towards minimum time").
+    # Seed 100, held out from the tuning on seeds 0-19, against the minimum 103 (seeds 100-139:
+    # docs/NEAR_OPTIMAL.md).
     out = tmp_path / "near"
     script("train.py", "--env", PAPER, "--preset", "near_optimal", "--seed", 100, "--out", out, "--quiet")
     config = json.loads((out / "config.json").read_text())["config"]
-    assert (config["reward"], config["alpha"], config["epsilon"], config["episodes"]) == ("energy_progress", 0.3, 0.05, 3000)
+    assert (config["reward"], config["alpha"], config["epsilon"], config["episodes"], config["select_every"]) == (
+        "energy_progress", 0.3, 0.05, 3000, 100)
     report = json.loads(script("evaluate.py", out, "--json", "-").stdout)
     assert report["bottom_escaped"] and report["bottom_steps"] <= 1.05 * 103
     assert report["minimum_time"]["bottom_ratio"] == report["bottom_steps"] / 103

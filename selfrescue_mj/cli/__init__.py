@@ -26,6 +26,7 @@ COMMANDS = {
     "reproduce": "selfrescue_mj.cli.reproduce",
     "learners": "selfrescue_mj.cli.learners",
     "capability": "selfrescue_mj.cli.capability",
+    "near-optimal": "selfrescue_mj.cli.near_optimal",
     "animate": "selfrescue_mj.cli.animate",
     "fidelity": "selfrescue_mj.cli.fidelity",
     "soak": "selfrescue_mj.cli.soak",

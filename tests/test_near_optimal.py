@@ -1,0 +1,123 @@
+"""select_every (the run ends with the table of its fastest greedy attempt) and the near-optimal figure of merit."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from conftest import PAPER, assert_one_line_error
+
+from selfrescue_mj import runs
+from selfrescue_mj.config import ConfigError, TrainConfig
+from selfrescue_mj.training import greedy_from_bottom, learn, train
+
+SETTINGS = {"env_id": PAPER, "reward": "energy_progress", "alpha": 0.3, "epsilon": 0.05, "seed": 3}
+
+
+def _greedy_steps(config: TrainConfig, learner) -> tuple[bool, int]:
+    env = config.make_env()
+    try:
+        result = greedy_from_bottom(env, config.grid(), learner, config)
+    finally:
+        env.close()
+    return result.escaped, result.steps
+
+
+def test_select_every_ends_with_the_table_of_the_fastest_greedy_attempt_and_changes_no_training():
+    every, episodes = 40, 240
+    kept, rows, _ = learn(TrainConfig(**SETTINGS, episodes=episodes, select_every=every))
+    # The attempts leave training as it was: the same trials as a run without them.
+    _, plain_rows, _ = learn(TrainConfig(**SETTINGS, episodes=episodes))
+    assert [r["steps"] for r in rows] == [r["steps"] for r in plain_rows]
+    # Training stops after every `every` trials: each table an attempt saw, and how it did.
+    attempts = []
+    for done in range(every, episodes + 1, every):
+        config = TrainConfig(**SETTINGS, episodes=done)
+        learner, _, _ = learn(config)
+        attempts.append((*_greedy_steps(config, learner), learner.q))
+    escaped = [(steps, i) for i, (ok, steps, _) in enumerate(attempts) if ok]
+    assert escaped, "no attempt got out: the test has nothing to choose between"
+    fastest = min(steps for steps, _ in escaped)
+    latest = max(i for steps, i in escaped if steps == fastest)
+    np.testing.assert_array_equal(kept.q, attempts[latest][2])
+    assert len({steps for _, steps, _ in attempts}) > 1, "every attempt took as long: the choice was not tested"
+
+
+def test_a_select_every_run_killed_mid_way_resumes_to_the_table_of_an_uninterrupted_one(tmp_path):
+    config = TrainConfig(**SETTINGS, episodes=200, select_every=30, checkpoint_every=10)
+
+    class Crash:
+        def begin(self, done):
+            pass
+
+        def wants_trajectory(self, episode):
+            return False
+
+        def on_episode(self, episode, result, trajectory, learner):
+            if episode == 134:
+                raise RuntimeError("the process dies here")
+
+        def close(self):
+            pass
+
+    with pytest.raises(RuntimeError):
+        train(config, tmp_path / "part", progress=False, observer=Crash())
+    assert (tmp_path / "part" / runs.KEPT_TABLE_FILE).is_file()  # the kept table so far survived the crash
+    train(config, tmp_path / "part", resume=True, progress=False)
+    train(config, tmp_path / "whole", progress=False)
+    part, _ = runs.load_table(tmp_path / "part", config)
+    whole, _ = runs.load_table(tmp_path / "whole", config)
+    np.testing.assert_array_equal(part.q, whole.q)
+    in_memory, _, _ = learn(config)
+    np.testing.assert_array_equal(whole.q, in_memory.q)
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"select_every": -1}, "select_every must be a whole number"),
+    ({"select_every": 10, "learner": "sarsa_lambda"}, "select_every keeps a Q-table of q_learning"),
+    ({"select_every": 10, "learner": "dqn", "reward": "standard"}, "dqn takes the RL Zoo's hyperparameters"),
+])
+def test_select_every_is_refused_where_it_cannot_apply(options, message):
+    with pytest.raises(ConfigError, match=message):
+        TrainConfig(env_id=PAPER, **{"reward": "heuristic", **options})
+
+
+def test_the_compiled_kernel_refuses_select_every_and_the_engine_trains_it_in_the_loop():
+    from selfrescue_mj import fast
+    from selfrescue_mj.sweeps.engine import _train
+    from selfrescue_mj.sweeps.spec import Task
+
+    config = TrainConfig(**SETTINGS, episodes=20, select_every=5)
+    with pytest.raises(ValueError, match="select_every"):
+        fast.train_runs([config], compiled=False)
+    _, learner, _, engine = _train(Task(config, False, 0, False, False, False))
+    assert engine == "python"
+    np.testing.assert_array_equal(learner().q, learn(config)[0].q)
+
+
+def test_select_every_is_a_flag_of_train_and_a_bad_value_is_one_line(script, tmp_path):
+    out = tmp_path / "run"
+    script("train.py", "--env", PAPER, "--episodes", 30, "--select-every", 10, "--out", out, "--quiet")
+    assert json.loads((out / "config.json").read_text())["config"]["select_every"] == 10
+    assert_one_line_error(script("train.py", "--env", PAPER, "--select-every", "-3", "--out", tmp_path / "bad", check=False),
+                          "select_every must be a whole number")
+    assert not (tmp_path / "bad").exists()
+
+
+def test_near_optimal_quick_writes_the_page_its_table_and_figure(script, tmp_path):
+    proc = script("near_optimal.py", "--quick", "--out", tmp_path / "runs", "--docs", tmp_path / "docs", "--quiet", timeout=600)
+    page = (tmp_path / "docs" / "NEAR_OPTIMAL.md").read_text()
+    for env_id in ("PaperMountainCar-v0", "PitEscape-v1"):
+        assert env_id in page
+    for method in ("heuristic (paper)", "energy_progress", "near_optimal"):
+        assert page.count(f"| {method} |") == 2  # one row per env
+    assert "(min 103)" in page and "(min 104)" in page  # against minimum_times.json
+    assert (tmp_path / "docs" / "figures" / "near_optimal.svg").stat().st_size > 1000
+    ratios = json.loads((tmp_path / "runs" / "paper" / "per_start.json").read_text())
+    assert len(ratios) == 6 and all(len(r["ratios"]) == 21 and min(r["ratios"]) >= 0.99 for r in ratios.values())
+    assert "met:" in proc.stdout or "missed:" in proc.stdout
+    # A second run resumes: nothing trained again, the same page.
+    again = script("near_optimal.py", "--quick", "--out", tmp_path / "runs", "--docs", tmp_path / "docs", "--quiet")
+    assert "0 to run" in again.stdout or "to run" not in again.stdout
+    assert (tmp_path / "docs" / "NEAR_OPTIMAL.md").read_text().split("\n", 3)[3] == page.split("\n", 3)[3]
