@@ -127,7 +127,7 @@ def figure_of_merit(env: str, out: Path, backend, *, quick: bool = False, progre
         records.append({"method": names[row["task"]], "seed": row["seed"], "first_escape": row["first_escape"],
                         "bottom_steps": row["bottom_steps"], "bottom_ratio": ratio["bottom_ratio"], "mean_ratio": ratio["mean_ratio"],
                         "success_rate": row["success_rate"], "trials": row["trials"], "steps": row["steps"],
-                        "cpu_seconds": row["cpu_seconds"]})
+                        "cpu_seconds": row["cpu_seconds"], "ratios": ratio["ratios"]})
     records.sort(key=lambda r: (list(METHODS).index(r["method"]), r["seed"]))
     rng = np.random.default_rng(SUMMARY_SEED)
     summaries = [summarise(name, [r for r in records if r["method"] == name], rng) for name in METHODS]
@@ -185,7 +185,23 @@ def table(result: dict[str, Any]) -> list[str]:
     for s in result["summaries"]:
         lines.append(f"| {s['method']} | {_ci(s['first_escape'], 0)} ({s['first_in_trial_1']} of {s['runs']}) | {_ci(s['bottom_steps'], 1)} | "
                      f"{_ci(s['bottom_ratio'], 3)} | {s['success_min']:.2f} ({s['success_at_goal']} of {s['runs']}) | "
-                     f"{_ci(s['mean_ratio'], 3)} | {s['trials']:,}, {s['steps']:,.0f} | {s['cpu_seconds']:,.1f} |")
+                     f"{_ci(s['mean_ratio'], 3)} | {s['trials']:,}, {s['steps']:,.0f} | {s['cpu_seconds']:,.2f} |")
+    return lines
+
+
+def per_start_table(result: dict[str, Any]) -> list[str]:
+    """Each reference start's minimum time and every method's median escape over it, across seeds:
+    where the learned policies lose their time."""
+    from selfrescue_mj.optimal import reference_times
+
+    reference = reference_times(result["env_id"])
+    methods = [s["method"] for s in result["summaries"]]
+    medians = {name: np.median([r["ratios"] for r in result["records"] if r["method"] == name], axis=0) for name in methods}
+    lines = ["| start x0 (at rest) | minimum time | " + " | ".join(f"{name}: median over minimum" for name in methods) + " |",
+             "|---|---|" + "---|" * len(methods)]
+    for i, (x0, fastest) in enumerate(zip(reference["starts"], reference["decisions"], strict=True)):
+        label = f"{x0:.4f} (bottom)" if i == 0 else f"{x0:.4f}"
+        lines.append(f"| {label} | {fastest} | " + " | ".join(f"{medians[name][i]:.2f}" for name in methods) + " |")
     return lines
 
 
@@ -216,9 +232,10 @@ def page(results: dict[str, dict[str, Any]], drawn: Sequence[str], *, machine: s
 
     flag = " --quick" if quick else ""
     paper, best = (TrainConfig(**METHODS[name]) for name in ("heuristic (paper)", "near_optimal"))
+    cpu = sum(r["cpu_seconds"] for result in results.values() for r in result["records"])
     lines = ["# Near-optimal self-rescue: learned escapes against minimum time", "",
-             f"Made by `selfrescue-mj near-optimal --docs docs{flag}` ({seconds / 60:.1f} min on {machine}); a second run "
-             "resumes and only redraws. " + ("**A --quick run: a few short runs, not the figures.** " if quick else ""),
+             f"Made by `selfrescue-mj near-optimal --docs docs{flag}` on {machine}: its runs took {cpu / 60:,.0f} CPU-minutes "
+             f"(this page {seconds:.0f} s); a second run resumes and only redraws. " + ("**A --quick run: a few short runs, not the figures.** " if quick else ""),
              "", "Every setting of the `near_optimal` preset was chosen on the paper model's seeds 0-19; the runs here use held-out "
              f"seeds from {FIRST_SEED}. The three methods:", "",
              f"- **heuristic (paper)**: `--preset paper`, the paper's learner and equation (4), {paper.episodes:,} trials;",
@@ -234,7 +251,8 @@ def page(results: dict[str, dict[str, Any]], drawn: Sequence[str], *, machine: s
     for env, result in results.items():
         words = "equation (1), the paper's model" if env == "paper" else "the MuJoCo rover"
         lines += [f"## {words} ({result['env_id']})", "", *table(result), "", "near_optimal against the goals:", "",
-                  *(f"- {v}" for v in verdicts(result)), ""]
+                  *(f"- {v}" for v in verdicts(result)), "", "Where the time goes, start by start (the bottom and the 20 "
+                  "reference starts):", "", *per_start_table(result), ""]
     if "near_optimal" in drawn:
         lines += ["![per-seed ratios](figures/near_optimal.svg)", "",
                   "Each point is one held-out seed; the bar is the median, the dashed line the goal.", ""]

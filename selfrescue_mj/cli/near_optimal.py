@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     results = {}
     for env in near_optimal.ENVS if args.env == "all" else (args.env,):
         result = results[env] = near_optimal.figure_of_merit(env, out, backend, quick=args.quick, progress=not args.quiet)
-        print(f"\n## {result['env_id']}")
+        print(f"\n## {result['env_id']}\n")
         for line in (*near_optimal.table(result), "", *near_optimal.verdicts(result)):
             print(line)
     if args.docs is not None:
