@@ -33,8 +33,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     "sarsa_lambda": {"learner": "sarsa_lambda", "reward": "standard", "alpha": 1.5, "lam": 0.9, "gamma": 1.0, "epsilon": 0.0, "q_init": 0.0},
     "dqn": {"learner": "dqn", "reward": "standard"},
     "ppo": {"learner": "ppo", "reward": "standard"},
-    "near_optimal": {"learner": "q_learning", "reward": "energy_progress", "bins": (20, 20), "alpha": 0.3, "gamma": 0.95,
-                     "epsilon": 0.05, "q_init": 0.0, "episodes": 3000, "select_every": 100},
+    "near_optimal": {"learner": "q_learning", "reward": "energy", "bins": (20, 20), "alpha": 0.3, "gamma": 0.95,
+                     "epsilon": 0.05, "q_init": 0.0, "episodes": 6000, "select_every": 100},
 }
 """Named sets of training options (``train --preset NAME``; flags given with it win):
 ``paper``, the paper's settings as this project reads them (docs/PAPER.md); ``sarsa_lambda``,
@@ -42,11 +42,12 @@ Sutton & Barto's mountain-car learner (2nd edition, sections 10.1 and 12.7: repl
 lambda 0.9, alpha 1.5 over 8 tilings, no exploration, Q 0, undiscounted, the -1 reward);
 ``dqn`` and ``ppo``, Stable-Baselines3's with the RL Zoo's MountainCar-v0 hyperparameters on the
 -1 reward they were tuned for (selfrescue_mj.baselines); ``near_optimal``, the fastest settling
-of the paper's learner found so far (issue 13, selfrescue_mj.near_optimal): the energy_progress
-reward, alpha 0.3, epsilon 0.05, 3000 trials, and the table of the fastest of the greedy attempts
-made every 100 trials (``select_every``), chosen on the paper model's seeds 0-19 among 20 to 40
-cells, 300 to 3000 trials, alpha 0.2 to 0.5, epsilon 0.02 to 0.1, gamma 0.95 to 1 and attempts
-every 50, 100 or 200 trials (docs/NEAR_OPTIMAL.md has the held-out figures)."""
+of the paper's learner found (issue 13, selfrescue_mj.near_optimal): the energy reward, alpha 0.3,
+epsilon 0.05, 6000 trials, and the table of the fastest of the greedy attempts made every 100
+trials (``select_every``). Chosen on the paper model's seeds 0-19 (among 20 to 40 cells, 300 to
+10,000 trials, alpha 0.2 to 0.5, epsilon 0.02 to 0.1, gamma 0.95 to 1, attempts every 50 to 200
+trials, energy and energy_progress) and the rover's seeds 0-3; docs/NEAR_OPTIMAL.md has the
+held-out figures."""
 MAX_EPISODES = 10_000_000
 """The most trials a run may ask for: far beyond any experiment here, short of a typo's 1e12."""
 MAX_STEPS_PER_EPISODE = 1_000_000

@@ -32,16 +32,18 @@ from selfrescue_mj.sweeps.spec import SweepSpec
 METHODS: dict[str, dict[str, Any]] = {
     "heuristic (paper)": PRESETS["paper"],
     "energy_progress": {**PRESETS["paper"], "reward": "energy_progress"},
+    "energy_progress, 3,000 kept": {**PRESETS["near_optimal"], "reward": "energy_progress", "episodes": 3000},
     "near_optimal": PRESETS["near_optimal"],
 }
 """The methods side by side: the paper's learner and reward as the project reads them (200 trials,
-TrainConfig's default), the same learner on energy_progress, and issue 13's preset."""
+TrainConfig's default); the same learner on energy_progress; the first candidate of issue 13, the
+preset's settings on energy_progress over 3,000 trials; and the preset."""
 ENVS = {"paper": PAPER_ENV_ID, "rover": ROVER_ENV_ID}
 FIRST_SEED = 100
 """The held-out seeds start here; tuning used seeds 0-19."""
 SEEDS = {"paper": 40, "rover": 10}
 """Held-out seeds per method: 40 on equation (1); 10 on the rover, where a near_optimal run costs
-about 100 CPU-seconds."""
+about 190 CPU-seconds."""
 STARTS = 100
 GOALS = {"first_escape": 1, "bottom_ratio": 1.05, "success": 0.99, "mean_ratio": 1.10}
 """Issue 13's goals: first escape in trial 1, from the bottom within 5% of minimum time, at least
@@ -66,13 +68,13 @@ def _points(quick: bool) -> dict[str, dict[str, tuple]]:
 
 
 def spec(env: str, *, quick: bool = False, seeds: int | None = None, methods: Sequence[str] | None = None) -> SweepSpec:
-    """The sweep of the methods (default: all three) on ``env`` ("paper" or "rover") over held-out seeds."""
+    """The sweep of the methods (default: all of METHODS) on ``env`` ("paper" or "rover") over held-out seeds."""
     points = _points(quick)
     grid = tuple(points[name] for name in (methods or METHODS))
     count = seeds if seeds is not None else QUICK["seeds"] if quick else SEEDS[env]
     return SweepSpec(base={"env_id": ENVS[env]}, grid=grid, seeds=count, first_seed=FIRST_SEED,
                      starts=QUICK["starts"] if quick else STARTS, save_runs=True,
-                     description=f"issue 13's figure of merit on {ENVS[env]}: three methods over held-out seeds")
+                     description=f"issue 13's figure of merit on {ENVS[env]}: {len(grid)} methods over held-out seeds")
 
 
 def method_of(env: str, *, quick: bool = False, seeds: int | None = None) -> dict[str, str]:
@@ -231,15 +233,17 @@ def page(results: dict[str, dict[str, Any]], drawn: Sequence[str], *, machine: s
     from selfrescue_mj.config import TrainConfig
 
     flag = " --quick" if quick else ""
-    paper, best = (TrainConfig(**METHODS[name]) for name in ("heuristic (paper)", "near_optimal"))
+    paper, first, best = (TrainConfig(**METHODS[name]) for name in ("heuristic (paper)", "energy_progress, 3,000 kept", "near_optimal"))
     cpu = sum(r["cpu_seconds"] for result in results.values() for r in result["records"])
     lines = ["# Near-optimal self-rescue: learned escapes against minimum time", "",
              f"Made by `selfrescue-mj near-optimal --docs docs{flag}` on {machine}: its runs took {cpu / 60:,.0f} CPU-minutes "
              f"(this page {seconds:.0f} s); a second run resumes and only redraws. " + ("**A --quick run: a few short runs, not the figures.** " if quick else ""),
              "", "Every setting of the `near_optimal` preset was chosen on the paper model's seeds 0-19; the runs here use held-out "
-             f"seeds from {FIRST_SEED}. The three methods:", "",
+             f"seeds from {FIRST_SEED}. The methods:", "",
              f"- **heuristic (paper)**: `--preset paper`, the paper's learner and equation (4), {paper.episodes:,} trials;",
              f"- **energy_progress**: the same learner with the energy-and-progress shaping, {paper.episodes:,} trials;",
+             f"- **energy_progress, 3,000 kept**: issue 13's first candidate, the preset's settings but energy_progress over "
+             f"{first.episodes:,} trials;",
              f"- **near_optimal**: `--preset near_optimal`: {best.reward}, alpha {best.alpha:g}, epsilon {best.epsilon:g}, "
              f"{best.episodes:,} trials, and every {best.select_every} trials one greedy attempt from the bottom; the run ends with "
              f"the table of the fastest attempt (`--select-every {best.select_every}`, a departure from the paper, which keeps the "

@@ -110,12 +110,12 @@ def test_near_optimal_quick_writes_the_page_its_table_and_figure(script, tmp_pat
     page = (tmp_path / "docs" / "NEAR_OPTIMAL.md").read_text()
     for env_id in ("PaperMountainCar-v0", "PitEscape-v1"):
         assert env_id in page
-    for method in ("heuristic (paper)", "energy_progress", "near_optimal"):
+    for method in ("heuristic (paper)", "energy_progress", "energy_progress, 3,000 kept", "near_optimal"):
         assert page.count(f"| {method} |") == 2  # one row per env
     assert "(min 103)" in page and "(min 104)" in page  # against minimum_times.json
     assert (tmp_path / "docs" / "figures" / "near_optimal.svg").stat().st_size > 1000
     ratios = json.loads((tmp_path / "runs" / "paper" / "per_start.json").read_text())
-    assert len(ratios) == 6 and all(len(r["ratios"]) == 21 and min(r["ratios"]) >= 0.99 for r in ratios.values())
+    assert len(ratios) == 8 and all(len(r["ratios"]) == 21 and min(r["ratios"]) >= 0.99 for r in ratios.values())
     assert "met:" in proc.stdout or "missed:" in proc.stdout
     # A second run resumes: nothing trained again, the same page.
     again = script("near_optimal.py", "--quick", "--out", tmp_path / "runs", "--docs", tmp_path / "docs", "--quiet")

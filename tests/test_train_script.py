@@ -259,7 +259,7 @@ def test_the_near_optimal_preset_settles_within_five_percent_of_minimum_time_on_
     script("train.py", "--env", PAPER, "--preset", "near_optimal", "--seed", 100, "--out", out, "--quiet")
     config = json.loads((out / "config.json").read_text())["config"]
     assert (config["reward"], config["alpha"], config["epsilon"], config["episodes"], config["select_every"]) == (
-        "energy_progress", 0.3, 0.05, 3000, 100)
+        "energy", 0.3, 0.05, 6000, 100)
     report = json.loads(script("evaluate.py", out, "--json", "-").stdout)
     assert report["bottom_escaped"] and report["bottom_steps"] <= 1.05 * 103
     assert report["minimum_time"]["bottom_ratio"] == report["bottom_steps"] / 103
