@@ -259,31 +259,44 @@ def transfer(panels: dict[str, dict[str, dict[str, list]]], cap: int, starts: in
     return fig
 
 
-def near_optimal(per_seed: dict[str, dict[str, dict[str, list[float]]]], goals: dict[str, float], title: str) -> plt.Figure:
+def near_optimal(per_seed: dict[str, dict[str, dict[str, list[float]]]], goals: dict[str, float], title: str,
+                 cap: float = 2.0) -> plt.Figure:
     """Per env (columns) two strip plots (rows: ``goals``'s keys, e.g. the escape from the bottom
     and the mean per-start ratio, each over minimum time): one point per seed and method, jittered
-    across, with the method's median as a bar and the goal as a dashed line."""
+    across, with the method's median as a bar and the goal as a dashed line. Values above ``cap``
+    (a policy that fails from a start counts its step cap, ten times the minimum) are drawn at it
+    as triangles, with their count, so that they do not flatten the rest."""
     envs = list(per_seed)
     keys = list(goals)
     words = {"bottom_ratio": "from the bottom / minimum", "mean_ratio": "mean over starts of\nescape / minimum"}
     jitter = np.random.default_rng(0)  # the points' spread only: the values are the seeds'
     with _style():
-        fig, axes = plt.subplots(len(keys), len(envs), figsize=(4.6 * len(envs), 2.8 * len(keys)), squeeze=False)
+        fig, axes = plt.subplots(len(keys), len(envs), figsize=(5.2 * len(envs), 3.0 * len(keys)), squeeze=False)
         for j, env in enumerate(envs):
             methods = list(per_seed[env])
             for i, key in enumerate(keys):
                 ax = axes[i][j]
                 for k, method in enumerate(methods):
                     values = np.asarray(per_seed[env][method][key], dtype=float)
-                    if values.size:
-                        ax.scatter(k + jitter.uniform(-0.18, 0.18, values.size), values, s=9, alpha=0.6, color=f"C{k}")
-                        ax.hlines(np.median(values), k - 0.3, k + 0.3, color="k", lw=1.5)
-                ax.axhline(goals[key], color="0.3", ls="--", lw=1, label=f"goal {goals[key]:.2f}")
+                    if not values.size:
+                        continue
+                    spread = k + jitter.uniform(-0.18, 0.18, values.size)
+                    inside = values <= cap
+                    ax.scatter(spread[inside], values[inside], s=9, alpha=0.6, color=f"C{k}")
+                    if not inside.all():
+                        ax.scatter(spread[~inside], np.full((~inside).sum(), cap), s=16, marker="^", color=f"C{k}")
+                        ax.annotate(f"{(~inside).sum()} above", (k, cap), textcoords="offset points", xytext=(0, 6), ha="center",
+                                    fontsize=6.5)
+                    ax.hlines(np.median(values), k - 0.3, k + 0.3, color="k", lw=1.5)
+                ax.axhline(goals[key], color="0.3", ls="--", lw=1)
+                ax.annotate(f"goal {goals[key]:.2f}", (1.0, goals[key]), xycoords=("axes fraction", "data"), xytext=(2, 0),
+                            textcoords="offset points", va="center", fontsize=7, color="0.3")
                 ax.axhline(1.0, color="0.6", lw=0.8)
-                ax.set_xticks(range(len(methods)), methods, fontsize=7)
+                ax.set_ylim(0.95, cap * 1.08)
+                ax.set_xticks(range(len(methods)), [m.replace(", ", ",\n").replace(" (", "\n(") for m in methods], fontsize=7)
                 ax.set_ylabel(words.get(key, key))
-                ax.legend(fontsize=7, loc="upper right")
                 if i == 0:
                     ax.set_title(env)
+        fig.subplots_adjust(wspace=0.3)  # room for the goal's label right of each panel
         fig.suptitle(title, y=1.02)
     return fig
