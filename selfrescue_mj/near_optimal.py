@@ -51,7 +51,8 @@ GOALS = {"first_escape": 1, "bottom_ratio": 1.05, "success": 0.99, "mean_ratio":
 QUICK = {"seeds": 2, "episodes": 6, "max_steps": 300, "starts": 3, "select_every": 2}
 """What ``quick`` keeps (the tests): a few short runs of each method."""
 RATIOS_FILE = "per_start.json"
-"""Each kept run's escapes against the reference starts, by task key."""
+"""Each kept run's escapes against the reference starts, by task key, with the minimum times they
+were held against."""
 
 
 def _points(quick: bool) -> dict[str, dict[str, tuple]]:
@@ -89,10 +90,17 @@ def per_start(folder: Path, rows: Sequence[dict[str, Any]]) -> dict[str, dict[st
     from selfrescue_mj import runs
     from selfrescue_mj.evaluation import against_minimum_time
     from selfrescue_mj.files import write_text_atomic
+    from selfrescue_mj.optimal import reference_times
     from selfrescue_mj.sweeps.engine import RUNS_DIR
 
     path = folder / RATIOS_FILE
-    cached = json.loads(path.read_text()) if path.is_file() else {}
+    reference = reference_times(rows[0]["env_id"]) if rows else None
+    try:
+        saved = json.loads(path.read_text()) if path.is_file() else {}
+    except (OSError, ValueError):
+        saved = {}  # a cache: a torn or foreign file is measured again
+    # Measured against other minimum times (minimum_times.json searched again): measured again.
+    cached = saved.get("runs", {}) if isinstance(saved, dict) and reference and saved.get("reference") == reference["decisions"] else {}
     missing = [row for row in rows if row["task"] not in cached]
     for row in missing:
         run_dir = folder / RUNS_DIR / row["task"]
@@ -107,7 +115,7 @@ def per_start(folder: Path, rows: Sequence[dict[str, Any]]) -> dict[str, dict[st
         cached[row["task"]] = {"ratios": report["ratios"], "mean_ratio": report["mean_ratio"], "bottom_ratio": report["bottom_ratio"],
                                "escaped": report["escaped"], "starts": report["starts"]}
     if missing:
-        write_text_atomic(path, json.dumps(cached, indent=1) + "\n")
+        write_text_atomic(path, json.dumps({"reference": reference["decisions"], "runs": cached}, indent=1) + "\n")
     return cached
 
 

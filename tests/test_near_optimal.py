@@ -114,10 +114,11 @@ def test_near_optimal_quick_writes_the_page_its_table_and_figure(script, tmp_pat
         assert page.count(f"| {method} |") == 2  # one row per env
     assert "(min 103)" in page and "(min 104)" in page  # against minimum_times.json
     assert (tmp_path / "docs" / "figures" / "near_optimal.svg").stat().st_size > 1000
-    ratios = json.loads((tmp_path / "runs" / "paper" / "per_start.json").read_text())
+    ratios = json.loads((tmp_path / "runs" / "paper" / "per_start.json").read_text())["runs"]
     assert len(ratios) == 8 and all(len(r["ratios"]) == 21 and min(r["ratios"]) >= 0.99 for r in ratios.values())
     assert "met:" in proc.stdout or "missed:" in proc.stdout
-    # A second run resumes: nothing trained again, the same page.
+    # A second run resumes: nothing trained again, the same page, even with its cache torn (measured again).
+    (tmp_path / "runs" / "paper" / "per_start.json").write_text('{"reference": [1, 2')
     again = script("near_optimal.py", "--quick", "--out", tmp_path / "runs", "--docs", tmp_path / "docs", "--quiet")
     assert "0 to run" in again.stdout or "to run" not in again.stdout
     assert (tmp_path / "docs" / "NEAR_OPTIMAL.md").read_text().split("\n", 3)[3] == page.split("\n", 3)[3]
