@@ -15,15 +15,17 @@ from selfrescue_mj.agent import QLearningConfig
 from selfrescue_mj.envs import ENV_IDS, PAPER_ENV_ID
 from selfrescue_mj.grid import PAPER_HIGH, PAPER_LOW, PaperGrid
 from selfrescue_mj.rewards import get_reward
+from selfrescue_mj.terrain import X_BOTTOM
 
 LEARNERS = ("q_learning", "sarsa_lambda", "dqn", "ppo")
 """The learners a run can use: the paper's tabular Q-learning, Sutton & Barto's Sarsa(lambda)
 with tile coding (selfrescue_mj.sarsa), and Stable-Baselines3's DQN and PPO (selfrescue_mj.baselines)."""
 DEEP_LEARNERS = ("dqn", "ppo")
 """The learners with their own hyperparameters (the RL Zoo's): the tabular options do not apply."""
-TABULAR_OPTIONS = ("bins", "alpha", "gamma", "epsilon", "q_init", "lam", "select_every")
+TABULAR_OPTIONS = ("bins", "alpha", "gamma", "epsilon", "q_init", "lam", "select_every", "select_from")
 """The options of the tabular learners alone, which a deep learner's config leaves at their defaults."""
-ADDED_FIELDS = {"learner": "q_learning", "lam": 0.9, "observation": "paper_state", "timesteps": 0, "select_every": 0}
+ADDED_FIELDS = {"learner": "q_learning", "lam": 0.9, "observation": "paper_state", "timesteps": 0, "select_every": 0,
+                "select_from": "bottom"}
 """Fields added after the first runs, with their defaults: a config writes them only when it sets
 them otherwise, so the config.json of an earlier run, and the key of an earlier sweep's task,
 stay what they were."""
@@ -48,6 +50,12 @@ trials (``select_every``). Chosen on the paper model's seeds 0-19 (among 20 to 4
 10,000 trials, alpha 0.2 to 0.5, epsilon 0.02 to 0.1, gamma 0.95 to 1, attempts every 50 to 200
 trials, energy and energy_progress) and the rover's seeds 0-3; docs/NEAR_OPTIMAL.md has the
 held-out figures."""
+SELECT_STARTS = {"bottom": (X_BOTTOM,), "sides": (X_BOTTOM, -0.58, -0.45)}
+"""Where ``select_every``'s greedy attempts start (at rest), by ``select_from``: the bottom, where
+every trial starts; or the bottom and one start either side of it in Gymnasium's start range,
+where the fastest escapes differ from the bottom's (on equation (1) the starts right of -0.47 back
+down to the left first, on the rover those left of -0.54 push right first). Neither side start is
+one of the reference starts evaluations are held against (optimal.REFERENCE_STARTS)."""
 MAX_EPISODES = 10_000_000
 """The most trials a run may ask for: far beyond any experiment here, short of a typo's 1e12."""
 MAX_STEPS_PER_EPISODE = 1_000_000
@@ -121,6 +129,8 @@ class TrainConfig:
     """Environment steps dqn and ppo train for, ending sooner after --episodes trials (0: the RL Zoo's MountainCar budget, 120,000)."""
     select_every: int = 0
     """Every N trials (0: never) the greedy policy makes one attempt from the bottom at rest, and the run ends with the table of the fastest attempt that got out (the latest of equals), not the last table (q_learning only)."""
+    select_from: str = "bottom"
+    """Where select_every's attempts start, at rest: bottom, or sides (the bottom and x = -0.58 and -0.45, one either side of it; the table kept is the one whose three attempts all got out in the fewest decisions in all)."""
 
     def __post_init__(self):
         if self.learner not in LEARNERS:
@@ -167,6 +177,10 @@ class TrainConfig:
                 raise ConfigError(f"{self.learner} trains for --episodes trials: timesteps is for dqn and ppo")
             if self.select_every and self.learner != "q_learning":
                 raise ConfigError(f"select_every keeps a Q-table of q_learning, not a {self.learner} learner's")
+        if not isinstance(self.select_from, str) or self.select_from not in SELECT_STARTS:
+            raise ConfigError(f"unknown select_from {self.select_from!r}; choose one of: {', '.join(SELECT_STARTS)}")
+        if self.select_from != ADDED_FIELDS["select_from"] and not self.select_every:
+            raise ConfigError("select_from says where select_every's attempts start: give select_every too")
 
     def learning(self):
         """The learner's hyperparameters: a QLearningConfig, or a SarsaLambdaConfig."""

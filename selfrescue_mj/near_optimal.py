@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from selfrescue_mj.config import PRESETS
+from selfrescue_mj.config import PRESETS, SELECT_STARTS
 from selfrescue_mj.envs import PAPER_ENV_ID, ROVER_ENV_ID
 from selfrescue_mj.stats import bootstrap_median_ci
 from selfrescue_mj.sweeps.spec import SweepSpec
@@ -34,10 +34,12 @@ METHODS: dict[str, dict[str, Any]] = {
     "energy_progress": {**PRESETS["paper"], "reward": "energy_progress"},
     "energy_progress, 3,000 kept": {**PRESETS["near_optimal"], "reward": "energy_progress", "episodes": 3000},
     "near_optimal": PRESETS["near_optimal"],
+    "near_optimal, attempts from the sides": {**PRESETS["near_optimal"], "select_from": "sides"},
 }
 """The methods side by side: the paper's learner and reward as the project reads them (200 trials,
 TrainConfig's default); the same learner on energy_progress; the first candidate of issue 13, the
-preset's settings on energy_progress over 3,000 trials; and the preset."""
+preset's settings on energy_progress over 3,000 trials; the preset; and the preset with its
+attempts made from the bottom and either side of it (``select_from="sides"``)."""
 ENVS = {"paper": PAPER_ENV_ID, "rover": ROVER_ENV_ID}
 FIRST_SEED = 100
 """The held-out seeds start here; tuning used seeds 0-19."""
@@ -255,7 +257,10 @@ def page(results: dict[str, dict[str, Any]], drawn: Sequence[str], *, machine: s
              f"- **near_optimal**: `--preset near_optimal`: {best.reward}, alpha {best.alpha:g}, epsilon {best.epsilon:g}, "
              f"{best.episodes:,} trials, and every {best.select_every} trials one greedy attempt from the bottom; the run ends with "
              f"the table of the fastest attempt (`--select-every {best.select_every}`, a departure from the paper, which keeps the "
-             "last table).", "",
+             "last table);",
+             "- **near_optimal, attempts from the sides**: the same with `--select-from sides`: each round of attempts starts "
+             "from the bottom and from x = " + " and ".join(f"{x:g}" for x in SELECT_STARTS["sides"][1:]) + " at rest, and the "
+             "table kept is the one whose three attempts all got out in the fewest decisions.", "",
              "Each run is evaluated greedily from the bottom at rest, from 100 starts in [-0.6, -0.4] at rest, and from the bottom "
              "and the 20 reference starts of `selfrescue_mj/minimum_times.json` against each start's searched minimum time "
              "(`selfrescue-mj min-time --reference --env all` regenerates them). A run that fails from a start counts its step cap.",

@@ -18,7 +18,7 @@ import numpy as np
 
 from selfrescue_mj import runs
 from selfrescue_mj.agent import QLearner
-from selfrescue_mj.config import DEEP_LEARNERS, TrainConfig
+from selfrescue_mj.config import DEEP_LEARNERS, SELECT_STARTS, TrainConfig
 from selfrescue_mj.envs.actions import THROTTLE
 from selfrescue_mj.rollout import EpisodeResult, run_episode
 from selfrescue_mj.terrain import X_BOTTOM
@@ -267,7 +267,7 @@ def learn(config: TrainConfig, *, until_first_escape: bool = False, probe: bool 
             result = trial(env, grid, learner, config, episode)
             rows.append(metrics_row(config, episode, result, time.perf_counter() - t0))
             trained += result.steps
-            if probe_env is not None and greedy_escape is None and greedy_from_bottom(probe_env, grid, learner, config).escaped:
+            if probe_env is not None and greedy_escape is None and greedy_attempt(probe_env, grid, learner, config).escaped:
                 greedy_escape = trained
             selection.after_trial(env, grid, learner, config, episode + 1)
             if until_first_escape and result.escaped:
@@ -280,13 +280,13 @@ def learn(config: TrainConfig, *, until_first_escape: bool = False, probe: bool 
     return learner, rows, greedy_escape
 
 
-def greedy_from_bottom(env, grid, learner, config: TrainConfig) -> EpisodeResult:
-    """``learner``'s greedy policy from the bottom at rest, within the step cap. Its generator
-    (ties between equal values) is left as it was, so a probe changes no training."""
+def greedy_attempt(env, grid, learner, config: TrainConfig, x0: float = X_BOTTOM) -> EpisodeResult:
+    """``learner``'s greedy policy from ``x0`` at rest (the bottom), within the step cap. Its
+    generator (ties between equal values) is left as it was, so a probe changes no training."""
     rng = getattr(learner, "rng", None)
     state = None if rng is None else rng.bit_generator.state
     try:
-        return run_episode(env, grid, learner, max_steps=config.max_steps, learn=False, options={"x": X_BOTTOM, "v": 0.0})
+        return run_episode(env, grid, learner, max_steps=config.max_steps, learn=False, options={"x": x0, "v": 0.0})
     finally:
         if state is not None:
             rng.bit_generator.state = state
@@ -299,17 +299,20 @@ class Selection:
     jumps between escapes of 105 and 130 steps from one hundred trials to the next, and the last
     table is whichever it happened to be. So every ``select_every`` trials the greedy policy makes
     one real attempt from the bottom at rest (where every trial starts), and the table of the
-    fastest attempt that got out is kept, the latest of equals. Training itself goes on from the
-    current table and is not changed by the attempts (``greedy_from_bottom``). A run none of
-    whose attempts got out ends with its last table. A run killed mid-way resumes with the kept
+    fastest attempt that got out is kept, the latest of equals. With ``select_from="sides"`` it
+    makes three, from the bottom and either side of it (config.SELECT_STARTS), and a table counts
+    only if all three got out, by their decisions in all. Training itself goes on from the current
+    table and is not changed by the attempts (``greedy_attempt``). A run none of whose rounds of
+    attempts got out ends with its last table. A run killed mid-way resumes with the kept
     table of its checkpoint (runs.KEPT_TABLE_FILE), to the same end; a finished run extended to
     more trials goes on from the table it ended with, the kept one. The attempts' decisions are
-    not trials and are not in metrics.csv: one per ``select_every`` trials, about 1% of training's
-    at 100.
+    not trials and are not in metrics.csv: one (or three) per ``select_every`` trials, about 1%
+    (3%) of training's at 100.
     """
 
     def __init__(self, config: TrainConfig, kept: tuple[QLearner, dict[str, Any]] | None = None):
         self.every = config.select_every
+        self.starts = SELECT_STARTS[config.select_from]
         self.table = None if kept is None else kept[0].q
         self.steps = None if kept is None else int(kept[1]["attempt_steps"])
         self.episode = None if kept is None else int(kept[1]["episodes_done"])
@@ -320,9 +323,10 @@ class Selection:
         """The attempt due after ``done`` trials, if one is."""
         if not self.every or done % self.every:
             return
-        result = greedy_from_bottom(env, grid, learner, config)
-        if result.escaped and (self.steps is None or result.steps <= self.steps):
-            self.table, self.steps, self.episode, self.changed = learner.q, result.steps, done, True
+        results = [greedy_attempt(env, grid, learner, config, x0) for x0 in self.starts]
+        total = sum(result.steps for result in results)
+        if all(result.escaped for result in results) and (self.steps is None or total <= self.steps):
+            self.table, self.steps, self.episode, self.changed = learner.q, total, done, True
 
     def save(self, out: Path, learner: QLearner, config: TrainConfig) -> None:
         """The kept table to the run folder (for a resume), when it changed."""

@@ -9,33 +9,35 @@ import pytest
 from conftest import PAPER, assert_one_line_error
 
 from selfrescue_mj import runs
-from selfrescue_mj.config import ConfigError, TrainConfig
-from selfrescue_mj.training import greedy_from_bottom, learn, train
+from selfrescue_mj.config import SELECT_STARTS, ConfigError, TrainConfig
+from selfrescue_mj.training import greedy_attempt, learn, train
 
 SETTINGS = {"env_id": PAPER, "reward": "energy_progress", "alpha": 0.3, "epsilon": 0.05, "seed": 3}
 
 
-def _greedy_steps(config: TrainConfig, learner) -> tuple[bool, int]:
+def _greedy_steps(config: TrainConfig, learner, x0: float) -> tuple[bool, int]:
     env = config.make_env()
     try:
-        result = greedy_from_bottom(env, config.grid(), learner, config)
+        result = greedy_attempt(env, config.grid(), learner, config, x0)
     finally:
         env.close()
     return result.escaped, result.steps
 
 
-def test_select_every_ends_with_the_table_of_the_fastest_greedy_attempt_and_changes_no_training():
+@pytest.mark.parametrize("select_from", ["bottom", "sides"])
+def test_select_every_ends_with_the_table_of_the_fastest_greedy_attempts_and_changes_no_training(select_from):
     every, episodes = 40, 240
-    kept, rows, _ = learn(TrainConfig(**SETTINGS, episodes=episodes, select_every=every))
+    kept, rows, _ = learn(TrainConfig(**SETTINGS, episodes=episodes, select_every=every, select_from=select_from))
     # The attempts leave training as it was: the same trials as a run without them.
     _, plain_rows, _ = learn(TrainConfig(**SETTINGS, episodes=episodes))
     assert [r["steps"] for r in rows] == [r["steps"] for r in plain_rows]
-    # Training stops after every `every` trials: each table an attempt saw, and how it did.
+    # Training stops after every `every` trials: each table a round of attempts saw, and how it did.
     attempts = []
     for done in range(every, episodes + 1, every):
         config = TrainConfig(**SETTINGS, episodes=done)
         learner, _, _ = learn(config)
-        attempts.append((*_greedy_steps(config, learner), learner.q))
+        results = [_greedy_steps(config, learner, x0) for x0 in SELECT_STARTS[select_from]]
+        attempts.append((all(ok for ok, _ in results), sum(steps for _, steps in results), learner.q))
     escaped = [(steps, i) for i, (ok, steps, _) in enumerate(attempts) if ok]
     assert escaped, "no attempt got out: the test has nothing to choose between"
     fastest = min(steps for steps, _ in escaped)
@@ -77,6 +79,9 @@ def test_a_select_every_run_killed_mid_way_resumes_to_the_table_of_an_uninterrup
     ({"select_every": -1}, "select_every must be a whole number"),
     ({"select_every": 10, "learner": "sarsa_lambda"}, "select_every keeps a Q-table of q_learning"),
     ({"select_every": 10, "learner": "dqn", "reward": "standard"}, "dqn takes the RL Zoo's hyperparameters"),
+    ({"select_every": 10, "select_from": "left"}, "unknown select_from 'left'; choose one of: bottom, sides"),
+    ({"select_every": 10, "select_from": ["sides"]}, "unknown select_from"),
+    ({"select_from": "sides"}, "give select_every too"),
 ])
 def test_select_every_is_refused_where_it_cannot_apply(options, message):
     with pytest.raises(ConfigError, match=message):
@@ -110,12 +115,13 @@ def test_near_optimal_quick_writes_the_page_its_table_and_figure(script, tmp_pat
     page = (tmp_path / "docs" / "NEAR_OPTIMAL.md").read_text()
     for env_id in ("PaperMountainCar-v0", "PitEscape-v1"):
         assert env_id in page
-    for method in ("heuristic (paper)", "energy_progress", "energy_progress, 3,000 kept", "near_optimal"):
+    for method in ("heuristic (paper)", "energy_progress", "energy_progress, 3,000 kept", "near_optimal",
+                   "near_optimal, attempts from the sides"):
         assert page.count(f"| {method} |") == 2  # one row per env
     assert "(min 103)" in page and "(min 104)" in page  # against minimum_times.json
     assert (tmp_path / "docs" / "figures" / "near_optimal.svg").stat().st_size > 1000
     ratios = json.loads((tmp_path / "runs" / "paper" / "per_start.json").read_text())["runs"]
-    assert len(ratios) == 8 and all(len(r["ratios"]) == 21 and min(r["ratios"]) >= 0.99 for r in ratios.values())
+    assert len(ratios) == 10 and all(len(r["ratios"]) == 21 and min(r["ratios"]) >= 0.99 for r in ratios.values())
     assert "met:" in proc.stdout or "missed:" in proc.stdout
     # A second run resumes: nothing trained again, the same page, even with its cache torn (measured again).
     (tmp_path / "runs" / "paper" / "per_start.json").write_text('{"reference": [1, 2')
