@@ -130,7 +130,7 @@ class TrainConfig:
     select_every: int = 0
     """Every N trials (0: never) the greedy policy makes one attempt from the bottom at rest, and the run ends with the table of the fastest attempt that got out (the latest of equals), not the last table (q_learning only)."""
     select_from: str = "bottom"
-    """Where select_every's attempts start, at rest: bottom, or sides (the bottom and x = -0.58 and -0.45, one either side of it; the table kept is the one whose three attempts all got out in the fewest decisions in all)."""
+    """Where select_every's attempts start, at rest: bottom, or sides (the bottom and one start either side of it, SELECT_STARTS in selfrescue_mj/config.py; the table kept is the one whose three attempts all got out in the fewest decisions in all)."""
 
     def __post_init__(self):
         if self.learner not in LEARNERS:
