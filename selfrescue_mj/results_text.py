@@ -269,6 +269,10 @@ def write_results(docs: Path, *, claim, minimum, fig3, fig4, single, drawn, quic
         "[PAPER.md](PAPER.md). Medians come with 95% percentile-bootstrap intervals over seeds; p-values are one-sided permutation "
         "tests of the Mann-Whitney U; a run that never escaped within its budget counts as the budget + 1 (censored).",
         "",
+        "Two further pages have commands of their own: [NEAR_OPTIMAL.md](NEAR_OPTIMAL.md), the learned escapes against each "
+        "start's minimum time over held-out seeds (`selfrescue-mj near-optimal --docs docs`), and [CAPABILITY.md](CAPABILITY.md), "
+        "where self-rescue works over motors, surfaces, pits and payloads (`selfrescue-mj capability --docs docs`).",
+        "",
         "## The paper's claim on its own model",
         "",
         f"Each reward trained for {claim.rows[0]['episodes']} trials per seed over {len({r['seed'] for r in claim.rows})} seeds, then its "
