@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -271,7 +272,7 @@ def near_optimal(per_seed: dict[str, dict[str, dict[str, list[float]]]], goals: 
     words = {"bottom_ratio": "from the bottom / minimum", "mean_ratio": "mean over starts of\nescape / minimum"}
     jitter = np.random.default_rng(0)  # the points' spread only: the values are the seeds'
     with _style():
-        fig, axes = plt.subplots(len(keys), len(envs), figsize=(5.2 * len(envs), 3.0 * len(keys)), squeeze=False)
+        fig, axes = plt.subplots(len(keys), len(envs), figsize=(6.0 * len(envs), 3.1 * len(keys)), squeeze=False)
         for j, env in enumerate(envs):
             methods = list(per_seed[env])
             for i, key in enumerate(keys):
@@ -293,7 +294,7 @@ def near_optimal(per_seed: dict[str, dict[str, dict[str, list[float]]]], goals: 
                             textcoords="offset points", va="center", fontsize=7, color="0.3")
                 ax.axhline(1.0, color="0.6", lw=0.8)
                 ax.set_ylim(0.95, cap * 1.08)
-                ax.set_xticks(range(len(methods)), [m.replace(", ", ",\n").replace(" (", "\n(") for m in methods], fontsize=7)
+                ax.set_xticks(range(len(methods)), [textwrap.fill(m, 15, break_long_words=False) for m in methods], fontsize=6.5)
                 ax.set_ylabel(words.get(key, key))
                 if i == 0:
                     ax.set_title(env)
