@@ -12,7 +12,9 @@ from selfrescue_mj import runs
 from selfrescue_mj.config import SELECT_STARTS, ConfigError, TrainConfig
 from selfrescue_mj.training import greedy_attempt, learn, train
 
-SETTINGS = {"env_id": PAPER, "reward": "energy_progress", "alpha": 0.3, "epsilon": 0.05, "seed": 3}
+SETTINGS = {"env_id": PAPER, "reward": "energy_progress", "alpha": 0.3, "epsilon": 0.05, "seed": 0}
+"""A run whose fastest greedy attempts (from the bottom: 115 after 200 trials; with the sides too:
+362) are not its last (118 and 363 after 240), so that keeping the last table fails the test."""
 
 
 def _greedy_steps(config: TrainConfig, learner, x0: float) -> tuple[bool, int]:
@@ -42,12 +44,15 @@ def test_select_every_ends_with_the_table_of_the_fastest_greedy_attempts_and_cha
     assert escaped, "no attempt got out: the test has nothing to choose between"
     fastest = min(steps for steps, _ in escaped)
     latest = max(i for steps, i in escaped if steps == fastest)
+    assert latest != len(attempts) - 1, "the fastest attempt was the last: keeping the last table would pass"
     np.testing.assert_array_equal(kept.q, attempts[latest][2])
-    assert len({steps for _, steps, _ in attempts}) > 1, "every attempt took as long: the choice was not tested"
+    assert not np.array_equal(kept.q, attempts[-1][2])
 
 
 def test_a_select_every_run_killed_mid_way_resumes_to_the_table_of_an_uninterrupted_one(tmp_path):
-    config = TrainConfig(**SETTINGS, episodes=200, select_every=30, checkpoint_every=10)
+    # Attempts every 20 trials; the last, after 180, is the fastest, and no attempt comes after the
+    # crash at trial 185: a resume that forgot the kept table would end with the last one.
+    config = TrainConfig(**SETTINGS, episodes=190, select_every=20, checkpoint_every=10)
 
     class Crash:
         def begin(self, done):
@@ -57,7 +62,7 @@ def test_a_select_every_run_killed_mid_way_resumes_to_the_table_of_an_uninterrup
             return False
 
         def on_episode(self, episode, result, trajectory, learner):
-            if episode == 134:
+            if episode == 184:
                 raise RuntimeError("the process dies here")
 
         def close(self):
@@ -73,6 +78,8 @@ def test_a_select_every_run_killed_mid_way_resumes_to_the_table_of_an_uninterrup
     np.testing.assert_array_equal(part.q, whole.q)
     in_memory, _, _ = learn(config)
     np.testing.assert_array_equal(whole.q, in_memory.q)
+    last, _, _ = learn(TrainConfig(**SETTINGS, episodes=190))
+    assert not np.array_equal(whole.q, last.q)  # the kept table is not the last
 
 
 @pytest.mark.parametrize("options, message", [
