@@ -46,6 +46,8 @@ FIRST_SEED = 100
 SEEDS = {"paper": 40, "rover": 10}
 """Held-out seeds per method: 40 on equation (1); 10 on the rover, where a near_optimal run costs
 about 190 CPU-seconds."""
+GRADED = ("near_optimal", "near_optimal, attempts from the sides")
+"""The methods the page holds against each goal, one verdict a goal."""
 STARTS = 100
 GOALS = {"first_escape": 1, "bottom_ratio": 1.05, "success": 0.99, "mean_ratio": 1.10}
 """Issue 13's goals: first escape in trial 1, from the bottom within 5% of minimum time, at least
@@ -248,8 +250,8 @@ def page(results: dict[str, dict[str, Any]], drawn: Sequence[str], *, machine: s
     lines = ["# Near-optimal self-rescue: learned escapes against minimum time", "",
              f"Made by `selfrescue-mj near-optimal --docs docs{flag}` on {machine}: its runs took {cpu / 60:,.0f} CPU-minutes "
              f"(this page {seconds:.0f} s); a second run resumes and only redraws. " + ("**A --quick run: a few short runs, not the figures.** " if quick else ""),
-             "", "Every setting of the `near_optimal` preset was chosen on the paper model's seeds 0-19; the runs here use held-out "
-             f"seeds from {FIRST_SEED}. The methods:", "",
+             "", "Every setting of the `near_optimal` preset was chosen on the paper model's seeds 0-19 and the rover's 0-3; the runs "
+             f"here use held-out seeds from {FIRST_SEED}. The methods:", "",
              f"- **heuristic (paper)**: `--preset paper`, the paper's learner and equation (4), {paper.episodes:,} trials;",
              f"- **energy_progress**: the same learner with the energy-and-progress shaping, {paper.episodes:,} trials;",
              f"- **energy_progress, 3,000 kept**: issue 13's first candidate, the preset's settings but energy_progress over "
@@ -267,9 +269,10 @@ def page(results: dict[str, dict[str, Any]], drawn: Sequence[str], *, machine: s
              ""]
     for env, result in results.items():
         words = "equation (1), the paper's model" if env == "paper" else "the MuJoCo rover"
-        lines += [f"## {words} ({result['env_id']})", "", *table(result), "", "near_optimal against the goals:", "",
-                  *(f"- {v}" for v in verdicts(result)), "", "Where the time goes, start by start (the bottom and the 20 "
-                  "reference starts):", "", *per_start_table(result), ""]
+        lines += [f"## {words} ({result['env_id']})", "", *table(result), ""]
+        for name in GRADED:
+            lines += [f"{name} against the goals:", "", *(f"- {v}" for v in verdicts(result, name)), ""]
+        lines += ["Where the time goes, start by start (the bottom and the 20 reference starts):", "", *per_start_table(result), ""]
     if "near_optimal" in drawn:
         lines += ["![per-seed ratios](figures/near_optimal.svg)", "",
                   "Each point is one held-out seed; the bar is the median, the dashed line the goal.", ""]

@@ -47,8 +47,10 @@ def run(args: argparse.Namespace) -> int:
     for env in near_optimal.ENVS if args.env == "all" else (args.env,):
         result = results[env] = near_optimal.figure_of_merit(env, out, backend, quick=args.quick, progress=not args.quiet)
         print(f"\n## {result['env_id']}\n")
-        for line in (*near_optimal.table(result), "", *near_optimal.verdicts(result)):
+        for line in near_optimal.table(result):
             print(line)
+        for name in near_optimal.GRADED:
+            print(f"\n{name}:", *near_optimal.verdicts(result, name), sep="\n  ")
     if args.docs is not None:
         from selfrescue_mj.files import write_text_atomic
         from selfrescue_mj.reproduce import machine
