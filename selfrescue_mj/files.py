@@ -30,6 +30,16 @@ def check_writable(path: str | os.PathLike) -> Path:
     return path
 
 
+def check_page(docs: str | os.PathLike, name: str) -> Path:
+    """Before any work: ``docs`` is a folder (made if missing) in which the page ``name`` can be
+    written (``check_writable``); the page's path. ValueError if ``docs`` is a file."""
+    docs = Path(docs)
+    if docs.exists() and not docs.is_dir():
+        raise ValueError(f"--docs {docs} is a file, not a folder")
+    docs.mkdir(parents=True, exist_ok=True)
+    return check_writable(docs / name)
+
+
 def write_atomic(path: str | os.PathLike, write: Callable[[BinaryIO], None]) -> None:
     """Write ``path`` through ``write(file)``: all of it or, if anything fails, none of it.
 

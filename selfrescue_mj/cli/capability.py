@@ -39,12 +39,9 @@ def run(args: argparse.Namespace) -> int:
     if args.docs is not None and args.map != "all":
         raise ValueError("--docs writes every map's page: use it with --map all")
     if args.docs is not None:  # before any run: a page that cannot be written is known now
-        from selfrescue_mj.files import check_writable
+        from selfrescue_mj.files import check_page
 
-        if args.docs.exists() and not args.docs.is_dir():
-            raise ValueError(f"--docs {args.docs} is a file, not a folder")
-        args.docs.mkdir(parents=True, exist_ok=True)
-        check_writable(args.docs / "CAPABILITY.md")
+        check_page(args.docs, "CAPABILITY.md")
     started = time.perf_counter()
     backend = LocalBackend(args.jobs)
     out = args.out or Path("logs") / ("capability_quick" if args.quick else "capability")
