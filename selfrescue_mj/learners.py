@@ -20,7 +20,7 @@ import numpy as np
 
 from selfrescue_mj.baselines import PPO_ENVS  # a constant: the module imports no torch until asked to train
 from selfrescue_mj.envs import ROVER_ENV_ID
-from selfrescue_mj.stats import bootstrap_median_ci
+from selfrescue_mj.stats import format_ci, median_ci
 from selfrescue_mj.sweeps.spec import SweepSpec
 
 TRIALS = 200
@@ -110,10 +110,10 @@ def single_life(rows: Sequence[dict[str, Any]], dt: float | None, rng: np.random
     for name, runs in groups.items():
         budget = [min(r["max_steps"], r["timesteps"]) if r["timesteps"] else r["max_steps"] for r in runs]
         decisions = [r["first_escape_steps"] if r["first_escape_steps"] is not None else b for r, b in zip(runs, budget, strict=True)]
-        median = _median_ci(decisions, rng)
+        median = median_ci(decisions, rng)
         never = sum(r["first_escape"] is None for r in runs)
         time_cell = f"{median[0] * dt:,.1f} s | " if dt else ""
-        lines.append(f"| {name} | {len(runs)} | {_ci(median)} | {time_cell}{never} ({max(budget):,}) |")
+        lines.append(f"| {name} | {len(runs)} | {format_ci(median)} | {time_cell}{never} ({max(budget):,}) |")
     return lines
 
 
@@ -136,12 +136,6 @@ def method_name(row: dict[str, Any]) -> str:
     return name
 
 
-def _median_ci(values: Sequence[float], rng: np.random.Generator) -> tuple[float, float, float]:
-    values = np.asarray(values, dtype=float)
-    low, high = bootstrap_median_ci(values, rng)
-    return float(np.median(values)), low, high
-
-
 def summarise(rows: Sequence[dict[str, Any]], minimum_time: int | None, rng: np.random.Generator) -> list[dict[str, Any]]:
     """Per method (in ``_by_method``'s order): medians with 95% bootstrap intervals over its
     seeds. A run that never escaped counts the trials it ran + 1 and the environment steps it
@@ -159,12 +153,12 @@ def summarise(rows: Sequence[dict[str, Any]], minimum_time: int | None, rng: np.
         distinct = len({(r["steps"], r["first_escape_steps"], r["greedy_escape_steps"], r["bottom_steps"]) for r in runs})
         summary = {
             "method": name, "runs": len(runs), "distinct_runs": distinct, "starts": runs[0]["starts"], "trials": runs[0]["episodes"],
-            "trials_to_first_escape": None if runs[0]["learner"] in PARALLEL else _median_ci(first, rng),
+            "trials_to_first_escape": None if runs[0]["learner"] in PARALLEL else median_ci(first, rng),
             "never_escaped": sum(r["first_escape"] is None for r in runs),
-            "steps_to_first_escape": _median_ci(first_steps, rng),
-            "steps_until_greedy_escapes": _median_ci(greedy, rng), "greedy_never": sum(r["greedy_escape_steps"] is None for r in runs),
-            "greedy_bottom_steps": _median_ci(bottom, rng), "greedy_bottom_escapes": sum(r["bottom_escaped"] for r in runs),
-            "success_rate": _median_ci([r["success_rate"] for r in runs], rng),
+            "steps_to_first_escape": median_ci(first_steps, rng),
+            "steps_until_greedy_escapes": median_ci(greedy, rng), "greedy_never": sum(r["greedy_escape_steps"] is None for r in runs),
+            "greedy_bottom_steps": median_ci(bottom, rng), "greedy_bottom_escapes": sum(r["bottom_escaped"] for r in runs),
+            "success_rate": median_ci([r["success_rate"] for r in runs], rng),
             "steps_trained": float(np.median([r["steps"] for r in runs])),
             "wall_seconds": float(np.median([r["wall_seconds"] for r in runs])), "cpu_seconds": float(np.median([r["cpu_seconds"] for r in runs])),
         }
@@ -172,11 +166,6 @@ def summarise(rows: Sequence[dict[str, Any]], minimum_time: int | None, rng: np.
             summary["over_minimum"] = summary["greedy_bottom_steps"][0] / minimum_time - 1.0
         out.append(summary)
     return out
-
-
-def _ci(value: tuple[float, float, float], digits: int = 0) -> str:
-    median, low, high = value
-    return f"{median:,.{digits}f} [{low:,.{digits}f}, {high:,.{digits}f}]"
 
 
 def table(summaries: Sequence[dict[str, Any]], minimum_time: int | None) -> list[str]:
@@ -190,10 +179,10 @@ def table(summaries: Sequence[dict[str, Any]], minimum_time: int | None) -> list
         never = f" ({s['never_escaped']} never)" if s["never_escaped"] else ""
         greedy_never = f" ({s['greedy_never']} never)" if s["greedy_never"] else ""
         over = f", {s['over_minimum']:+.0%}" if "over_minimum" in s else ""
-        bottom = f"{_ci(s['greedy_bottom_steps'])}{over}; {s['greedy_bottom_escapes']}/{s['runs']} escape"
-        trials = f"- ({PPO_ENVS} envs at once)" if s["trials_to_first_escape"] is None else f"{_ci(s['trials_to_first_escape'])}{never}"
-        lines.append(f"| {s['method']} | {s['runs']} | {trials} | {_ci(s['steps_to_first_escape'])} | "
-                     f"{_ci(s['steps_until_greedy_escapes'])}{greedy_never} | {bottom} | {_ci(s['success_rate'], 2)} | {s['cpu_seconds']:,.2f} |")
+        bottom = f"{format_ci(s['greedy_bottom_steps'])}{over}; {s['greedy_bottom_escapes']}/{s['runs']} escape"
+        trials = f"- ({PPO_ENVS} envs at once)" if s["trials_to_first_escape"] is None else f"{format_ci(s['trials_to_first_escape'])}{never}"
+        lines.append(f"| {s['method']} | {s['runs']} | {trials} | {format_ci(s['steps_to_first_escape'])} | "
+                     f"{format_ci(s['steps_until_greedy_escapes'])}{greedy_never} | {bottom} | {format_ci(s['success_rate'], 2)} | {s['cpu_seconds']:,.2f} |")
     return lines
 
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from selfrescue_mj.config import PRESETS, SELECT_STARTS
 from selfrescue_mj.envs import PAPER_ENV_ID, ROVER_ENV_ID
-from selfrescue_mj.stats import bootstrap_median_ci
+from selfrescue_mj.stats import format_ci, median_ci
 from selfrescue_mj.sweeps.spec import SweepSpec
 
 METHODS: dict[str, dict[str, Any]] = {
@@ -155,27 +155,18 @@ def summarise(name: str, records: Sequence[dict[str, Any]], rng: np.random.Gener
     if not records:
         return None
 
-    def median(values) -> tuple[float, float, float]:
-        values = np.asarray(values, dtype=float)
-        return (float(np.median(values)), *bootstrap_median_ci(values, rng))
-
     success = np.array([r["success_rate"] for r in records])
     return {
         "method": name, "runs": len(records),
-        "first_escape": median([r["first_escape"] if r["first_escape"] is not None else r["trials"] + 1 for r in records]),
+        "first_escape": median_ci([r["first_escape"] if r["first_escape"] is not None else r["trials"] + 1 for r in records], rng),
         "first_in_trial_1": sum(r["first_escape"] == 1 for r in records),
-        "bottom_ratio": median([r["bottom_ratio"] for r in records]),
-        "bottom_steps": median([r["bottom_steps"] for r in records]),
+        "bottom_ratio": median_ci([r["bottom_ratio"] for r in records], rng),
+        "bottom_steps": median_ci([r["bottom_steps"] for r in records], rng),
         "success_min": float(success.min()), "success_at_goal": int((success >= GOALS["success"]).sum()),
-        "mean_ratio": median([r["mean_ratio"] for r in records]),
+        "mean_ratio": median_ci([r["mean_ratio"] for r in records], rng),
         "trials": int(np.median([r["trials"] for r in records])), "steps": float(np.median([r["steps"] for r in records])),
         "cpu_seconds": float(np.median([r["cpu_seconds"] for r in records])),
     }
-
-
-def _ci(value: tuple[float, float, float], digits: int) -> str:
-    median, low, high = value
-    return f"{median:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]"
 
 
 def minimum_from_bottom(env_id: str) -> int:
@@ -197,9 +188,9 @@ def table(result: dict[str, Any]) -> list[str]:
              f"mean per-start ratio (goal <= {GOALS['mean_ratio']:.2f}) | trials, decisions | CPU s per run |",
              "|---|---|---|---|---|---|---|---|"]
     for s in result["summaries"]:
-        lines.append(f"| {s['method']} | {_ci(s['first_escape'], 0)} ({s['first_in_trial_1']} of {s['runs']}) | {_ci(s['bottom_steps'], 1)} | "
-                     f"{_ci(s['bottom_ratio'], 3)} | {s['success_min']:.2f} ({s['success_at_goal']} of {s['runs']}) | "
-                     f"{_ci(s['mean_ratio'], 3)} | {s['trials']:,}, {s['steps']:,.0f} | {s['cpu_seconds']:,.2f} |")
+        lines.append(f"| {s['method']} | {format_ci(s['first_escape'], 0)} ({s['first_in_trial_1']} of {s['runs']}) | {format_ci(s['bottom_steps'], 1)} | "
+                     f"{format_ci(s['bottom_ratio'], 3)} | {s['success_min']:.2f} ({s['success_at_goal']} of {s['runs']}) | "
+                     f"{format_ci(s['mean_ratio'], 3)} | {s['trials']:,}, {s['steps']:,.0f} | {s['cpu_seconds']:,.2f} |")
     return lines
 
 

@@ -13,6 +13,19 @@ def bootstrap_median_ci(values, rng: np.random.Generator, level: float = 0.95, r
     return float(np.quantile(medians, tail)), float(np.quantile(medians, 1.0 - tail))
 
 
+def median_ci(values, rng: np.random.Generator) -> tuple[float, float, float]:
+    """The median of ``values`` and its 95% percentile-bootstrap interval: (median, low, high)."""
+    values = np.asarray(values, dtype=float)
+    low, high = bootstrap_median_ci(values, rng)
+    return float(np.median(values)), low, high
+
+
+def format_ci(value: tuple[float, float, float], digits: int = 0) -> str:
+    """A ``median_ci`` as text: ``median [low, high]``, thousands separated."""
+    median, low, high = value
+    return f"{median:,.{digits}f} [{low:,.{digits}f}, {high:,.{digits}f}]"
+
+
 def mann_whitney_u(a, b) -> float:
     """U statistic of ``a`` against ``b``: pairs with a < b, ties counting one half."""
     a, b = np.asarray(a, dtype=float)[:, None], np.asarray(b, dtype=float)[None, :]
