@@ -231,8 +231,8 @@ def verdicts(result: dict[str, Any], method: str = "near_optimal") -> list[str]:
     ]
 
 
-def page(results: dict[str, dict[str, Any]], drawn: Sequence[str], *, machine: str, seconds: float, quick: bool) -> str:
-    """docs/NEAR_OPTIMAL.md: how it was measured, each env's table and verdicts, the figure."""
+def page(results: dict[str, dict[str, Any]], *, machine: str, seconds: float, quick: bool) -> str:
+    """docs/NEAR_OPTIMAL.md: how it was measured, each env's table and verdicts, and the figure ``draw`` makes beside it."""
     from selfrescue_mj.config import TrainConfig
 
     flag = " --quick" if quick else ""
@@ -264,9 +264,8 @@ def page(results: dict[str, dict[str, Any]], drawn: Sequence[str], *, machine: s
         for name in GRADED:
             lines += [f"{name} against the goals:", "", *(f"- {v}" for v in verdicts(result, name)), ""]
         lines += ["Where the time goes, start by start (the bottom and the 20 reference starts):", "", *per_start_table(result), ""]
-    if "near_optimal" in drawn:
-        lines += ["![per-seed ratios](figures/near_optimal.svg)", "",
-                  "Each point is one held-out seed; the bar is the median, the dashed line the goal.", ""]
+    lines += ["![per-seed ratios](figures/near_optimal.svg)", "",
+              "Each point is one held-out seed; the bar is the median, the dashed line the goal.", ""]
     return "\n".join(lines)
 
 

@@ -56,7 +56,6 @@ def run(args: argparse.Namespace) -> int:
         for path in drawn:
             print(f"wrote {path}")
         path = args.docs / "NEAR_OPTIMAL.md"
-        write_text_atomic(path, near_optimal.page(results, ["near_optimal"], machine=machine(), seconds=time.perf_counter() - started,
-                                                  quick=args.quick))
+        write_text_atomic(path, near_optimal.page(results, machine=machine(), seconds=time.perf_counter() - started, quick=args.quick))
         print(f"wrote {path}")
     return 0
