@@ -1,8 +1,8 @@
 <mujoco model="rover pit scene">
   <!-- The rover in the paper's cosine pit at S = 4 m per paper unit: world X = S x, Z = S pit_height(x).
-       The numbers that follow from selfrescue_mj.terrain (the heightfield, the wall, the goal, the
+       The numbers that follow from selfrescue_mj.core.terrain (the heightfield, the wall, the goal, the
        home keyframe, the timestep) are written by scripts/make_terrain.py: edit terrain.py and rerun
-       it rather than editing them here. selfrescue_mj.assets.load_pit(scale) rescales them for
+       it rather than editing them here. selfrescue_mj.envs.assets.load_pit(scale) rescales them for
        another S. -->
   <include file="rover.xml" />
 

@@ -1,6 +1,6 @@
 """Write the pit's heightfield and every terrain-derived number into models/scene.xml.
 
-selfrescue_mj.terrain.pit_height is the single source of the profile: this script samples it
+selfrescue_mj.core.terrain.pit_height is the single source of the profile: this script samples it
 into the hfield's ``elevation`` attribute and writes the layout of assets.pit_layout (hfield
 size, end and side walls, goal gate, side camera, home keyframe, statistic) and the timestep
 decision_period(S) / N_SUBSTEPS, all at S = terrain.DEFAULT_SCALE, so the scene opens on its own
@@ -18,7 +18,8 @@ import xml.etree.ElementTree as ET
 
 import mujoco
 
-from selfrescue_mj import assets, terrain
+from selfrescue_mj.core import terrain
+from selfrescue_mj.envs import assets
 from selfrescue_mj.envs.pit_escape import N_SUBSTEPS
 
 

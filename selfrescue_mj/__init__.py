@@ -2,7 +2,7 @@
 
 import gymnasium
 
-from selfrescue_mj.terrain import V0_TRENCH_HALF_WIDTH
+from selfrescue_mj.core.terrain import V0_TRENCH_HALF_WIDTH
 
 __version__ = "0.1.0"
 

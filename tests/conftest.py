@@ -230,7 +230,8 @@ def flat_ground_rover(**physics):
     level plane, stepped with the pit's timestep: (model, data)."""
     import mujoco
 
-    from selfrescue_mj import assets, terrain
+    from selfrescue_mj.core import terrain
+    from selfrescue_mj.envs import assets
     from selfrescue_mj.envs.pit_escape import N_SUBSTEPS
 
     spec = assets.rover_physics(mujoco.MjSpec.from_file(str(assets.model_path(assets.ROVER))), assets.PitPhysics(**physics))

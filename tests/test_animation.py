@@ -12,10 +12,10 @@ from conftest import PAPER, ROVER, assert_one_line_error, blueprint_views, entit
 from PIL import Image
 
 from selfrescue_mj.cli.animate import DEFAULT_NAME, DEFAULT_SIZE, prefer_headless_gl
-from selfrescue_mj.policies import OpenLoopPolicy
-from selfrescue_mj.rerun_log import names as rn
-from selfrescue_mj.rerun_log.scene import TRAIL_COLOR
-from selfrescue_mj.terrain import X_BOTTOM, decision_period
+from selfrescue_mj.core.terrain import X_BOTTOM, decision_period
+from selfrescue_mj.training.policies import OpenLoopPolicy
+from selfrescue_mj.viz.rerun_log import names as rn
+from selfrescue_mj.viz.rerun_log.scene import TRAIL_COLOR
 
 # The animation module imports MuJoCo, which picks its OpenGL platform on import: its constants
 # are read here as plain numbers, and anything that renders runs in a subprocess.
@@ -94,7 +94,7 @@ def test_a_trained_run_animates_into_a_readme_sized_gif_beside_it(rover_run):
 @pytest.mark.subprocess
 def test_an_open_loop_policy_file_animates_beside_it(push_right):
     needs_gl()
-    from selfrescue_mj.animation import frame_schedule
+    from selfrescue_mj.viz.animation import frame_schedule
 
     proc = run_script("animate.py", push_right, *SMALL, timeout=300)
     gif = push_right.with_suffix(".gif")
@@ -186,7 +186,7 @@ def test_replay_video_logs_a_camera_frame_per_state_on_the_replays_timelines(pus
 def test_the_frame_schedule_plays_the_episode_in_real_time():
     """In this process: the schedule needs no OpenGL (only rendering does, and MuJoCo's platform
     matters only to a context made here, which none is)."""
-    from selfrescue_mj.animation import HOLD_END_SECONDS, frame_schedule
+    from selfrescue_mj.viz.animation import HOLD_END_SECONDS, frame_schedule
 
     dt = decision_period(4.0)
     times = np.arange(169) * dt

@@ -7,9 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from selfrescue_mj import capability, terrain
-from selfrescue_mj.config import TrainConfig
-from selfrescue_mj.sweeps.backends import LocalBackend
+from selfrescue_mj.core import terrain
+from selfrescue_mj.experiments import capability
+from selfrescue_mj.experiments.sweeps.backends import LocalBackend
+from selfrescue_mj.training.config import TrainConfig
 
 
 def test_full_throttles_window_opens_at_the_work_energy_threshold_and_closes_where_the_rover_flips():
@@ -71,7 +72,7 @@ def test_a_quick_map_measures_every_policy_in_every_cell_and_resumes(tmp_path):
     table = capability.table(result, summaries)
     assert sum(line.startswith("**") for line in table) == len(capability.POLICIES)
     assert not any(math.isnan(s["success"]) for s in summaries.values())
-    from selfrescue_mj.capability_text import write_capability
+    from selfrescue_mj.reports.capability import write_capability
 
     page = write_capability(tmp_path / "docs", {"pit_load": result}, None, {"capability_pit_load"}, quick=True, machine="here",
                             seconds=1.0).read_text()

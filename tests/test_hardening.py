@@ -15,11 +15,11 @@ from conftest import PAPER, ROVER, assert_one_line_error, run_script, start_scri
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from selfrescue_mj import runs
-from selfrescue_mj.agent import QLearner, QLearningConfig
-from selfrescue_mj.evaluation import evaluate_run
-from selfrescue_mj.files import write_atomic, write_text_atomic
-from selfrescue_mj.terrain import GRAVITY, V_MAX, X_GOAL, X_MIN
+from selfrescue_mj.core.files import write_atomic, write_text_atomic
+from selfrescue_mj.core.terrain import GRAVITY, V_MAX, X_GOAL, X_MIN
+from selfrescue_mj.learners.q_learning import QLearner, QLearningConfig
+from selfrescue_mj.training import run_folder as runs
+from selfrescue_mj.training.evaluation import evaluate_run
 
 pytestmark = pytest.mark.subprocess
 
@@ -232,7 +232,7 @@ def test_replay_never_overwrites_and_refuses_an_episode_of_another_env(tmp_path)
 
 
 def test_episodes_saved_across_a_rerun_resume_keep_their_place_and_one_first_escape(tmp_path):
-    from selfrescue_mj.trajectory import load_trajectory
+    from selfrescue_mj.core.trajectory import load_trajectory
 
     out = tmp_path / "run"
     paper_run(out, "--rerun", "--rerun-every", 5, episodes=30)
@@ -291,7 +291,7 @@ def test_from_any_accepted_start_random_throttle_gives_no_nan_no_warning_and_no_
 
 
 def test_a_soak_of_ten_thousand_decisions_sees_no_warning_nan_failure_or_turn():
-    from selfrescue_mj.soak import soak
+    from selfrescue_mj.envs.soak import soak
 
     report = soak(10_000, seed=0)
     assert report.decisions == 10_000 and report.episodes >= 5

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from conftest import PAPER, assert_one_line_error
 
-from selfrescue_mj import runs
-from selfrescue_mj.config import SELECT_STARTS, ConfigError, TrainConfig
-from selfrescue_mj.training import greedy_attempt, learn, train
+from selfrescue_mj.training import run_folder as runs
+from selfrescue_mj.training.config import SELECT_STARTS, ConfigError, TrainConfig
+from selfrescue_mj.training.run import greedy_attempt, learn, train
 
 SETTINGS = {"env_id": PAPER, "reward": "energy_progress", "alpha": 0.3, "epsilon": 0.05, "seed": 0}
 """A run whose fastest greedy attempts (from the bottom: 115 after 200 trials; with the sides too:
@@ -96,9 +96,9 @@ def test_select_every_is_refused_where_it_cannot_apply(options, message):
 
 
 def test_the_compiled_kernel_refuses_select_every_and_the_engine_trains_it_in_the_loop():
-    from selfrescue_mj import fast
-    from selfrescue_mj.sweeps.engine import _train
-    from selfrescue_mj.sweeps.spec import Task
+    from selfrescue_mj.experiments.sweeps.engine import _train
+    from selfrescue_mj.experiments.sweeps.spec import Task
+    from selfrescue_mj.training import compiled as fast
 
     config = TrainConfig(**SETTINGS, episodes=20, select_every=5)
     with pytest.raises(ValueError, match="select_every"):

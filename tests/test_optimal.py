@@ -6,8 +6,8 @@ import gymnasium as gym
 import pytest
 
 import selfrescue_mj  # noqa: F401
-from selfrescue_mj.optimal import minimum_time_escape
-from selfrescue_mj.terrain import X_BOTTOM
+from selfrescue_mj.core.terrain import X_BOTTOM
+from selfrescue_mj.training.optimal import minimum_time_escape
 
 
 def rollout(policy, x0=X_BOTTOM, *, reward="standard", max_steps=1000, gamma=0.95):
@@ -52,7 +52,7 @@ def test_the_heuristic_reward_ranks_rocking_above_the_minimum_time_escape():
 
 
 def test_the_switching_search_from_rocking_finds_the_breadth_first_minimum_on_the_papers_model():
-    from selfrescue_mj.optimal import PUSH_RIGHT, fastest_bang_bang, rocking
+    from selfrescue_mj.training.optimal import PUSH_RIGHT, fastest_bang_bang, rocking
 
     env = gym.make("selfrescue_mj/PaperMountainCar-v0")
     seed, steps = rocking(env, (X_BOTTOM, 0.0), 1000)
@@ -64,7 +64,7 @@ def test_the_switching_search_from_rocking_finds_the_breadth_first_minimum_on_th
 
 @pytest.mark.slow
 def test_the_rovers_fastest_escape_found_pushes_left_first_and_beats_rocking():
-    from selfrescue_mj.optimal import PUSH_LEFT, escape_decisions, fastest_bang_bang
+    from selfrescue_mj.training.optimal import PUSH_LEFT, escape_decisions, fastest_bang_bang
 
     env = gym.make("selfrescue_mj/PitEscape-v1")
     control, steps = fastest_bang_bang(env, (X_BOTTOM, 0.0), grid_step=8)
@@ -74,10 +74,10 @@ def test_the_rovers_fastest_escape_found_pushes_left_first_and_beats_rocking():
 
 @pytest.mark.parametrize("env_id", ["selfrescue_mj/PaperMountainCar-v0", "selfrescue_mj/PitEscape-v1"])
 def test_the_per_start_reference_is_searched_and_no_slower_than_rocking_from_any_start(env_id):
-    from selfrescue_mj.optimal import REFERENCE_STARTS, reference_times, rocking
+    from selfrescue_mj.training.optimal import REFERENCE_STARTS, reference_times, rocking
 
     reference = reference_times(env_id)
-    assert reference is not None, "selfrescue_mj/minimum_times.json lacks it: selfrescue-mj min-time --reference --env all"
+    assert reference is not None, "selfrescue_mj/training/minimum_times.json lacks it: selfrescue-mj min-time --reference --env all"
     assert len(reference["decisions"]) == len(REFERENCE_STARTS) == 21
     env = gym.make(env_id)
     for x0, fastest in zip(REFERENCE_STARTS, reference["decisions"], strict=True):
@@ -87,7 +87,7 @@ def test_the_per_start_reference_is_searched_and_no_slower_than_rocking_from_any
 
 
 def test_the_papers_reference_is_the_breadth_first_search_at_three_starts():
-    from selfrescue_mj.optimal import REFERENCE_STARTS, reference_times
+    from selfrescue_mj.training.optimal import REFERENCE_STARTS, reference_times
 
     reference = reference_times("selfrescue_mj/PaperMountainCar-v0")
     assert reference["decisions"][0] == 103
@@ -96,9 +96,9 @@ def test_the_papers_reference_is_the_breadth_first_search_at_three_starts():
 
 
 def test_evaluation_holds_a_policy_against_the_minimum_time_from_each_reference_start():
-    from selfrescue_mj.config import TrainConfig
-    from selfrescue_mj.evaluation import evaluate_policy
-    from selfrescue_mj.training import learn
+    from selfrescue_mj.training.config import TrainConfig
+    from selfrescue_mj.training.evaluation import evaluate_policy
+    from selfrescue_mj.training.run import learn
 
     config = TrainConfig(env_id="selfrescue_mj/PaperMountainCar-v0", episodes=100, seed=0)
     learner, _, _ = learn(config)

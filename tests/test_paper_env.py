@@ -10,7 +10,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import selfrescue_mj  # noqa: F401  (registers the envs)
-from selfrescue_mj.terrain import V_MAX, X_BOTTOM, X_GOAL, X_MIN
+from selfrescue_mj.core.terrain import V_MAX, X_BOTTOM, X_GOAL, X_MIN
 
 ENV_ID = "selfrescue_mj/PaperMountainCar-v0"
 
@@ -164,7 +164,7 @@ def test_advance_is_step_without_the_observation():
 
 
 def test_the_paper_models_constants_as_options_default_to_the_papers_and_are_checked():
-    from selfrescue_mj import terrain
+    from selfrescue_mj.core import terrain
 
     actions = np.random.default_rng(2).integers(3, size=400).tolist()
     runs = []
@@ -186,9 +186,9 @@ def test_the_paper_models_constants_as_options_default_to_the_papers_and_are_che
 
 @pytest.mark.parametrize("gravity", [0.0025, 0.004])
 def test_full_throttle_drives_out_of_equation_1_just_above_the_work_energy_threshold(gravity):
-    from selfrescue_mj import terrain
-    from selfrescue_mj.capability import full_throttle_escape
-    from selfrescue_mj.config import TrainConfig
+    from selfrescue_mj.core import terrain
+    from selfrescue_mj.experiments.capability import full_throttle_escape
+    from selfrescue_mj.training.config import TrainConfig
 
     def drives_out(force: float) -> bool:  # full throttle from the bottom, given up when it rolls back
         config = TrainConfig(env_id="selfrescue_mj/PaperMountainCar-v0", env_kwargs={"force": force, "gravity": gravity})

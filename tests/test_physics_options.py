@@ -1,6 +1,6 @@
 """The pit's physics options (motor, tyres, payload, depth, trench) against their derivations.
 
-Each option is a keyword of ``gymnasium.make`` applied to the MjSpec (selfrescue_mj.assets.
+Each option is a keyword of ``gymnasium.make`` applied to the MjSpec (selfrescue_mj.envs.assets.
 PitPhysics); the figures they are checked against come from work and energy and from Coulomb
 friction, not from runs of the model.
 """
@@ -15,14 +15,15 @@ import numpy as np
 import pytest
 from conftest import flat_ground_rover
 
-from selfrescue_mj import assets, terrain
-from selfrescue_mj.capability import full_throttle_escape
-from selfrescue_mj.config import TrainConfig
-from selfrescue_mj.envs import ROVER_ENV_ID
+from selfrescue_mj.core import terrain
+from selfrescue_mj.core.grid import PaperGrid
+from selfrescue_mj.core.trajectory import TrajectoryRecorder
+from selfrescue_mj.envs import ROVER_ENV_ID, assets
 from selfrescue_mj.envs.pit_escape import NOISE_CELL, NUMERIC_OPTIONS, PitEscapeEnv
-from selfrescue_mj.grid import PaperGrid
-from selfrescue_mj.rollout import RockingPolicy, run_episode
-from selfrescue_mj.trajectory import TrajectoryRecorder
+from selfrescue_mj.experiments.capability import full_throttle_escape
+from selfrescue_mj.learners.rollout import run_episode
+from selfrescue_mj.training.config import TrainConfig
+from selfrescue_mj.training.policies import RockingPolicy
 
 PUSH_LEFT, COAST, PUSH_RIGHT = 0, 1, 2
 G = terrain.STANDARD_GRAVITY

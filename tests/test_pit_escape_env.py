@@ -14,7 +14,7 @@ from conftest import offscreen_gl
 from gymnasium.utils.env_checker import check_env
 
 import selfrescue_mj
-from selfrescue_mj import rewards, terrain
+from selfrescue_mj.core import rewards, terrain
 from selfrescue_mj.envs.pit_escape import SCALE_RANGE, PitEscapeEnv
 
 ENV_ID = "selfrescue_mj/PitEscape-v1"

@@ -7,9 +7,9 @@ import json
 import pytest
 from conftest import PAPER, assert_one_line_error, scalars
 
-from selfrescue_mj.policies import OpenLoopPolicy
-from selfrescue_mj.rerun_log import names as rn
-from selfrescue_mj.terrain import X_BOTTOM
+from selfrescue_mj.core.terrain import X_BOTTOM
+from selfrescue_mj.training.policies import OpenLoopPolicy
+from selfrescue_mj.viz.rerun_log import names as rn
 
 pytestmark = pytest.mark.subprocess
 

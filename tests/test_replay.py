@@ -22,11 +22,11 @@ from conftest import (
     start_script,
 )
 
-from selfrescue_mj import runs
-from selfrescue_mj.rerun_log import names as rn
-from selfrescue_mj.rollout import run_episode
-from selfrescue_mj.terrain import START_RANGE, X_BOTTOM
-from selfrescue_mj.trajectory import TrajectoryRecorder, load_trajectory
+from selfrescue_mj.core.terrain import START_RANGE, X_BOTTOM
+from selfrescue_mj.core.trajectory import TrajectoryRecorder, load_trajectory
+from selfrescue_mj.learners.rollout import run_episode
+from selfrescue_mj.training import run_folder as runs
+from selfrescue_mj.viz.rerun_log import names as rn
 
 pytestmark = pytest.mark.subprocess  # replay.py run as a user does
 

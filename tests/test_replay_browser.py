@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from conftest import PAPER, ROOT, SCRIPTS, entity_rows, scalars
 
-from selfrescue_mj.rerun_log import names as rn
+from selfrescue_mj.viz.rerun_log import names as rn
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 

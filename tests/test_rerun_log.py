@@ -32,16 +32,25 @@ from conftest import (
 )
 from rerun.chunk import RrdReader
 
-from selfrescue_mj.agent import QLearner, QLearningConfig
-from selfrescue_mj.config import TrainConfig
-from selfrescue_mj.rerun_log import names as rn
-from selfrescue_mj.rerun_log import wire
-from selfrescue_mj.rerun_log.layout import new_recording
-from selfrescue_mj.rerun_log.logger import TrainingLogger
-from selfrescue_mj.rerun_log.scene import ACTION_COLORS, LoggedEpisode, Scene, phase_point, table_images, terrain_mesh, value_colors, xyzw
-from selfrescue_mj.rerun_log.writer import episode_file
-from selfrescue_mj.rollout import EpisodeResult, run_episode
-from selfrescue_mj.trajectory import TrajectoryRecorder, load_trajectory
+from selfrescue_mj.core.trajectory import TrajectoryRecorder, load_trajectory
+from selfrescue_mj.learners.q_learning import QLearner, QLearningConfig
+from selfrescue_mj.learners.rollout import EpisodeResult, run_episode
+from selfrescue_mj.training.config import TrainConfig
+from selfrescue_mj.viz.rerun_log import names as rn
+from selfrescue_mj.viz.rerun_log import wire
+from selfrescue_mj.viz.rerun_log.layout import new_recording
+from selfrescue_mj.viz.rerun_log.logger import TrainingLogger
+from selfrescue_mj.viz.rerun_log.scene import (
+    ACTION_COLORS,
+    LoggedEpisode,
+    Scene,
+    phase_point,
+    table_images,
+    terrain_mesh,
+    value_colors,
+    xyzw,
+)
+from selfrescue_mj.viz.rerun_log.writer import episode_file
 
 
 def metrics(run_dir):
@@ -239,7 +248,7 @@ def test_without_rerun_flag_no_rerun_module_is_imported(tmp_path, how):
 
 @pytest.mark.subprocess
 def test_the_wire_protocol_needs_no_rerun():
-    run = "from selfrescue_mj.rerun_log import wire\nassert wire.read_message"
+    run = "from selfrescue_mj.viz.rerun_log import wire\nassert wire.read_message"
     proc = subprocess.run([sys.executable, "-c", RERUN_PROBE.format(run=run)], capture_output=True, text=True, timeout=120)
     assert "RERUN_MODULES []" in proc.stdout, proc.stdout + proc.stderr
 
@@ -366,8 +375,8 @@ def test_rover_terrain_matches_the_heightfield(rover_recording):
 
 
 def test_a_deeper_pit_is_drawn_as_deep_as_its_heightfield():
+    from selfrescue_mj.core.grid import PaperGrid
     from selfrescue_mj.envs.pit_escape import PitEscapeEnv
-    from selfrescue_mj.grid import PaperGrid
 
     env = PitEscapeEnv(depth_scale=1.5)
     scene = Scene.for_env(env, PaperGrid(20))
@@ -426,7 +435,7 @@ def test_static_transforms_of_rotated_geoms_are_the_models(rover_recording):
 
 
 def test_the_paper_env_draws_the_gate_terrain_describes(paper_run):
-    from selfrescue_mj.terrain import goal_gate
+    from selfrescue_mj.core.terrain import goal_gate
 
     (centre,) = static_column(paper_run / "train.rrd", rn.GOAL, "Boxes3D:centers")
     (half_size,) = static_column(paper_run / "train.rrd", rn.GOAL, "Boxes3D:half_sizes")

@@ -6,8 +6,8 @@ import itertools
 
 import pytest
 
-from selfrescue_mj.rewards import ENERGY_SCALE, PROGRESS_SCALE, REWARDS, get_reward, mechanical_energy
-from selfrescue_mj.terrain import X_BOTTOM, X_GOAL, X_MIN
+from selfrescue_mj.core.rewards import ENERGY_SCALE, PROGRESS_SCALE, REWARDS, get_reward, mechanical_energy
+from selfrescue_mj.core.terrain import X_BOTTOM, X_GOAL, X_MIN
 
 standard, heuristic, energy, energy_progress = (REWARDS[name] for name in ("standard", "heuristic", "energy", "energy_progress"))
 

@@ -9,7 +9,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from selfrescue_mj import assets, terrain
+from selfrescue_mj.core import terrain
+from selfrescue_mj.envs import assets
 from selfrescue_mj.envs.pit_escape import N_SUBSTEPS
 
 NAMED = {

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from conftest import flat_ground_rover
 
-from selfrescue_mj import terrain
+from selfrescue_mj.core import terrain
 from selfrescue_mj.envs.pit_escape import N_SUBSTEPS, PitEscapeEnv
 
 PUSH_LEFT, COAST, PUSH_RIGHT = 0, 1, 2

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from selfrescue_mj.stats import bootstrap_median_ci, mann_whitney_u, permutation_p_value
+from selfrescue_mj.core.stats import bootstrap_median_ci, mann_whitney_u, permutation_p_value
 
 
 def test_bootstrap_interval_brackets_the_median_and_narrows_with_more_data():

@@ -12,12 +12,12 @@ import time
 import pytest
 from conftest import PAPER, ROVER, assert_one_line_error, descendants, listening, run_script, start_script
 
-from selfrescue_mj.config import ConfigError, TrainConfig
-from selfrescue_mj.sweeps import engine
-from selfrescue_mj.sweeps.backends import LocalBackend
-from selfrescue_mj.sweeps.spec import SweepSpec, load_spec, packaged_specs
-from selfrescue_mj.sweeps.tables import typed
-from selfrescue_mj.training import train
+from selfrescue_mj.experiments.sweeps import engine
+from selfrescue_mj.experiments.sweeps.backends import LocalBackend
+from selfrescue_mj.experiments.sweeps.spec import SweepSpec, load_spec, packaged_specs
+from selfrescue_mj.experiments.sweeps.tables import typed
+from selfrescue_mj.training.config import ConfigError, TrainConfig
+from selfrescue_mj.training.run import train
 
 TIMING = ("wall_seconds", "cpu_seconds")
 
@@ -55,7 +55,7 @@ def test_a_bad_spec_is_refused_naming_what_is_wrong(tmp_path, text, message):
 
 
 def test_a_tasks_key_is_its_content_and_only_that():
-    from selfrescue_mj.sweeps.spec import Task
+    from selfrescue_mj.experiments.sweeps.spec import Task
 
     config = TrainConfig(env_id=PAPER, seed=3)
     assert Task(config).key == Task(TrainConfig(env_id=PAPER, seed=3)).key
@@ -158,7 +158,7 @@ def test_two_sweeps_on_one_folder_one_runs_the_other_is_refused(tmp_path):
 
 @pytest.mark.slow
 def test_a_tiny_sweep_gives_the_same_rows_on_ray_as_on_local_processes(tmp_path):
-    from selfrescue_mj.sweeps.backends import RayBackend
+    from selfrescue_mj.experiments.sweeps.backends import RayBackend
 
     spec = tiny_spec(grid=({"reward": ("standard", "heuristic"), "bins": (10,)},), seeds=2, starts=3,
                      base={"env_id": PAPER, "episodes": 15})

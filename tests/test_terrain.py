@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from selfrescue_mj import terrain
+from selfrescue_mj.core import terrain
 
 
 def test_the_slope_and_curvature_are_the_profiles_derivatives_everywhere_the_rover_drives():

@@ -194,7 +194,7 @@ def test_default_run_trains_the_rover_through_the_paper_state_grid(script, tmp_p
 @pytest.mark.slow
 @pytest.mark.subprocess
 def test_a_randomised_run_records_what_each_episode_drew(script, tmp_path):
-    from selfrescue_mj.trajectory import load_trajectory
+    from selfrescue_mj.core.trajectory import load_trajectory
 
     out = tmp_path / "randomised"
     script("train.py", "--randomize", "thrust_to_weight=0.35:0.45,friction=1:1.5", "--episodes", 2, "--max-steps", 60,

@@ -9,9 +9,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import selfrescue_mj  # noqa: F401
-from selfrescue_mj.grid import MAX_CELLS, PaperGrid
-from selfrescue_mj.terrain import V_MAX, X_GOAL, X_MIN
-from selfrescue_mj.wrappers import GridObservation, PaperState
+from selfrescue_mj.core.grid import MAX_CELLS, PaperGrid
+from selfrescue_mj.core.terrain import V_MAX, X_GOAL, X_MIN
+from selfrescue_mj.envs.wrappers import GridObservation, PaperState
 
 
 def grid(bins) -> GridObservation:

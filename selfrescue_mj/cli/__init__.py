@@ -13,7 +13,7 @@ import signal
 import sys
 from collections.abc import Sequence
 
-from selfrescue_mj.errors import SetupError
+from selfrescue_mj.core.errors import SetupError
 
 COMMANDS = {
     "train": "selfrescue_mj.cli.train",

@@ -19,8 +19,8 @@ import os
 import sys
 from pathlib import Path
 
+from selfrescue_mj.core.errors import SetupError
 from selfrescue_mj.envs import ROVER_ENV_ID
-from selfrescue_mj.errors import SetupError
 
 SUMMARY = "animate a rover's rescue (a run's greedy policy or a policy file) as a GIF for the README"
 DEFAULT_SIZE = (640, 360)
@@ -69,7 +69,7 @@ def load_animation():
         raise SetupError(f"MuJoCo cannot load OpenGL with MUJOCO_GL={os.environ.get('MUJOCO_GL', '')!r} ({type(err).__name__}: {err}); "
                          f"on a machine without a display set MUJOCO_GL={HEADLESS_GL} (software Mesa is enough)") from None
     try:
-        from selfrescue_mj import animation
+        from selfrescue_mj.viz import animation
     except ModuleNotFoundError as err:
         if err.name != "PIL":
             raise
@@ -80,7 +80,7 @@ def load_animation():
 def output_path(args: argparse.Namespace, default: Path) -> Path:
     """--out checked before any work (an existing file only with --force), or the default beside
     the run, made fresh as replay makes its .rrd (``replay.fresh_path``)."""
-    from selfrescue_mj.replay import check_output, fresh_path
+    from selfrescue_mj.viz.replay import check_output, fresh_path
 
     if args.out is None:
         return check_output(fresh_path(default.parent, default.name))
@@ -91,9 +91,9 @@ def output_path(args: argparse.Namespace, default: Path) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     animation = load_animation()
-    from selfrescue_mj import runs
-    from selfrescue_mj.policies import OpenLoopPolicy, is_policy_file
-    from selfrescue_mj.replay import plan_policy_replay, plan_replay
+    from selfrescue_mj.training import run_folder as runs
+    from selfrescue_mj.training.policies import OpenLoopPolicy, is_policy_file
+    from selfrescue_mj.viz.replay import plan_policy_replay, plan_replay
 
     size = (args.width, args.height)
     animation.check_frames(size, args.fps)

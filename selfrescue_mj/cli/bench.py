@@ -23,10 +23,10 @@ import gymnasium as gym
 import numpy as np
 
 import selfrescue_mj  # noqa: F401  (registers the envs)
-from selfrescue_mj.config import TrainConfig
 from selfrescue_mj.envs import PAPER_ENV_ID as PAPER
 from selfrescue_mj.envs import ROVER_ENV_ID as ROVER
-from selfrescue_mj.training import train
+from selfrescue_mj.training.config import TrainConfig
+from selfrescue_mj.training.run import train
 
 SUMMARY = "speed ratios measured in one run: envs, training, the compiled learner, sweeps, the physics bound, logging"
 TARGETS = {
@@ -152,7 +152,7 @@ class _NumpyTable:
 def reference_training_steps_per_second(config: TrainConfig) -> float:
     """Learning steps per second of the loop train() ran before 0.2: the full Gymnasium wrapper
     chain (time limit, checker, PaperState, DiscretizeObservation) and a numpy table."""
-    from selfrescue_mj.wrappers import GridObservation, PaperState
+    from selfrescue_mj.envs.wrappers import GridObservation, PaperState
 
     env = GridObservation(PaperState(config.make_env()), bins=config.bins)
     learner = _NumpyTable(env.observation_space.n, config)
@@ -173,7 +173,7 @@ def reference_training_steps_per_second(config: TrainConfig) -> float:
 
 def kernel_steps_per_second(configs: list[TrainConfig], stop_at_first_escape: bool = False) -> float:
     """Learning steps per second of the compiled learner over ``configs`` (compiled beforehand)."""
-    from selfrescue_mj import fast
+    from selfrescue_mj.training import compiled as fast
 
     fast.train_runs(configs[:1])  # compilation (or the cache's load) is not a per-step cost
     t0 = time.process_time()
@@ -193,7 +193,7 @@ def sweep_wall_seconds(args: list[str], env: dict[str, str] | None = None) -> fl
 def fig4_rover_fraction_spec(fraction: float, seed: int = 0):
     """A random ``fraction`` of the rover Fig. 4's runs, chosen with ``seed``: a sample of its mix
     of rewards, grids and parameters, to project the whole from."""
-    from selfrescue_mj.sweeps.spec import load_spec
+    from selfrescue_mj.experiments.sweeps.spec import load_spec
 
     spec = load_spec("fig4_rover")
     tasks = spec.tasks()
@@ -203,8 +203,8 @@ def fig4_rover_fraction_spec(fraction: float, seed: int = 0):
 
 def run_tasks(tasks, jobs: int) -> tuple[float, int]:
     """Wall seconds to run ``tasks`` on ``jobs`` local workers, and the decisions they took."""
-    from selfrescue_mj.sweeps.backends import LocalBackend
-    from selfrescue_mj.sweeps.engine import batches, code_version
+    from selfrescue_mj.experiments.sweeps.backends import LocalBackend
+    from selfrescue_mj.experiments.sweeps.engine import batches, code_version
 
     backend = LocalBackend(jobs)
     decisions = 0
@@ -222,7 +222,7 @@ def training_wall_seconds(config: TrainConfig, rerun_every: int | None) -> float
     cost a user waits for only when it holds training up. The logger is built inside the timing
     (it starts that process) and ``train`` closes it, which waits for the last episode to land.
     """
-    from selfrescue_mj.rerun_log.logger import TrainingLogger  # imported outside the timing
+    from selfrescue_mj.viz.rerun_log.logger import TrainingLogger  # imported outside the timing
 
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
@@ -285,7 +285,7 @@ def run(args: argparse.Namespace) -> int:
     report["paper_training_steps_per_s"] = new
     report["paper_reference_training_steps_per_s"] = old
     report["paper_train_over_reference"] = new / old
-    from selfrescue_mj import fast
+    from selfrescue_mj.training import compiled as fast
 
     if fast.available():
         kernel_configs = [TrainConfig(env_id=PAPER, reward="standard", episodes=40, seed=s) for s in range(20)]
@@ -319,7 +319,7 @@ def run(args: argparse.Namespace) -> int:
         # iterations): the bound of the same model on the same decisions is the time in mj_step.
         (share,) = median_of(max(1, args.repeats // 2), lambda: rover_training_physics_share(rover_training))
         report["rover_train_over_physics_bound"] = share
-        from selfrescue_mj.sweeps.spec import SweepSpec
+        from selfrescue_mj.experiments.sweeps.spec import SweepSpec
 
         # Eight runs of 1 to 5 s each: long enough that the workers' start (an interpreter, the
         # model compiled) is what it is in a real sweep, a small part of the whole.
@@ -339,7 +339,7 @@ def run(args: argparse.Namespace) -> int:
             report["fig4_rover_at_the_physics_bound_wall_s"] = decisions * total / len(tasks) / (bound * (os.cpu_count() or 1))
 
     if not args.skip_rerun:
-        import selfrescue_mj.rerun_log.writer  # noqa: F401  (Rerun's import is a one-off, not a per-run cost)
+        import selfrescue_mj.viz.rerun_log.writer  # noqa: F401  (Rerun's import is a one-off, not a per-run cost)
 
         runs = [("paper", TrainConfig(env_id=PAPER, reward="heuristic", episodes=1000, seed=0))]
         if not args.skip_rover:

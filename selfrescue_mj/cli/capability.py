@@ -1,6 +1,6 @@
 """Where self-rescue works: heat maps of the rover's escapes over motor x tyre friction and pit depth x payload, for rules and learned policies.
 
-Per cell of each map (selfrescue_mj.capability.MAPS): full throttle, rocking u = sign(v), the
+Per cell of each map (selfrescue_mj.experiments.capability.MAPS): full throttle, rocking u = sign(v), the
 paper's Q-learner (heuristic reward) trained in the nominal pit, the same trained with the
 map's ranges randomised, and the same trained in that cell from scratch; from the bottom and
 from 100 starts. The learners run on the sweep engine; every result is appended as it comes,
@@ -16,7 +16,7 @@ SUMMARY = "heat maps of where the rover escapes (motor x friction, depth x paylo
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from selfrescue_mj.capability import MAPS
+    from selfrescue_mj.experiments.capability import MAPS
 
     p.add_argument("--map", choices=(*MAPS, "transfer", "all"), default="all",
                    help="which map (transfer: the first map's policies at other scales and with sensor noise)")
@@ -33,13 +33,22 @@ def run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from selfrescue_mj.capability import MAPS, TRANSFER_POLICIES, capability, cell_summaries, draw, draw_transfer, table, transfer
-    from selfrescue_mj.sweeps.backends import LocalBackend
+    from selfrescue_mj.experiments.capability import (
+        MAPS,
+        TRANSFER_POLICIES,
+        capability,
+        cell_summaries,
+        draw,
+        draw_transfer,
+        table,
+        transfer,
+    )
+    from selfrescue_mj.experiments.sweeps.backends import LocalBackend
 
     if args.docs is not None and args.map != "all":
         raise ValueError("--docs writes every map's page: use it with --map all")
     if args.docs is not None:  # before any run: a page that cannot be written is known now
-        from selfrescue_mj.files import check_page
+        from selfrescue_mj.core.files import check_page
 
         check_page(args.docs, "CAPABILITY.md")
     started = time.perf_counter()
@@ -53,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"\n## {result['map'].title}")
         for line in table(result, summaries):
             print(line)
-        from selfrescue_mj.capability_text import window_lines
+        from selfrescue_mj.reports.capability import window_lines
 
         for line in window_lines(result):
             print(line)
@@ -73,8 +82,8 @@ def run(args: argparse.Namespace) -> int:
                 print(f"wrote {path}")
             drawn.add("capability_transfer")
     if args.docs is not None:
-        from selfrescue_mj.capability_text import write_capability
-        from selfrescue_mj.reproduce import machine
+        from selfrescue_mj.experiments.paper import machine
+        from selfrescue_mj.reports.capability import write_capability
 
         path = write_capability(args.docs, results, transfers, drawn, quick=args.quick, machine=machine(),
                                 seconds=time.perf_counter() - started)

@@ -20,7 +20,7 @@ STARTS = 100
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from selfrescue_mj.rewards import REWARDS as ALL
+    from selfrescue_mj.core.rewards import REWARDS as ALL
 
     p.add_argument("--rewards", nargs="+", default=list(REWARDS), help=f"the rewards to compare, of: {', '.join(ALL)}")
     add_preset_argument(p)
@@ -31,12 +31,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from selfrescue_mj.cli.options import config_from_args
+    from selfrescue_mj.core.files import check_writable, write_text_atomic
+    from selfrescue_mj.core.rewards import get_reward
     from selfrescue_mj.envs import PAPER_ENV_ID
-    from selfrescue_mj.evaluation import evaluate_policy
-    from selfrescue_mj.files import check_writable, write_text_atomic
-    from selfrescue_mj.rewards import get_reward
-    from selfrescue_mj.sweeps.spec import SweepSpec
-    from selfrescue_mj.sweeps.tables import compare_rewards, group, seed_table
+    from selfrescue_mj.experiments.sweeps.spec import SweepSpec
+    from selfrescue_mj.experiments.sweeps.tables import compare_rewards, group, seed_table
+    from selfrescue_mj.training.evaluation import evaluate_policy
 
     if args.json is not None:
         check_writable(args.json)  # now, not after the runs
@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     for reward in args.rewards:
         get_reward(reward)
     base_config = config_from_args(args)  # checks every option now
-    from selfrescue_mj.config import PRESETS
+    from selfrescue_mj.training.config import PRESETS
 
     chosen = {**PRESETS.get(args.preset or "", {}), **given_options(args)}
     base = {name: getattr(base_config, name) for name in chosen if name not in ("env_kwargs", "reward")}
@@ -63,8 +63,8 @@ def run(args: argparse.Namespace) -> int:
             print(line)
     minimum_time = None
     if base_config.env_id == PAPER_ENV_ID:
-        from selfrescue_mj.optimal import minimum_time_escape
-        from selfrescue_mj.terrain import X_BOTTOM
+        from selfrescue_mj.core.terrain import X_BOTTOM
+        from selfrescue_mj.training.optimal import minimum_time_escape
 
         minimum_time = len(minimum_time_escape(X_BOTTOM, 0.0))
     summary = compare_rewards(rows, minimum_time)

@@ -7,7 +7,7 @@ did not escape counts its full step cap); start_range and seed (where the starts
 rocking (the same for the hand-made policy u = sign(v), the reference every learned policy is
 held against); episodes (each start: x0, escaped, steps, failure); minimum_time (on the nominal
 envs: the policy from the bottom and 20 starts evenly in the start range against each start's
-searched fastest escape, selfrescue_mj/minimum_times.json: ratios, mean_ratio, bottom_ratio).
+searched fastest escape, selfrescue_mj/training/minimum_times.json: ratios, mean_ratio, bottom_ratio).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import argparse
 import json
 from pathlib import Path
 
-from selfrescue_mj.terrain import START_RANGE
+from selfrescue_mj.core.terrain import START_RANGE
 
 SUMMARY = "the greedy policy of a run from the bottom and from spread starts, beside rocking"
 STARTS = 100
@@ -59,9 +59,9 @@ def minimum_time_lines(part: dict | None) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from selfrescue_mj.evaluation import evaluate_open_loop, evaluate_run
-    from selfrescue_mj.files import check_writable, write_text_atomic
-    from selfrescue_mj.policies import is_policy_file
+    from selfrescue_mj.core.files import check_writable, write_text_atomic
+    from selfrescue_mj.training.evaluation import evaluate_open_loop, evaluate_run
+    from selfrescue_mj.training.policies import is_policy_file
 
     to_stdout = args.json is not None and str(args.json) == "-"
     if args.json is not None and not to_stdout:

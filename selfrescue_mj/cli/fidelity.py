@@ -17,8 +17,8 @@ import argparse
 
 import numpy as np
 
-from selfrescue_mj import terrain
-from selfrescue_mj.dynamics import paper_step
+from selfrescue_mj.core import terrain
+from selfrescue_mj.core.dynamics import paper_step
 from selfrescue_mj.envs.actions import THROTTLE
 
 SUMMARY = "one rover decision against one step of equation (1), over a spread of states"

@@ -17,7 +17,7 @@ SUMMARY = "the field's learners side by side (Q-learning, Sarsa(lambda), DQN, PP
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from selfrescue_mj.sweeps.backends import BACKENDS
+    from selfrescue_mj.experiments.sweeps.backends import BACKENDS
 
     p.add_argument("--env", choices=("paper", "rover"), default="paper", help="the env (default: the paper's model)")
     p.add_argument("--tabular-only", action="store_true", help="leave out the deep learners (no baselines extra needed)")
@@ -35,14 +35,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import json
 
-    from selfrescue_mj.files import check_writable, write_text_atomic
-    from selfrescue_mj.learners import compare
-    from selfrescue_mj.sweeps.backends import make_backend
+    from selfrescue_mj.core.files import check_writable, write_text_atomic
+    from selfrescue_mj.experiments.comparison import compare
+    from selfrescue_mj.experiments.sweeps.backends import make_backend
 
     if args.json is not None:
         check_writable(args.json)
     if not args.tabular_only:
-        from selfrescue_mj.baselines import check_installed
+        from selfrescue_mj.learners.deep import check_installed
 
         check_installed()  # before any run: one line naming the extra
     out = args.out or Path("logs") / f"learners_{args.env}{'_quick' if args.quick else ''}"

@@ -3,7 +3,7 @@
 The sequence is saved as an open-loop policy (JSON) that evaluate and replay take in place of a
 run folder. On the paper's model from the bottom: 103 steps; on the rover: 104 decisions, pushing
 left first (about 15 s of search). ``--reference`` searches the evaluations' per-start reference
-(the bottom and 20 starts) and writes it into selfrescue_mj/minimum_times.json, which ``evaluate``
+(the bottom and 20 starts) and writes it into selfrescue_mj/training/minimum_times.json, which ``evaluate``
 holds every policy against.
 """
 
@@ -12,8 +12,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from selfrescue_mj.core.terrain import X_BOTTOM
 from selfrescue_mj.envs import ENV_IDS, PAPER_ENV_ID
-from selfrescue_mj.terrain import X_BOTTOM
 
 SUMMARY = "the fastest escape from a start, by search, saved as a policy that evaluate and replay take"
 
@@ -27,14 +27,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true", help="let --out overwrite an existing file")
     p.add_argument("--reference", action="store_true",
                    help="search every start of the evaluations' per-start reference (the bottom and 20 evenly in [-0.6, -0.4]) "
-                        "on --env (or every nominal env with --env all) and write selfrescue_mj/minimum_times.json")
+                        "on --env (or every nominal env with --env all) and write selfrescue_mj/training/minimum_times.json")
 
 
 def search(env_id: str, start: tuple[float, float], env_kwargs: dict):
     """The fastest escape the search for ``env_id`` finds: (actions, how it was found)."""
     import selfrescue_mj  # noqa: F401  (registers the envs)
-    from selfrescue_mj.config import TrainConfig
-    from selfrescue_mj.optimal import fastest_bang_bang, minimum_time_escape
+    from selfrescue_mj.training.config import TrainConfig
+    from selfrescue_mj.training.optimal import fastest_bang_bang, minimum_time_escape
 
     if env_id == PAPER_ENV_ID:
         sequence = minimum_time_escape(*start)
@@ -52,9 +52,9 @@ def write_reference(env: str) -> None:
     """Search the per-start reference of ``env`` (or of both nominal envs) and merge it into the file."""
     import json
 
+    from selfrescue_mj.core.files import write_text_atomic
     from selfrescue_mj.envs import ROVER_ENV_ID
-    from selfrescue_mj.files import write_text_atomic
-    from selfrescue_mj.optimal import REFERENCE_FILE, reference_search
+    from selfrescue_mj.training.optimal import REFERENCE_FILE, reference_search
 
     env_ids = (ROVER_ENV_ID, PAPER_ENV_ID) if env == "all" else (env,)
     for env_id in env_ids:
@@ -73,9 +73,9 @@ def run(args: argparse.Namespace) -> int:
     if args.reference:
         write_reference(args.env)
         return 0
-    from selfrescue_mj.evaluation import evaluate_open_loop
-    from selfrescue_mj.policies import OpenLoopPolicy
-    from selfrescue_mj.replay import check_output
+    from selfrescue_mj.training.evaluation import evaluate_open_loop
+    from selfrescue_mj.training.policies import OpenLoopPolicy
+    from selfrescue_mj.viz.replay import check_output
 
     env_kwargs = {} if args.scale is None else {"scale": args.scale}
     name = f"{args.env.split('/')[-1]}_x{args.x0:+.4f}_v{args.v0:+.4f}.json"

@@ -3,7 +3,7 @@
 Per env (the paper's model, 40 seeds from 100; the rover, 10 seeds from 100): the trial of the
 first escape, the greedy escape from the bottom over minimum time, success from 100 starts, and
 the mean over the reference starts of each start's escape over its minimum time
-(selfrescue_mj/minimum_times.json). The runs go through the sweep engine into --out, so a second
+(selfrescue_mj/training/minimum_times.json). The runs go through the sweep engine into --out, so a second
 run resumes and, once done, only prints and draws.
 """
 
@@ -28,13 +28,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import time
 
-    from selfrescue_mj import near_optimal
-    from selfrescue_mj.sweeps.backends import LocalBackend
+    from selfrescue_mj.experiments import near_optimal
+    from selfrescue_mj.experiments.sweeps.backends import LocalBackend
 
     if args.docs is not None and args.env != "all":
         raise ValueError("--docs writes both envs' page: use it with --env all")
     if args.docs is not None:  # before any run: a page that cannot be written is known now
-        from selfrescue_mj.files import check_page
+        from selfrescue_mj.core.files import check_page
 
         check_page(args.docs, "NEAR_OPTIMAL.md")
     started = time.perf_counter()
@@ -49,8 +49,8 @@ def run(args: argparse.Namespace) -> int:
         for name in near_optimal.GRADED:
             print(f"\n{name}:", *near_optimal.verdicts(result, name), sep="\n  ")
     if args.docs is not None:
-        from selfrescue_mj.files import write_text_atomic
-        from selfrescue_mj.reproduce import machine
+        from selfrescue_mj.core.files import write_text_atomic
+        from selfrescue_mj.experiments.paper import machine
 
         drawn = near_optimal.draw(results, args.docs / "figures")
         for path in drawn:

@@ -11,9 +11,9 @@ import textwrap
 import typing
 from typing import Any
 
-from selfrescue_mj.config import LEARNERS, TrainConfig, env_options
+from selfrescue_mj.core.rewards import REWARDS
 from selfrescue_mj.envs import ENV_IDS
-from selfrescue_mj.rewards import REWARDS
+from selfrescue_mj.training.config import LEARNERS, TrainConfig, env_options
 
 FLAG_NAMES = {"env_id": "env"}
 """Fields whose flag is not their own name: ``--env`` reads better than ``--env-id``."""
@@ -119,7 +119,7 @@ def given_options(args: argparse.Namespace) -> dict[str, Any]:
 
 def add_preset_argument(parser: argparse.ArgumentParser) -> None:
     """``--preset NAME``: a named set of training options, under any flag given with it."""
-    from selfrescue_mj.config import PRESETS
+    from selfrescue_mj.training.config import PRESETS
 
     listing = "; ".join(f"{name}: " + " ".join(f"{flag(k)} {'x'.join(map(str, v)) if isinstance(v, tuple) else v}" for k, v in options.items())
                         for name, options in PRESETS.items())
@@ -129,7 +129,7 @@ def add_preset_argument(parser: argparse.ArgumentParser) -> None:
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
     """The TrainConfig of one run: the given options over the preset's (``--preset``) over the
     defaults (``--bins`` n or nx nv)."""
-    from selfrescue_mj.config import PRESETS
+    from selfrescue_mj.training.config import PRESETS
 
     given = {**PRESETS.get(getattr(args, "preset", None) or "", {}), **given_options(args)}
     if "bins" in given and not isinstance(given["bins"], tuple):

@@ -5,14 +5,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from selfrescue_mj.errors import SetupError
-from selfrescue_mj.terrain import START_RANGE
+from selfrescue_mj.core.errors import SetupError
+from selfrescue_mj.core.terrain import START_RANGE
 
 SUMMARY = "replay a run to Rerun (.rrd, the web viewer on 127.0.0.1, or the native viewer)"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from selfrescue_mj.rerun_log.names import EPISODES_DIR
+    from selfrescue_mj.viz.rerun_log.names import EPISODES_DIR
 
     p.add_argument("run_dir", type=Path, help="a folder written by train, or an open-loop policy file (.json, from min-time)")
     p.add_argument("--starts", type=int, default=0,
@@ -44,14 +44,14 @@ def run(args: argparse.Namespace) -> int:
 
         load_animation()
     # Rerun is imported here, after the arguments are known good.
-    from selfrescue_mj.replay import REPLAY_FILE, check_output, fresh_path, plan_replay, record_replay, summary
-    from selfrescue_mj.rerun_log.server import NO_DISPLAY, ViewerServer, has_display, spawn_native_viewer, wait_until_interrupted
+    from selfrescue_mj.viz.replay import REPLAY_FILE, check_output, fresh_path, plan_replay, record_replay, summary
+    from selfrescue_mj.viz.rerun_log.server import NO_DISPLAY, ViewerServer, has_display, spawn_native_viewer, wait_until_interrupted
 
     if args.spawn and not has_display():
         raise SetupError(NO_DISPLAY)
-    from selfrescue_mj import runs
-    from selfrescue_mj.policies import is_policy_file
-    from selfrescue_mj.replay import plan_policy_replay
+    from selfrescue_mj.training import run_folder as runs
+    from selfrescue_mj.training.policies import is_policy_file
+    from selfrescue_mj.viz.replay import plan_policy_replay
 
     if is_policy_file(args.run_dir):
         if args.starts or args.from_npz is not None:

@@ -15,7 +15,7 @@ SUMMARY = "every figure and table of docs/RESULTS.md, from nothing (--quick: a s
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from selfrescue_mj.sweeps.backends import BACKENDS
+    from selfrescue_mj.experiments.sweeps.backends import BACKENDS
 
     p.add_argument("--quick", action="store_true", help="a few seeds, two grids, short rover trials: every figure and table, small")
     p.add_argument("--out", type=Path, default=None, help="where the experiments' sweeps go (default: logs/reproduce, or logs/reproduce_quick)")
@@ -29,8 +29,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from selfrescue_mj.reproduce import reproduce
-    from selfrescue_mj.sweeps.backends import make_backend
+    from selfrescue_mj.experiments.sweeps.backends import make_backend
+    from selfrescue_mj.reports.reproduce import reproduce
 
     out = args.out or Path("logs") / ("reproduce_quick" if args.quick else "reproduce")
     args.docs.mkdir(parents=True, exist_ok=True)

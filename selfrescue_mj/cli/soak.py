@@ -21,7 +21,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from selfrescue_mj.soak import soak_parallel
+    from selfrescue_mj.envs.soak import soak_parallel
 
     if args.decisions < 1 or args.jobs < 1 or args.seed < 0:
         raise ValueError("--decisions and --jobs must be at least 1, --seed at least 0")

@@ -20,7 +20,7 @@ SUMMARY = "a grid of training runs times seeds (the paper's Fig. 4: --spec fig4_
 
 def add_engine_arguments(p: argparse.ArgumentParser, command: str) -> None:
     """The flags every command over the sweep engine takes: where, on what, how many seeds."""
-    from selfrescue_mj.sweeps.backends import BACKENDS
+    from selfrescue_mj.experiments.sweeps.backends import BACKENDS
 
     p.add_argument("--seeds", type=int, default=None, help="seeds per grid point (default: the spec's, else 20)")
     p.add_argument("--first-seed", type=int, default=None, help="seeds run from this one, e.g. 100 for seeds held out from tuning (default: the spec's, else 0)")
@@ -48,7 +48,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def spec_from_args(args: argparse.Namespace):
     """The sweep the flags describe: a spec, with --seeds/--first-seed over its own."""
-    from selfrescue_mj.sweeps.spec import SweepSpec, load_spec, with_seeds
+    from selfrescue_mj.experiments.sweeps.spec import SweepSpec, load_spec, with_seeds
 
     grid = given_options(args)
     env_kwargs = grid.pop("env_kwargs", {})
@@ -76,9 +76,9 @@ def out_dir(spec, args: argparse.Namespace, command: str) -> Path:
 
 def execute(spec, args: argparse.Namespace) -> list[dict]:
     """Run ``spec`` into --out on --backend and return the typed rows of every run."""
-    from selfrescue_mj.sweeps.backends import make_backend
-    from selfrescue_mj.sweeps.engine import run_sweep
-    from selfrescue_mj.sweeps.tables import typed
+    from selfrescue_mj.experiments.sweeps.backends import make_backend
+    from selfrescue_mj.experiments.sweeps.engine import run_sweep
+    from selfrescue_mj.experiments.sweeps.tables import typed
 
     backend = make_backend(args.backend, jobs=args.jobs, address=args.address, dashboard=args.dashboard)
     def announce(total: int, pending: int) -> None:
@@ -96,8 +96,8 @@ def execute(spec, args: argparse.Namespace) -> list[dict]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from selfrescue_mj.files import check_writable, write_text_atomic
-    from selfrescue_mj.sweeps.tables import cell_summaries, sweep_tables
+    from selfrescue_mj.core.files import check_writable, write_text_atomic
+    from selfrescue_mj.experiments.sweeps.tables import cell_summaries, sweep_tables
 
     if args.json is not None:
         check_writable(args.json)  # now, not after the runs

@@ -45,14 +45,14 @@ def rerun_path(asked: str, out: Path) -> Path:
 
 
 def _resumed(args: argparse.Namespace):
-    from selfrescue_mj import runs
+    from selfrescue_mj.training import run_folder as runs
 
     if args.out is not None:
         raise ValueError("--resume names the run folder itself; drop --out")
     if args.preset is not None:
         raise ValueError("--resume continues the run with its own settings; drop --preset")
     config = runs.load_config(args.resume)
-    from selfrescue_mj.config import DEEP_LEARNERS
+    from selfrescue_mj.training.config import DEEP_LEARNERS
 
     if config.learner in DEEP_LEARNERS:  # before anything else is said about it
         raise ValueError(f"{args.resume}: a {config.learner} run cannot be resumed (its replay buffer and optimiser are not saved); start it anew")
@@ -77,9 +77,9 @@ def _as_flags(config) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
-    from selfrescue_mj import runs
-    from selfrescue_mj.config import DEEP_LEARNERS
-    from selfrescue_mj.training import train
+    from selfrescue_mj.training import run_folder as runs
+    from selfrescue_mj.training.config import DEEP_LEARNERS
+    from selfrescue_mj.training.run import train
 
     if args.rerun_every < 1:
         raise ValueError(f"--rerun-every must be at least 1, got {args.rerun_every}")
@@ -90,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
         out = args.out or Path("logs") / config.run_name()
         runs.check_new_run_dir(out)  # before anything is made in it
         if config.learner in DEEP_LEARNERS:
-            from selfrescue_mj.baselines import check_installed
+            from selfrescue_mj.learners.deep import check_installed
 
             check_installed()  # one line naming the extra, before the folder gains a lock file
     with runs.RunLock(out) as lock:  # before the Rerun logger makes files in it
@@ -101,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
                 return 0
         observer = None
         if args.rerun is not None:
-            from selfrescue_mj.rerun_log.logger import TrainingLogger  # Rerun is imported only when asked for
+            from selfrescue_mj.viz.rerun_log.logger import TrainingLogger  # Rerun is imported only when asked for
 
             observer = TrainingLogger(rerun_path(args.rerun, out), config, every=args.rerun_every, episodes_dir=out / "episodes")
         result = train(config, out, resume=args.resume is not None, progress=not args.quiet, observer=observer, lock=lock)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from selfrescue_mj import terrain
-from selfrescue_mj.errors import SetupError
+from selfrescue_mj.core import terrain
+from selfrescue_mj.core.errors import SetupError
 
 SUMMARY = "the scene in MuJoCo's interactive viewer (needs a display)"
 
@@ -15,14 +15,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from selfrescue_mj.rerun_log.server import has_display
+    from selfrescue_mj.viz.rerun_log.server import has_display
 
     if not has_display():
         raise SetupError("no display: MuJoCo's viewer needs one (DISPLAY or WAYLAND_DISPLAY is unset; headless, use replay --serve)")
     import mujoco
     import mujoco.viewer
 
-    from selfrescue_mj import assets
+    from selfrescue_mj.envs import assets
     from selfrescue_mj.envs.pit_escape import PitEscapeEnv
 
     model = assets.load_pit(PitEscapeEnv.check_options({"scale": args.scale})["scale"])

@@ -8,12 +8,12 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from selfrescue_mj.dynamics import paper_step
+from selfrescue_mj.core.dynamics import paper_step
+from selfrescue_mj.core.rewards import get_reward
+from selfrescue_mj.core.terrain import FORCE, GRAVITY, V_MAX, X_GOAL, X_MIN, decision_period
 from selfrescue_mj.envs import randomize
 from selfrescue_mj.envs.actions import THROTTLE, throttle
 from selfrescue_mj.envs.starts import start_state
-from selfrescue_mj.rewards import get_reward
-from selfrescue_mj.terrain import FORCE, GRAVITY, V_MAX, X_GOAL, X_MIN, decision_period
 
 PHYSICS_OPTIONS = {
     "force": ((0.0, 0.005), FORCE, "PaperMountainCar: the motor's change of v per step at full throttle"),
@@ -41,8 +41,8 @@ class PaperMountainCarEnv(gym.Env):
 
     Gymnasium's ``MountainCar-v0`` has the same update but a right bound of 0.6, a goal test
     ``x >= 0.5 and v >= 0`` and resets v at the left bound only when negative; the two agree
-    wherever x stays inside (-1.2, 0.5). The step is ``selfrescue_mj.dynamics.paper_step``; the
-    constants live in ``selfrescue_mj.terrain``.
+    wherever x stays inside (-1.2, 0.5). The step is ``selfrescue_mj.core.dynamics.paper_step``; the
+    constants live in ``selfrescue_mj.core.terrain``.
 
     ## Action Space
 
@@ -74,7 +74,7 @@ class PaperMountainCarEnv(gym.Env):
     ``reward="energy"``: the standard reward plus the gain in mechanical energy, a
     potential-based shaping (``rewards.energy_term``); ``reward="energy_progress"``: that plus
     progress in x toward the goal (``rewards.progress_term``). All are computed by
-    ``selfrescue_mj.rewards`` on the transition ``(x, v, u, x_next, v_next)``; ``info`` carries
+    ``selfrescue_mj.core.rewards`` on the transition ``(x, v, u, x_next, v_next)``; ``info`` carries
     each term under ``"reward_<term>"``.
 
     ## Starting State
@@ -91,7 +91,7 @@ class PaperMountainCarEnv(gym.Env):
     ## Arguments
 
     ``gymnasium.make("selfrescue_mj/PaperMountainCar-v0", reward="standard", force=0.001,
-    gravity=0.0025)``; ``reward`` is a name in ``selfrescue_mj.rewards.REWARDS``, anything else
+    gravity=0.0025)``; ``reward`` is a name in ``selfrescue_mj.core.rewards.REWARDS``, anything else
     raises ValueError listing them. ``force`` (in [0, 0.005]) and ``gravity`` (in [0.0005,
     0.01]) are equation (1)'s constants, the motor's and gravity's change of v per step; the
     motor drives straight out from the bottom when force / gravity exceeds the largest mean

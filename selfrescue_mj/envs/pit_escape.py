@@ -10,12 +10,12 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from selfrescue_mj import assets, rewards, terrain
-from selfrescue_mj.envs import randomize
+from selfrescue_mj.core import rewards, terrain
+from selfrescue_mj.core.errors import SetupError
+from selfrescue_mj.core.grid import PAPER_HIGH, PAPER_LOW
+from selfrescue_mj.envs import assets, randomize
 from selfrescue_mj.envs.actions import THROTTLE, throttle
 from selfrescue_mj.envs.starts import start_state
-from selfrescue_mj.errors import SetupError
-from selfrescue_mj.grid import PAPER_HIGH, PAPER_LOW
 
 N_SUBSTEPS = 8
 """Physics steps per decision: timestep = decision_period(S) / N_SUBSTEPS (3.99 ms at S = 4)."""
@@ -145,7 +145,7 @@ class PitEscapeEnv(gymnasium.Env):
     are current after ``mj_step`` where sensors lag one substep.
 
     ## Rewards
-    ``reward=`` names one of ``selfrescue_mj.rewards.REWARDS``, computed from the paper-unit
+    ``reward=`` names one of ``selfrescue_mj.core.rewards.REWARDS``, computed from the paper-unit
     state before and after the decision, ``get_reward(name)(x, v, u, x_next, v_next)``:
     ``"standard"`` (equation 3: -1 per step, 0 on reaching the goal), ``"heuristic"``
     (equation 4), and beyond the paper ``"energy"`` (the standard reward plus the gain in the
@@ -187,7 +187,7 @@ class PitEscapeEnv(gymnasium.Env):
     an action other than 0, 1 or 2; ``camera_name`` ``"side"`` (fixed, whole pit) or ``"track"`` (follows the rover).
     ``env.unwrapped.paper_state()``, ``.scale`` and ``.dt`` give the calibration.
 
-    The pit's physics (``selfrescue_mj.assets.PitPhysics``, applied to the MjSpec; each default
+    The pit's physics (``selfrescue_mj.envs.assets.PitPhysics``, applied to the MjSpec; each default
     is the scene's own value, and gives the same trajectories to the bit as the env without it):
 
     * ``trench_half_width=0.25``: metres from the centre line to each frictionless side wall.

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from selfrescue_mj.terrain import V_MAX, X_BOTTOM, X_GOAL, X_MIN
+from selfrescue_mj.core.terrain import V_MAX, X_BOTTOM, X_GOAL, X_MIN
 
 
 def start_state(options: Mapping[str, Any] | None, np_random: np.random.Generator) -> tuple[float, float]:

@@ -1,0 +1,281 @@
+"""How close the learned escapes come to minimum time: the paper's learner, energy_progress and the near_optimal preset over held-out seeds, on both envs.
+
+Issue 13's figure of merit, per method and env, over the seeds held out from tuning (``FIRST_SEED``
+on; every setting of the presets was chosen on seeds 0-19):
+
+* the trial of the first escape (goal: 1, as the paper's heuristic);
+* the greedy escape from the bottom at rest over its minimum time (goal: at most ``GOALS``'s 1.05);
+* the greedy policy's success from 100 starts in [-0.6, -0.4] (goal: at least 99% on every seed);
+* the mean, over the bottom and the 20 reference starts of ``optimal.REFERENCE_STARTS``, of each
+  start's decisions over its searched minimum (goal: at most 1.10);
+* the training budget: trials and decisions, and CPU seconds.
+
+The runs are one sweep per env (the engine: resumable, in parallel), each run kept in its folder
+so that its table is held against the reference starts afterwards (``per_start``; cached in the
+sweep folder, ``RATIOS_FILE``).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from selfrescue_mj.core.stats import format_ci, median_ci
+from selfrescue_mj.envs import PAPER_ENV_ID, ROVER_ENV_ID
+from selfrescue_mj.experiments.sweeps.spec import SweepSpec
+from selfrescue_mj.training.config import PRESETS, SELECT_STARTS
+
+METHODS: dict[str, dict[str, Any]] = {
+    "heuristic (paper)": PRESETS["paper"],
+    "energy_progress": {**PRESETS["paper"], "reward": "energy_progress"},
+    "energy_progress, 3,000 kept": {**PRESETS["near_optimal"], "reward": "energy_progress", "episodes": 3000},
+    "near_optimal": PRESETS["near_optimal"],
+    "near_optimal, attempts from the sides": {**PRESETS["near_optimal"], "select_from": "sides"},
+}
+"""The methods side by side: the paper's learner and reward as the project reads them (200 trials,
+TrainConfig's default); the same learner on energy_progress; the first candidate of issue 13, the
+preset's settings on energy_progress over 3,000 trials; the preset; and the preset with its
+attempts made from the bottom and either side of it (``select_from="sides"``)."""
+ENVS = {"paper": PAPER_ENV_ID, "rover": ROVER_ENV_ID}
+FIRST_SEED = 100
+"""The held-out seeds start here; tuning used seeds 0-19."""
+SEEDS = {"paper": 40, "rover": 10}
+"""Held-out seeds per method: 40 on equation (1); 10 on the rover, where a near_optimal run costs
+about 190 CPU-seconds."""
+GRADED = ("near_optimal", "near_optimal, attempts from the sides")
+"""The methods the page holds against each goal, one verdict a goal."""
+STARTS = 100
+GOALS = {"first_escape": 1, "bottom_ratio": 1.05, "success": 0.99, "mean_ratio": 1.10}
+"""Issue 13's goals: first escape in trial 1, from the bottom within 5% of minimum time, at least
+99% from the starts on every seed, within 10% of each start's minimum time on average."""
+QUICK = {"seeds": 2, "episodes": 6, "max_steps": 300, "starts": 3, "select_every": 2}
+"""What ``quick`` keeps (the tests): a few short runs of each method."""
+RATIOS_FILE = "per_start.json"
+"""Each kept run's escapes against the reference starts, by task key, with the minimum times they
+were held against."""
+
+
+def _points(quick: bool) -> dict[str, dict[str, tuple]]:
+    """Each method as a grid point of the sweep (under ``quick``, with QUICK's short runs)."""
+    points = {}
+    for name, method in METHODS.items():
+        point = {option: (value,) for option, value in method.items()}
+        if quick:
+            point.update(episodes=(QUICK["episodes"],), max_steps=(QUICK["max_steps"],))
+            if "select_every" in point:
+                point["select_every"] = (QUICK["select_every"],)
+        points[name] = point
+    return points
+
+
+def spec(env: str, *, quick: bool = False, seeds: int | None = None, methods: Sequence[str] | None = None) -> SweepSpec:
+    """The sweep of the methods (default: all of METHODS) on ``env`` ("paper" or "rover") over held-out seeds."""
+    points = _points(quick)
+    grid = tuple(points[name] for name in (methods or METHODS))
+    count = seeds if seeds is not None else QUICK["seeds"] if quick else SEEDS[env]
+    return SweepSpec(base={"env_id": ENVS[env]}, grid=grid, seeds=count, first_seed=FIRST_SEED,
+                     starts=QUICK["starts"] if quick else STARTS, save_runs=True,
+                     description=f"issue 13's figure of merit on {ENVS[env]}: {len(grid)} methods over held-out seeds")
+
+
+def method_of(env: str, *, quick: bool = False, seeds: int | None = None) -> dict[str, str]:
+    """Each task key of ``spec(env, ...)`` and the name of its method (the rows of results.csv do
+    not say which preset made them)."""
+    return {task.key: name for name in METHODS for task in spec(env, quick=quick, seeds=seeds, methods=(name,)).tasks()}
+
+
+def per_start(folder: Path, rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Each run's greedy policy from the reference starts against their minimum times
+    (``evaluation.against_minimum_time``), computed once per kept run and cached in ``folder``."""
+    from selfrescue_mj.core.files import write_text_atomic
+    from selfrescue_mj.experiments.sweeps.engine import RUNS_DIR
+    from selfrescue_mj.training import run_folder as runs
+    from selfrescue_mj.training.evaluation import against_minimum_time
+    from selfrescue_mj.training.optimal import reference_times
+
+    path = folder / RATIOS_FILE
+    reference = reference_times(rows[0]["env_id"]) if rows else None
+    try:
+        saved = json.loads(path.read_text()) if path.is_file() else {}
+    except (OSError, ValueError):
+        saved = {}  # a cache: a torn or foreign file is measured again
+    # Measured against other minimum times (minimum_times.json searched again): measured again.
+    cached = saved.get("runs", {}) if isinstance(saved, dict) and reference and saved.get("reference") == reference["decisions"] else {}
+    missing = [row for row in rows if row["task"] not in cached]
+    for row in missing:
+        run_dir = folder / RUNS_DIR / row["task"]
+        config = runs.load_config(run_dir)
+        learner, _ = runs.load_table(run_dir, config)
+        learner.rng = np.random.default_rng(config.seed)  # ties seeded as evaluate_run seeds them
+        env, grid = config.make_env(), config.grid()
+        try:
+            report = against_minimum_time(env, grid, learner, config)
+        finally:
+            env.close()
+        cached[row["task"]] = {"ratios": report["ratios"], "mean_ratio": report["mean_ratio"], "bottom_ratio": report["bottom_ratio"],
+                               "escaped": report["escaped"], "starts": report["starts"]}
+    if missing:
+        write_text_atomic(path, json.dumps({"reference": reference["decisions"], "runs": cached}, indent=1) + "\n")
+    return cached
+
+
+def figure_of_merit(env: str, out: Path, backend, *, quick: bool = False, progress: bool = True,
+                    seeds: int | None = None) -> dict[str, Any]:
+    """Run (or resume) ``env``'s sweep into ``out``/``env`` and measure it: per method, each seed's
+    record (``records``) and the medians with 95% bootstrap intervals (``summaries``)."""
+    from selfrescue_mj.experiments.sweeps.engine import run_sweep
+    from selfrescue_mj.experiments.sweeps.tables import SUMMARY_SEED, typed
+
+    sweep = spec(env, quick=quick, seeds=seeds)
+    folder = out / env
+    rows = typed(run_sweep(sweep, folder, backend, progress=progress))
+    names = method_of(env, quick=quick, seeds=seeds)
+    ratios = per_start(folder, rows)
+    records = []
+    for row in rows:
+        ratio = ratios[row["task"]]
+        records.append({"method": names[row["task"]], "seed": row["seed"], "first_escape": row["first_escape"],
+                        "bottom_steps": row["bottom_steps"], "bottom_ratio": ratio["bottom_ratio"], "mean_ratio": ratio["mean_ratio"],
+                        "success_rate": row["success_rate"], "trials": row["trials"], "steps": row["steps"],
+                        "cpu_seconds": row["cpu_seconds"], "ratios": ratio["ratios"]})
+    records.sort(key=lambda r: (list(METHODS).index(r["method"]), r["seed"]))
+    rng = np.random.default_rng(SUMMARY_SEED)
+    summaries = [summarise(name, [r for r in records if r["method"] == name], rng) for name in METHODS]
+    return {"env": env, "env_id": ENVS[env], "records": records, "summaries": [s for s in summaries if s is not None],
+            "seeds": sweep.seeds, "first_seed": sweep.first_seed, "quick": quick}
+
+
+def summarise(name: str, records: Sequence[dict[str, Any]], rng: np.random.Generator) -> dict[str, Any] | None:
+    """One method's figure of merit over its seeds (None if it has no runs). A run that never
+    escaped counts its trials + 1 as its first escape."""
+    if not records:
+        return None
+
+    success = np.array([r["success_rate"] for r in records])
+    return {
+        "method": name, "runs": len(records),
+        "first_escape": median_ci([r["first_escape"] if r["first_escape"] is not None else r["trials"] + 1 for r in records], rng),
+        "first_in_trial_1": sum(r["first_escape"] == 1 for r in records),
+        "bottom_ratio": median_ci([r["bottom_ratio"] for r in records], rng),
+        "bottom_steps": median_ci([r["bottom_steps"] for r in records], rng),
+        "success_min": float(success.min()), "success_at_goal": int((success >= GOALS["success"]).sum()),
+        "mean_ratio": median_ci([r["mean_ratio"] for r in records], rng),
+        "trials": int(np.median([r["trials"] for r in records])), "steps": float(np.median([r["steps"] for r in records])),
+        "cpu_seconds": float(np.median([r["cpu_seconds"] for r in records])),
+    }
+
+
+def minimum_from_bottom(env_id: str) -> int:
+    """``env_id``'s searched minimum time from the bottom at rest (selfrescue_mj/training/minimum_times.json)."""
+    from selfrescue_mj.training.optimal import reference_times
+
+    reference = reference_times(env_id)
+    if reference is None:
+        raise ValueError(f"selfrescue_mj/training/minimum_times.json has no entry for {env_id}: run selfrescue-mj min-time --reference --env all")
+    return int(reference["decisions"][0])
+
+
+def table(result: dict[str, Any]) -> list[str]:
+    """The figure of merit as a Markdown table."""
+    minimum = minimum_from_bottom(result["env_id"])
+    seeds = f"seeds {result['first_seed']}-{result['first_seed'] + result['seeds'] - 1}"
+    lines = [f"| method ({seeds}) | trial of 1st escape (in trial 1) | greedy from the bottom (min {minimum}) | over minimum "
+             f"(goal <= {GOALS['bottom_ratio']:.2f}) | success from {STARTS} starts: lowest seed (seeds >= {GOALS['success']:.0%}) | "
+             f"mean per-start ratio (goal <= {GOALS['mean_ratio']:.2f}) | trials, decisions | CPU s per run |",
+             "|---|---|---|---|---|---|---|---|"]
+    for s in result["summaries"]:
+        lines.append(f"| {s['method']} | {format_ci(s['first_escape'], 0)} ({s['first_in_trial_1']} of {s['runs']}) | {format_ci(s['bottom_steps'], 1)} | "
+                     f"{format_ci(s['bottom_ratio'], 3)} | {s['success_min']:.2f} ({s['success_at_goal']} of {s['runs']}) | "
+                     f"{format_ci(s['mean_ratio'], 3)} | {s['trials']:,}, {s['steps']:,.0f} | {s['cpu_seconds']:,.2f} |")
+    return lines
+
+
+def per_start_table(result: dict[str, Any]) -> list[str]:
+    """Each reference start's minimum time and every method's median escape over it, across seeds:
+    where the learned policies lose their time."""
+    from selfrescue_mj.training.optimal import reference_times
+
+    reference = reference_times(result["env_id"])
+    methods = [s["method"] for s in result["summaries"]]
+    medians = {name: np.median([r["ratios"] for r in result["records"] if r["method"] == name], axis=0) for name in methods}
+    lines = ["| start x0 (at rest) | minimum time | " + " | ".join(f"{name}: median over minimum" for name in methods) + " |",
+             "|---|---|" + "---|" * len(methods)]
+    for i, (x0, fastest) in enumerate(zip(reference["starts"], reference["decisions"], strict=True)):
+        label = f"{x0:.4f} (bottom)" if i == 0 else f"{x0:.4f}"
+        lines.append(f"| {label} | {fastest} | " + " | ".join(f"{medians[name][i]:.2f}" for name in methods) + " |")
+    return lines
+
+
+def verdicts(result: dict[str, Any], method: str = "near_optimal") -> list[str]:
+    """Which of GOALS ``method`` meets on ``result``'s env, one phrase each, from its summary."""
+    s = next((s for s in result["summaries"] if s["method"] == method), None)
+    if s is None:
+        return []
+
+    def said(met: bool, text: str) -> str:
+        return f"{'met' if met else 'missed'}: {text}"
+
+    return [
+        said(s["first_escape"][0] <= GOALS["first_escape"], f"median first escape in trial {s['first_escape'][0]:.0f} "
+             f"({s['first_in_trial_1']} of {s['runs']} seeds in trial 1)"),
+        said(s["bottom_ratio"][0] <= GOALS["bottom_ratio"], f"median escape from the bottom {s['bottom_ratio'][0]:.3f} x minimum "
+             f"(goal {GOALS['bottom_ratio']:.2f})"),
+        said(s["success_at_goal"] == s["runs"], f"{s['success_at_goal']} of {s['runs']} seeds at {GOALS['success']:.0%} or more "
+             f"from the starts (lowest {s['success_min']:.2f})"),
+        said(s["mean_ratio"][0] <= GOALS["mean_ratio"], f"median mean per-start ratio {s['mean_ratio'][0]:.3f} "
+             f"(goal {GOALS['mean_ratio']:.2f})"),
+    ]
+
+
+def page(results: dict[str, dict[str, Any]], *, machine: str, seconds: float, quick: bool) -> str:
+    """docs/NEAR_OPTIMAL.md: how it was measured, each env's table and verdicts, and the figure ``draw`` makes beside it."""
+    from selfrescue_mj.training.config import TrainConfig
+
+    flag = " --quick" if quick else ""
+    paper, first, best = (TrainConfig(**METHODS[name]) for name in ("heuristic (paper)", "energy_progress, 3,000 kept", "near_optimal"))
+    cpu = sum(r["cpu_seconds"] for result in results.values() for r in result["records"])
+    lines = ["# Near-optimal self-rescue: learned escapes against minimum time", "",
+             f"Made by `selfrescue-mj near-optimal --docs docs{flag}` on {machine}: its runs took {cpu / 60:,.0f} CPU-minutes "
+             f"(this page {seconds:.0f} s); a second run resumes and only redraws. " + ("**A --quick run: a few short runs, not the figures.** " if quick else ""),
+             "", "Every setting of the `near_optimal` preset was chosen on the paper model's seeds 0-19 and the rover's 0-3; the runs "
+             f"here use held-out seeds from {FIRST_SEED}. The methods:", "",
+             f"- **heuristic (paper)**: `--preset paper`, the paper's learner and equation (4), {paper.episodes:,} trials;",
+             f"- **energy_progress**: the same learner with the energy-and-progress shaping, {paper.episodes:,} trials;",
+             f"- **energy_progress, 3,000 kept**: issue 13's first candidate, the preset's settings but energy_progress over "
+             f"{first.episodes:,} trials;",
+             f"- **near_optimal**: `--preset near_optimal`: {best.reward}, alpha {best.alpha:g}, epsilon {best.epsilon:g}, "
+             f"{best.episodes:,} trials, and every {best.select_every} trials one greedy attempt from the bottom; the run ends with "
+             f"the table of the fastest attempt (`--select-every {best.select_every}`, a departure from the paper, which keeps the "
+             "last table);",
+             "- **near_optimal, attempts from the sides**: the same with `--select-from sides`: each round of attempts starts "
+             "from the bottom and from x = " + " and ".join(f"{x:g}" for x in SELECT_STARTS["sides"][1:]) + " at rest, and the "
+             "table kept is the one whose three attempts all got out in the fewest decisions.", "",
+             "Each run is evaluated greedily from the bottom at rest, from 100 starts in [-0.6, -0.4] at rest, and from the bottom "
+             "and the 20 reference starts of `selfrescue_mj/training/minimum_times.json` against each start's searched minimum time "
+             "(`selfrescue-mj min-time --reference --env all` regenerates them). A run that fails from a start counts its step cap.",
+             ""]
+    for env, result in results.items():
+        words = "equation (1), the paper's model" if env == "paper" else "the MuJoCo rover"
+        lines += [f"## {words} ({result['env_id']})", "", *table(result), ""]
+        for name in GRADED:
+            lines += [f"{name} against the goals:", "", *(f"- {v}" for v in verdicts(result, name)), ""]
+        lines += ["Where the time goes, start by start (the bottom and the 20 reference starts):", "", *per_start_table(result), ""]
+    lines += ["![per-seed ratios](figures/near_optimal.svg)", "",
+              "Each point is one held-out seed; the bar is the median, the dashed line the goal.", ""]
+    return "\n".join(lines)
+
+
+def draw(results: dict[str, dict[str, Any]], figures_dir: Path) -> list[Path]:
+    """The per-seed figure: each seed's escape from the bottom and mean per-start ratio, per method
+    and env, with the goals drawn in."""
+    from selfrescue_mj.viz import figures
+
+    per_seed = {env: {name: {key: [r[key] for r in result["records"] if r["method"] == name] for key in ("bottom_ratio", "mean_ratio")}
+                      for name in METHODS} for env, result in results.items()}
+    goals = {"bottom_ratio": GOALS["bottom_ratio"], "mean_ratio": GOALS["mean_ratio"]}
+    return figures.save(figures.near_optimal(per_seed, goals, "Learned escapes over minimum time, per held-out seed"), figures_dir,
+                        "near_optimal")

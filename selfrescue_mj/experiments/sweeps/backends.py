@@ -1,0 +1,126 @@
+"""Where a sweep's tasks run: worker processes on this machine, or a Ray cluster (a local one bound to 127.0.0.1, or --address)."""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import multiprocessing
+import os
+import signal
+from collections.abc import Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+
+from selfrescue_mj.core.errors import SetupError
+from selfrescue_mj.experiments.sweeps.engine import Outcome, run_batch
+from selfrescue_mj.experiments.sweeps.spec import Task
+
+BACKENDS = ("local", "ray")
+
+
+def _die_with_parent() -> None:
+    """In a worker: SIGTERM when the sweep's process dies, even by SIGKILL (Linux), so no run
+    goes on training for nobody."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the sweep's to handle
+
+
+class LocalBackend:
+    """``jobs`` worker processes (default: every core); 1 runs the tasks in this process."""
+
+    def __init__(self, jobs: int | None = None):
+        jobs = (os.cpu_count() or 1) if jobs is None else jobs
+        if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+            raise ValueError(f"--jobs must be a whole number of at least 1, got {jobs!r}")
+        self.jobs = jobs
+
+    def run(self, batches: list[list[Task]], out_dir: str, version: str) -> Iterator[list[Outcome]]:
+        """Each batch's outcomes as soon as it is done (in the order they finish)."""
+        return self.map(functools.partial(run_batch, out_dir=out_dir, version=version), batches)
+
+    def map(self, function, items: list) -> Iterator:
+        """``function(item)`` of every item, each as soon as it is done (in the order they finish);
+        ``function`` must be importable (the workers are fresh interpreters)."""
+        if self.jobs == 1:
+            for item in items:
+                yield function(item)
+            return
+        # Fresh interpreters, not forks: no copy of the parent's threads (tqdm's monitor) or locks.
+        context = multiprocessing.get_context("spawn")
+        pool = ProcessPoolExecutor(max_workers=min(self.jobs, max(1, len(items))), mp_context=context, initializer=_die_with_parent)
+        try:
+            waiting: set[Future] = {pool.submit(function, item) for item in items}
+            while waiting:
+                finished, waiting = wait(waiting, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    yield future.result()
+        finally:
+            # On Ctrl-C or an error: no new item starts, and running ones are stopped; what was
+            # appended stands and a re-run resumes from it.
+            for process in list(getattr(pool, "_processes", {}).values()):
+                if process.is_alive():
+                    process.terminate()
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+RAY_LOCAL_ONLY = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0"}
+"""Environment for a Ray instance of this machine alone. Ray 2.60 turns a node address of
+127.0.0.1 into the machine's routable one and binds its gRPC servers to every interface; with
+clusters off (its own switch, the default on macOS and Windows) its node address is loopback and
+every server binds there. Usage statistics off: nothing leaves the machine."""
+
+
+class RayBackend:
+    """Ray tasks, one per batch. Without ``address`` a Ray instance is started for the sweep, its
+    every server bound to 127.0.0.1 and its dashboard off (``dashboard=True`` turns it on);
+    ``address`` joins an existing cluster (``auto``, or ``ray://host:10001`` for Ray Client), whose
+    workers need this package installed."""
+
+    def __init__(self, address: str | None = None, jobs: int | None = None, dashboard: bool = False):
+        if not address:
+            os.environ.update(RAY_LOCAL_ONLY)  # before Ray is imported: it reads them then, and its processes inherit them
+        try:
+            import ray
+            from ray._private import ray_constants
+        except ImportError:
+            raise SetupError("--backend ray needs Ray: pip install 'selfrescue_mj[ray]'") from None
+        self._ray = ray
+        self._started = not ray.is_initialized()
+        if self._started:
+            kwargs = {"include_dashboard": dashboard, "log_to_driver": False, "configure_logging": False}
+            if address:
+                ray.init(address=address, **kwargs)
+            else:
+                ray_constants.ENABLE_RAY_CLUSTER = False  # in case Ray was imported before the environment was set
+                ray.init(num_cpus=jobs, **kwargs)
+        self.jobs = jobs or int(ray.cluster_resources().get("CPU", 1))
+        self._remote = ray.remote(num_cpus=1)(run_batch)
+
+    def run(self, batches: list[list[Task]], out_dir: str, version: str) -> Iterator[list[Outcome]]:
+        ray = self._ray
+        waiting = [self._remote.remote(batch, out_dir, version) for batch in batches]
+        try:
+            while waiting:
+                finished, waiting = ray.wait(waiting, num_returns=1)
+                for ref in finished:
+                    yield ray.get(ref)
+        finally:
+            for ref in waiting:
+                ray.cancel(ref, force=True)
+
+    def close(self) -> None:
+        if self._started:
+            self._ray.shutdown()
+
+
+def make_backend(name: str, *, jobs: int | None = None, address: str | None = None, dashboard: bool = False):
+    """The backend called ``name`` (one of BACKENDS)."""
+    if name == "local":
+        if address:
+            raise ValueError("--address is for --backend ray")
+        return LocalBackend(jobs)
+    if name == "ray":
+        return RayBackend(address, jobs, dashboard)
+    raise ValueError(f"unknown backend {name!r}; choose one of: {', '.join(BACKENDS)}")

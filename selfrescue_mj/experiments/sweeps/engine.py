@@ -1,0 +1,336 @@
+"""Running a sweep: its runs as tasks on a backend, each finished run a row of DIR/results.csv, resumable after any crash.
+
+A sweep folder holds ``sweep.json`` (the spec it was started with: a folder is one sweep),
+``results.csv`` (a row per finished run, appended whole and fsynced, so a crash never leaves a
+torn row and a re-run skips what is done), and with the spec's options ``trials.jsonl`` (every
+trial of every run) and ``runs/<task>/`` (run folders that ``evaluate`` and ``replay`` read). A
+lock file keeps a second process out while one runs.
+"""
+
+from __future__ import annotations
+
+import csv
+import fcntl
+import io
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import selfrescue_mj
+from selfrescue_mj.core.files import refuse_symlink, write_text_atomic
+from selfrescue_mj.envs import PAPER_ENV_ID
+from selfrescue_mj.experiments.sweeps.spec import SweepSpec, Task
+from selfrescue_mj.training import run_folder as runs
+from selfrescue_mj.training.config import ADDED_FIELDS, DEEP_LEARNERS, ConfigError, TrainConfig
+
+SPEC_FILE, RESULTS_FILE, TRIALS_FILE, RUNS_DIR, LOCK_FILE = "sweep.json", "results.csv", "trials.jsonl", "runs", ".lock"
+PARAMETER_COLUMNS = ("task", "env_id", "env_kwargs", "reward", "bins_x", "bins_v", "episodes", "alpha", "gamma", "epsilon", "q_init",
+                     "max_steps", "seed", "stop_at_first_escape", "starts", "learner", "observation", "timesteps", "probe")
+"""What a run was: its key, every training option, and what was measured of it."""
+RESULT_COLUMNS = ("first_escape", "escapes", "trials", "steps", "first_escape_steps", "greedy_escape_steps", "bottom_escaped",
+                  "bottom_steps", "success_rate", "mean_steps", "median_steps", "engine", "wall_seconds", "cpu_seconds", "version")
+"""What came of it: the 1-based trial of its first escape (empty: none), escapes and trials run,
+decisions in all (the deep learners: the environment steps trained, trials cut off by the stop
+included), decisions up to the end of the first escape and (with ``probe``) decisions of
+training before the greedy policy first escaped from the bottom; with evaluation, the greedy
+policy from the bottom and from the starts; what ran it ("compiled", "python" or "sb3"), its
+wall and CPU seconds, and the code's version."""
+COLUMNS = PARAMETER_COLUMNS + RESULT_COLUMNS
+FIRST_COLUMNS = tuple(c for c in PARAMETER_COLUMNS if c not in ("learner", "observation", "timesteps", "probe")) + tuple(
+    "learner" if c == "engine" else c for c in RESULT_COLUMNS if c not in ("first_escape_steps", "greedy_escape_steps"))
+"""results.csv's columns before the deep learners came (their "learner" is now "engine"): such a
+file is read as the runs of the paper's Q-learner, and rewritten in today's columns when its sweep
+next opens it."""
+PAPER_BATCH = 64
+"""Paper-model runs handed to a worker at once: each takes milliseconds compiled, so one task per
+process call would cost more in hand-over than in training."""
+
+
+class SweepError(ValueError):
+    """A sweep folder that does not fit the command: one line, no traceback."""
+
+
+# --- one run -----------------------------------------------------------------------------------
+def code_version() -> str:
+    """The package version, with the git commit when run from a checkout."""
+    version = selfrescue_mj.__version__
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).resolve().parent, capture_output=True,
+                                text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit = ""
+    return f"{version}+{commit}" if commit else version
+
+
+def _parameters(task: Task) -> dict[str, Any]:
+    c = task.config
+    return {"task": task.key, "env_id": c.env_id, "env_kwargs": json.dumps(c.env_kwargs, sort_keys=True), "reward": c.reward,
+            "bins_x": c.bins[0], "bins_v": c.bins[1], "episodes": c.episodes, "alpha": c.alpha, "gamma": c.gamma,
+            "epsilon": c.epsilon, "q_init": c.q_init, "max_steps": c.max_steps, "seed": c.seed,
+            "stop_at_first_escape": int(task.stop_at_first_escape), "starts": task.starts, "learner": c.learner,
+            "observation": c.observation, "timesteps": c.timesteps, "probe": int(task.probe)}
+
+
+@dataclass
+class Outcome:
+    """A finished run: its results row, its trials (when kept) and the learner it ended with."""
+
+    row: dict[str, Any]
+    trials: dict[str, list] | None = None
+
+
+def _train(task: Task):
+    """Train one task in memory: the compiled learner for the paper's model where numba is
+    installed (the paper's constants, the last table kept), else the training loop. Returns its metrics rows, a function that gives the learner
+    it ended with (built only when evaluation or a run folder needs it), and which learner ran."""
+    config = task.config
+    if config.env_id == PAPER_ENV_ID and config.learner == "q_learning" and not task.probe and not config.env_kwargs and not config.select_every:
+        from selfrescue_mj.training import compiled as fast
+
+        if fast.available():
+            (result,) = fast.train_runs([config], stop_at_first_escape=task.stop_at_first_escape)
+            rows = [{"episode": i, "steps": s, "escaped": int(e), "return": r, "epsilon": config.epsilon, "wall_seconds": 0.0}
+                    for i, (s, e, r) in enumerate(zip(result.steps.tolist(), result.escaped.tolist(), result.returns.tolist(), strict=True))]
+            return rows, result.learner, None, "compiled"
+    from selfrescue_mj.training.run import learn
+
+    learner, rows, greedy_escape = learn(config, until_first_escape=task.stop_at_first_escape, probe=task.probe)
+    return rows, lambda: learner, greedy_escape, "sb3" if config.learner in DEEP_LEARNERS else "python"
+
+
+def run_task(task: Task, out_dir: Path, version: str) -> Outcome:
+    """Train and, if asked, evaluate one task; a run folder under runs/ when the spec keeps them."""
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    rows, learner, greedy_escape, engine = _train(task)
+    row = {**_parameters(task), **dict.fromkeys(RESULT_COLUMNS, "")}
+    first = next((r["episode"] + 1 for r in rows if r["escaped"]), None)
+    trained = getattr(learner(), "timesteps", None) if engine == "sb3" else None  # the deep learners: trials cut off included
+    row.update(first_escape="" if first is None else first, escapes=sum(r["escaped"] for r in rows), trials=len(rows),
+               steps=trained if trained is not None else sum(r["steps"] for r in rows), engine=engine, version=version,
+               first_escape_steps="" if first is None else rows[first - 1].get("env_steps", sum(r["steps"] for r in rows[:first])),
+               greedy_escape_steps="" if greedy_escape is None else greedy_escape)
+    if task.save_run:
+        _write_run(out_dir / RUNS_DIR / task.key, task.config, learner(), rows)
+    if task.starts:
+        from selfrescue_mj.training.evaluation import evaluate_policy
+
+        policy = learner()
+        policy.rng = np.random.default_rng(task.config.seed)  # ties seeded as evaluate_run seeds them
+        report = evaluate_policy(task.config, policy, starts=task.starts, seed=task.config.seed, rocking=False)
+        row.update(bottom_escaped=int(report["bottom_escaped"]), bottom_steps=report["bottom_steps"], success_rate=report["success_rate"],
+                   mean_steps=report["mean_steps"], median_steps=report["median_steps"])
+    row.update(wall_seconds=round(time.perf_counter() - wall0, 4), cpu_seconds=round(time.process_time() - cpu0, 4))
+    trials = None
+    if task.keep_trials:
+        trials = {"task": task.key, "steps": [r["steps"] for r in rows], "escaped": [r["escaped"] for r in rows],
+                  "return": [r["return"] for r in rows]}
+        if rows and "env_steps" in rows[0]:  # PPO's trials run side by side: when each ended
+            trials["env_steps"] = [r["env_steps"] for r in rows]
+    return Outcome(row, trials)
+
+
+def _write_run(path: Path, config: TrainConfig, learner, rows: list[dict[str, Any]]) -> None:
+    """A run folder as ``train`` leaves it, from a run trained in memory."""
+    if path.exists():  # a run the sweep lost the row of (killed between the two): made anew
+        for name in runs.RUN_FILES:
+            if os.path.lexists(path / name):
+                os.unlink(path / name)
+    path.mkdir(parents=True, exist_ok=True)
+    runs.write_config(path, config)
+    runs.write_metrics(path, rows)
+    runs.save_table(path, learner, config, len(rows))
+
+
+def run_batch(tasks: list[Task], out_dir: str, version: str) -> list[Outcome]:
+    """What a worker does: every task of a batch, in order."""
+    return [run_task(task, Path(out_dir), version) for task in tasks]
+
+
+def batches(tasks: list[Task], jobs: int) -> list[list[Task]]:
+    """Tasks grouped for hand-over: the tabular paper-model runs in batches (PAPER_BATCH at most,
+    at least four batches per worker so the cores stay busy to the end), rover and deep-learner
+    runs one by one, longest kinds first."""
+    quick = [t for t in tasks if t.config.env_id == PAPER_ENV_ID and t.config.learner not in DEEP_LEARNERS]
+    paper, other = quick, [t for t in tasks if t not in quick]
+    size = max(1, min(PAPER_BATCH, math.ceil(len(paper) / (4 * max(1, jobs))))) if paper else 1
+    return [[t] for t in other] + [paper[i:i + size] for i in range(0, len(paper), size)]
+
+
+# --- the folder --------------------------------------------------------------------------------
+def _cell(value: Any) -> str:
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def _csv_line(row: dict[str, Any]) -> str:
+    buffer = io.StringIO()
+    csv.writer(buffer, lineterminator="\n").writerow([_cell(row[c]) for c in COLUMNS])
+    return buffer.getvalue()
+
+
+class SweepFolder:
+    """A sweep's folder, locked by this process for as long as it is open."""
+
+    def __init__(self, out_dir: str | os.PathLike, spec: SweepSpec):
+        self.path = Path(out_dir)
+        if self.path.exists() and not self.path.is_dir():
+            raise SweepError(f"{self.path} is a file, not a sweep folder")
+        self.path.mkdir(parents=True, exist_ok=True)
+        for name in (SPEC_FILE, RESULTS_FILE, TRIALS_FILE, LOCK_FILE):
+            try:
+                refuse_symlink(self.path / name)
+            except ValueError as err:
+                raise SweepError(str(err)) from None
+        self._lock = os.open(self.path / LOCK_FILE, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        try:
+            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(self._lock, 32, 0).decode(errors="replace").strip() or "?"
+            os.close(self._lock)
+            raise SweepError(f"{self.path} is in use by another sweep (pid {holder}); wait for it or choose another --out") from None
+        os.ftruncate(self._lock, 0)
+        os.pwrite(self._lock, f"{os.getpid()}\n".encode(), 0)
+        spec_path = self.path / SPEC_FILE
+        if spec_path.is_file():
+            try:
+                saved = SweepSpec.from_dict(json.loads(spec_path.read_text()), str(spec_path))
+            except (json.JSONDecodeError, ConfigError) as err:
+                self.close()
+                raise SweepError(f"{spec_path} is not a sweep spec: {err}") from None
+            if not saved.same_runs(spec):
+                self.close()
+                raise SweepError(f"{self.path} holds another sweep ({spec_path} differs); choose another --out")
+        elif any(self.path.glob("*.csv")) or (self.path / RUNS_DIR).exists():
+            self.close()
+            raise SweepError(f"{self.path} holds files but no {SPEC_FILE}: not a sweep folder; choose another --out")
+        else:
+            write_text_atomic(spec_path, json.dumps(spec.to_json(), indent=2) + "\n")
+        self.spec = spec
+        results = self.path / RESULTS_FILE
+        if results.is_file():
+            with results.open() as f:
+                if tuple(next(csv.reader(f), ())) == FIRST_COLUMNS:
+                    _rewrite_in_today_columns(results, spec)
+
+    def close(self) -> None:
+        if self._lock is not None:
+            os.close(self._lock)  # releases the lock
+            self._lock = None
+
+    def __enter__(self) -> SweepFolder:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def rows(self) -> list[dict[str, str]]:
+        """The finished runs, as read (strings); a torn last line, from a crash mid-write, is cut off."""
+        return read_results(self.path, repair=True)
+
+    def append(self, outcomes: Iterable[Outcome]) -> None:
+        """Add finished runs: each line whole in one write, fsynced before the next task counts as done."""
+        data = "".join(_csv_line(o.row) for o in outcomes)
+        trials = "".join(json.dumps(o.trials) + "\n" for o in outcomes if o.trials is not None)
+        if trials:
+            append_synced(self.path / TRIALS_FILE, trials)
+        append_synced(self.path / RESULTS_FILE, data, header=",".join(COLUMNS) + "\n")
+
+
+def append_synced(path: Path, data: str, header: str = "") -> None:
+    """Append ``data`` to ``path`` in one write and fsync it (``header`` first if the file is new
+    or empty); never through a symlink."""
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    try:
+        if header and os.fstat(fd).st_size == 0:
+            data = header + data
+        os.write(fd, data.encode())
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def read_results(out_dir: str | os.PathLike, *, repair: bool = False) -> list[dict[str, str]]:
+    """The rows of a sweep's results.csv ([] before the first run ends). A last line without its
+    newline is a torn write: left out, and with ``repair`` cut from the file."""
+    path = Path(out_dir) / RESULTS_FILE
+    if not path.is_file():
+        return []
+    data = path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        cut = data.rfind(b"\n") + 1
+        data = data[:cut]
+        if repair:
+            os.truncate(path, cut)
+    reader = csv.DictReader(io.StringIO(data.decode()))
+    columns = tuple(reader.fieldnames or ())
+    if data and columns == FIRST_COLUMNS:
+        return [_from_first_columns(row) for row in reader]
+    if data and columns != COLUMNS:
+        raise SweepError(f"{path} has other columns than this version writes; start a new sweep folder")
+    return list(reader)
+
+
+def read_trials(out_dir: str | os.PathLike) -> dict[str, dict[str, list]]:
+    """A sweep's trials.jsonl by task key ({} when the spec kept no trials)."""
+    path = Path(out_dir) / TRIALS_FILE
+    if not path.is_file():
+        return {}
+    records = (json.loads(line) for line in path.read_text().splitlines())
+    return {record["task"]: record for record in records}
+
+
+def _from_first_columns(row: dict[str, str], tasks: dict[str, Task] | None = None) -> dict[str, str]:
+    """A row of a results.csv written before the deep learners, in today's columns: its learner
+    from its task in ``tasks`` (a sweep's, by key) where known, else the paper's Q-learner (the
+    only learner before Sarsa(lambda) came, one commit before these columns)."""
+    task = (tasks or {}).get(row["task"])
+    config = task.config if task is not None else None
+    new = {**row, "engine": row["learner"], "learner": config.learner if config else ADDED_FIELDS["learner"],
+           "observation": ADDED_FIELDS["observation"], "timesteps": str(ADDED_FIELDS["timesteps"]), "probe": "0",
+           "first_escape_steps": "", "greedy_escape_steps": ""}
+    return {c: new[c] for c in COLUMNS}
+
+
+def _rewrite_in_today_columns(path: Path, spec: SweepSpec) -> None:
+    """results.csv in FIRST_COLUMNS rewritten (atomically) in COLUMNS, each row's learner from the
+    sweep's own tasks, so that rows appended now fit it."""
+    data = path.read_bytes()
+    data = data[:data.rfind(b"\n") + 1]  # a torn last line, from a crash mid-write, is cut off
+    tasks = {t.key: t for t in spec.tasks()}
+    rows = [_from_first_columns(row, tasks) for row in csv.DictReader(io.StringIO(data.decode()))]
+    write_text_atomic(path, ",".join(COLUMNS) + "\n" + "".join(_csv_line(row) for row in rows))
+
+
+# --- running -----------------------------------------------------------------------------------
+def run_sweep(spec: SweepSpec, out_dir: str | os.PathLike, backend, *, progress: bool = True, announce=None) -> list[dict[str, str]]:
+    """Run every task of ``spec`` not yet in ``out_dir``'s results on ``backend``; the rows of all.
+    ``announce(runs, pending)`` is called once the folder is known to fit, before any run."""
+    with SweepFolder(out_dir, spec) as folder:
+        done = {row["task"] for row in folder.rows()}
+        tasks = spec.tasks()
+        pending = [t for t in tasks if t.key not in done]
+        if announce is not None:
+            announce(len(tasks), len(pending))
+        bar = _progress(len(tasks), len(tasks) - len(pending), progress)
+        try:
+            version = code_version()
+            for outcomes in backend.run(batches(pending, backend.jobs), str(folder.path), version):
+                folder.append(outcomes)
+                bar.update(len(outcomes))
+        finally:
+            bar.close()
+        return folder.rows()
+
+
+def _progress(total: int, done: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=done, unit="run", file=sys.stderr, disable=not enabled, dynamic_ncols=True, smoothing=0.1)

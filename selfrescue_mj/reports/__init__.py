@@ -1,0 +1,1 @@
+"""The pages under docs/, written from the experiments' results."""

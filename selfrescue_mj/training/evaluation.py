@@ -1,0 +1,107 @@
+"""Greedy evaluation of a trained run: from the paper's start and from spread starts."""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+
+from selfrescue_mj.core.terrain import START_RANGE, X_BOTTOM
+from selfrescue_mj.learners.rollout import run_episode
+from selfrescue_mj.training import run_folder as runs
+from selfrescue_mj.training.config import TrainConfig
+from selfrescue_mj.training.policies import RockingPolicy
+
+
+def _rollouts(env, grid, policy, xs, max_steps: int) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    bottom = run_episode(env, grid, policy, max_steps=max_steps, learn=False, options={"x": X_BOTTOM, "v": 0.0})
+    episodes = []
+    for x0 in xs:
+        result = run_episode(env, grid, policy, max_steps=max_steps, learn=False, options={"x": float(x0), "v": 0.0})
+        episodes.append({"x0": float(x0), "escaped": result.escaped, "steps": result.steps, "failure": result.failure})
+    steps = np.array([e["steps"] for e in episodes])
+    summary = {
+        "bottom_escaped": bottom.escaped,
+        "bottom_steps": bottom.steps,
+        "success_rate": float(np.mean([e["escaped"] for e in episodes])),
+        "mean_steps": float(steps.mean()),
+        "median_steps": float(np.median(steps)),
+    }
+    return summary, episodes
+
+
+def against_minimum_time(env, grid, policy, config: TrainConfig) -> dict[str, Any] | None:
+    """The greedy ``policy`` from each of optimal.REFERENCE_STARTS against that start's minimum
+    time (None where the env has no searched reference): each start's decisions over its
+    minimum (a failure counts its step cap), their mean, and the bottom's."""
+    from selfrescue_mj.training.optimal import reference_times
+
+    reference = reference_times(config.env_id)
+    if reference is None:
+        return None
+    ratios, escaped = [], 0
+    for x0, fastest in zip(reference["starts"], reference["decisions"], strict=True):
+        result = run_episode(env, grid, policy, max_steps=config.max_steps, learn=False, options={"x": float(x0), "v": 0.0})
+        escaped += result.escaped
+        ratios.append((result.steps if result.escaped else config.max_steps) / fastest)
+    return {"starts": len(ratios), "escaped": escaped, "ratios": ratios, "mean_ratio": float(np.mean(ratios)),
+            "bottom_ratio": ratios[0], "how": reference["how"]}
+
+
+def evaluate_policy(config: TrainConfig, policy, *, starts: int = 100, seed: int = 0, start_range=START_RANGE,
+                    rocking: bool = True, reference: bool = False) -> dict[str, Any]:
+    """The greedy ``policy`` (a QLearner, or None for rocking alone) of ``config``'s env, grid and
+    step cap, from the bottom at rest and from ``starts`` x drawn uniformly in ``start_range`` at
+    rest with ``seed``; with ``rocking``, the rocking policy from the same starts for reference
+    (``"rocking"``); with ``reference``, the policy against the per-start minimum times
+    (``"minimum_time"``, ``against_minimum_time``; the nominal envs only). Steps of a trial that did
+    not escape count as its full length (the step cap), so a failure never flatters the mean or
+    median."""
+    if isinstance(starts, bool) or not isinstance(starts, int) or starts < 1:
+        raise ValueError(f"--starts must be a whole number of at least 1, got {starts!r}")
+    env, grid = config.make_env(), config.grid()
+    xs = np.random.default_rng(seed).uniform(*start_range, size=starts)
+    report: dict[str, Any] = {"env_id": config.env_id, "start_range": list(start_range), "seed": seed}
+    try:
+        if policy is not None:
+            learned, episodes = _rollouts(env, grid, policy, xs, config.max_steps)
+            report.update(learned)
+            report["episodes"] = episodes
+            if reference and not config.env_kwargs:
+                report["minimum_time"] = against_minimum_time(env, grid, policy, config)
+        if rocking:
+            report["rocking"] = _rollouts(env, grid, RockingPolicy(env), xs, config.max_steps)[0]
+    finally:
+        env.close()
+    return report
+
+
+def evaluate_run(run_dir: str | os.PathLike, starts: int = 100, seed: int = 0, start_range=START_RANGE) -> dict[str, Any]:
+    """``evaluate_policy`` of a run folder's table, with the rocking reference. Ties between
+    actions of equal value (cells training never reached) are broken with ``seed``, not with the
+    generator training left."""
+    if isinstance(starts, bool) or not isinstance(starts, int) or starts < 1:
+        raise ValueError(f"--starts must be a whole number of at least 1, got {starts!r}")
+    config = runs.load_config(run_dir)
+    learner, meta = runs.load_table(run_dir, config)
+    learner.rng = np.random.default_rng(seed)
+    report = evaluate_policy(config, learner, starts=starts, seed=seed, start_range=start_range, reference=True)
+    return {"run_dir": str(run_dir), "episodes_trained": int(meta["episodes_done"]), **report}
+
+
+def evaluate_open_loop(path: str | os.PathLike) -> dict[str, Any]:
+    """An open-loop policy file (``policies.OpenLoopPolicy``) replayed from its start: whether and
+    in how many decisions it escapes, and in simulated seconds."""
+    from selfrescue_mj.training.optimal import escape_decisions
+    from selfrescue_mj.training.policies import OpenLoopPolicy
+
+    policy = OpenLoopPolicy.load(path)
+    env = policy.make_env()
+    try:
+        steps = escape_decisions(env, policy.actions, policy.start)
+        dt = float(env.unwrapped.dt)
+    finally:
+        env.close()
+    return {"policy": str(path), "env_id": policy.env_id, "start": list(policy.start), "actions": len(policy.actions),
+            "escaped": steps is not None, "steps": steps, "seconds": None if steps is None else steps * dt, "note": policy.note}
