@@ -10,44 +10,36 @@ run resumes and, once done, only prints and draws.
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
+
+from selfrescue_mj.cli.options import add_experiment_arguments, check_docs_page, experiment_backend, experiment_out
 
 SUMMARY = "the learned escapes against minimum time over held-out seeds (issue 13's figure of merit)"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--env", choices=("paper", "rover", "all"), default="all", help="which env")
-    p.add_argument("--quick", action="store_true", help="two seeds of a few short trials per method: a smoke test")
-    p.add_argument("--out", type=Path, default=None, help="where the sweeps go (default: logs/near_optimal)")
-    p.add_argument("--docs", type=Path, default=None, metavar="DIR",
-                   help="also write DIR/NEAR_OPTIMAL.md and its figure in DIR/figures (with --env all)")
-    p.add_argument("--jobs", type=int, default=None, help="parallel runs (default: every core here)")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_experiment_arguments(p, quick="two seeds of a few short trials per method: a smoke test", out="where the sweeps go (default: logs/near_optimal)",
+                             docs="also write DIR/NEAR_OPTIMAL.md and its figure in DIR/figures (with --env all)", backend=False)
 
 
 def run(args: argparse.Namespace) -> int:
     import time
 
+    from selfrescue_mj.envs import SHORT_NAMES
     from selfrescue_mj.experiments import near_optimal
-    from selfrescue_mj.experiments.sweeps.backends import LocalBackend
 
-    if args.docs is not None and args.env != "all":
-        raise ValueError("--docs writes both envs' page: use it with --env all")
-    if args.docs is not None:  # before any run: a page that cannot be written is known now
-        from selfrescue_mj.core.files import check_page
-
-        check_page(args.docs, "NEAR_OPTIMAL.md")
+    check_docs_page(args, "NEAR_OPTIMAL.md", whole=args.env == "all", needs="both envs' page: use it with --env all")
     started = time.perf_counter()
-    backend = LocalBackend(args.jobs)
-    out = args.out or Path("logs") / ("near_optimal_quick" if args.quick else "near_optimal")
+    out = experiment_out(args, "near_optimal")
     results = {}
-    for env in near_optimal.ENVS if args.env == "all" else (args.env,):
-        result = results[env] = near_optimal.figure_of_merit(env, out, backend, quick=args.quick, progress=not args.quiet)
-        print(f"\n## {result['env_id']}\n")
-        for line in near_optimal.table(result):
-            print(line)
-        for name in near_optimal.GRADED:
-            print(f"\n{name}:", *near_optimal.verdicts(result, name), sep="\n  ")
+    with experiment_backend(args) as backend:
+        for env in SHORT_NAMES if args.env == "all" else (args.env,):  # each env's table as soon as it is done
+            result = results[env] = near_optimal.figure_of_merit(env, out, backend, quick=args.quick, progress=not args.quiet)
+            print(f"\n## {result['env_id']}\n")
+            for line in near_optimal.table(result):
+                print(line)
+            for name in near_optimal.GRADED:
+                print(f"\n{name}:", *near_optimal.verdicts(result, name), sep="\n  ")
     if args.docs is not None:
         from selfrescue_mj.core.files import write_text_atomic
         from selfrescue_mj.experiments.paper import machine

@@ -8,3 +8,5 @@ ROVER_V0_ID = "selfrescue_mj/PitEscape-v0"
 """The rover's first version, kept for its saved runs: a wider trench, in which it could turn sideways."""
 ENV_IDS = (ROVER_ENV_ID, PAPER_ENV_ID, ROVER_V0_ID)
 """The envs the paper's learner runs on: each has ``paper_state()`` and takes ``reward=``."""
+SHORT_NAMES = {"paper": PAPER_ENV_ID, "rover": ROVER_ENV_ID}
+"""The two envs the studies compare, by the short names their folders, figures and pages use."""

@@ -22,6 +22,7 @@ from selfrescue_mj.core.stats import format_ci, median_ci
 from selfrescue_mj.envs import ROVER_ENV_ID
 from selfrescue_mj.experiments.sweeps.spec import SweepSpec
 from selfrescue_mj.learners.deep import PPO_ENVS  # a constant: the module imports no torch until asked to train
+from selfrescue_mj.training.config import PRESETS
 
 TRIALS = 200
 """Trials of training per run, every learner."""
@@ -32,7 +33,7 @@ TABULAR = (
     {"learner": "q_learning", "reward": "standard"},
     {"learner": "q_learning", "reward": "heuristic"},
     {"learner": "q_learning", "reward": "energy_progress"},
-    {"learner": "sarsa_lambda", "reward": "standard", "alpha": 1.5, "lam": 0.9, "gamma": 1.0, "epsilon": 0.0, "q_init": 0.0},
+    PRESETS["sarsa_lambda"],
 )
 """The tabular methods: the paper's Q-learner (its defaults: 20 x 20, alpha 0.5, gamma 0.95,
 epsilon 0.1) under three rewards, and Sutton & Barto's Sarsa(lambda) (config.PRESETS)."""
@@ -218,11 +219,12 @@ def compare(env: str, out: Path, backend, *, quick: bool = False, deep: bool = T
     searched, and kept in ``out``, when not given. ``full_observation`` adds the deep learners
     on the rover's full observation to the comparison (not to the single lives)."""
     from selfrescue_mj.core.terrain import decision_period
-    from selfrescue_mj.experiments.paper import ENVS, cached_minimum_time
+    from selfrescue_mj.envs import SHORT_NAMES
+    from selfrescue_mj.experiments.paper import cached_minimum_time
     from selfrescue_mj.experiments.sweeps.engine import read_trials, run_sweep
     from selfrescue_mj.experiments.sweeps.tables import SUMMARY_SEED, typed
 
-    env_id = ENVS[env]
+    env_id = SHORT_NAMES[env]
     rows, trials, seconds = [], {}, {}
     for kind in ("tabular", "deep") if deep else ("tabular",):
         sweep = spec(env_id, kind == "deep", quick=quick, seeds=(seeds or {}).get(kind), full=full_observation)

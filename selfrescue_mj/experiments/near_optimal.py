@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from selfrescue_mj.core.stats import format_ci, median_ci
-from selfrescue_mj.envs import PAPER_ENV_ID, ROVER_ENV_ID
+from selfrescue_mj.envs import SHORT_NAMES
 from selfrescue_mj.experiments.sweeps.spec import SweepSpec
 from selfrescue_mj.training.config import PRESETS, SELECT_STARTS
 
@@ -40,7 +40,6 @@ METHODS: dict[str, dict[str, Any]] = {
 TrainConfig's default); the same learner on energy_progress; the first candidate of issue 13, the
 preset's settings on energy_progress over 3,000 trials; the preset; and the preset with its
 attempts made from the bottom and either side of it (``select_from="sides"``)."""
-ENVS = {"paper": PAPER_ENV_ID, "rover": ROVER_ENV_ID}
 FIRST_SEED = 100
 """The held-out seeds start here; tuning used seeds 0-19."""
 SEEDS = {"paper": 40, "rover": 10}
@@ -77,9 +76,9 @@ def spec(env: str, *, quick: bool = False, seeds: int | None = None, methods: Se
     points = _points(quick)
     grid = tuple(points[name] for name in (methods or METHODS))
     count = seeds if seeds is not None else QUICK["seeds"] if quick else SEEDS[env]
-    return SweepSpec(base={"env_id": ENVS[env]}, grid=grid, seeds=count, first_seed=FIRST_SEED,
+    return SweepSpec(base={"env_id": SHORT_NAMES[env]}, grid=grid, seeds=count, first_seed=FIRST_SEED,
                      starts=QUICK["starts"] if quick else STARTS, save_runs=True,
-                     description=f"issue 13's figure of merit on {ENVS[env]}: {len(grid)} methods over held-out seeds")
+                     description=f"issue 13's figure of merit on {SHORT_NAMES[env]}: {len(grid)} methods over held-out seeds")
 
 
 def method_of(env: str, *, quick: bool = False, seeds: int | None = None) -> dict[str, str]:
@@ -145,7 +144,7 @@ def figure_of_merit(env: str, out: Path, backend, *, quick: bool = False, progre
     records.sort(key=lambda r: (list(METHODS).index(r["method"]), r["seed"]))
     rng = np.random.default_rng(SUMMARY_SEED)
     summaries = [summarise(name, [r for r in records if r["method"] == name], rng) for name in METHODS]
-    return {"env": env, "env_id": ENVS[env], "records": records, "summaries": [s for s in summaries if s is not None],
+    return {"env": env, "env_id": SHORT_NAMES[env], "records": records, "summaries": [s for s in summaries if s is not None],
             "seeds": sweep.seeds, "first_seed": sweep.first_seed, "quick": quick}
 
 

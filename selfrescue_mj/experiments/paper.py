@@ -27,8 +27,6 @@ from selfrescue_mj.training import run_folder as runs
 from selfrescue_mj.training.optimal import BangBang, escape_decisions, fastest_bang_bang, minimum_time_escape
 from selfrescue_mj.training.policies import RockingPolicy
 
-ENVS = {"paper": PAPER_ENV_ID, "rover": ROVER_ENV_ID}
-"""Short names of the two envs, used in folder and figure names."""
 SEEDS, QUICK_SEEDS = 20, 3
 FIG3_TRIALS = 200
 """Trials before Fig. 3's greedy policies are drawn: the copy's "around 200"."""

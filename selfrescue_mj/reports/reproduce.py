@@ -10,8 +10,8 @@ from typing import Any
 import numpy as np
 
 from selfrescue_mj.core.terrain import decision_period
+from selfrescue_mj.envs import SHORT_NAMES
 from selfrescue_mj.experiments.paper import (
-    ENVS,
     actions_curve,
     cached_minimum_time,
     claim_spec,
@@ -43,7 +43,7 @@ def reproduce(out: Path, docs: Path, backend, *, quick: bool = False, progress: 
     data["claim"] = claim
 
     minimum = {}
-    for env, env_id in ENVS.items():
+    for env, env_id in SHORT_NAMES.items():
         log(f"minimum time from the bottom ({env})")
         t0 = time.perf_counter()
         actions, how = cached_minimum_time(out / f"min_time_{env}.json", env_id, quick)
@@ -52,7 +52,7 @@ def reproduce(out: Path, docs: Path, backend, *, quick: bool = False, progress: 
                         "rocking_actions": rock}
 
     fig3, fig4_rows, single = {}, {}, {}
-    for env, env_id in ENVS.items():
+    for env, env_id in SHORT_NAMES.items():
         log(f"Fig. 3 runs ({env})")
         fig3[env] = run_section(fig3_spec(env_id, quick), out / f"fig3_{env}", backend, progress, f"selfrescue-mj reproduce{flag}")
         log(f"single-life runs ({env})")
@@ -65,7 +65,7 @@ def reproduce(out: Path, docs: Path, backend, *, quick: bool = False, progress: 
 
     log("figures")
     drawn = {}
-    for env, env_id in ENVS.items():
+    for env, env_id in SHORT_NAMES.items():
         scale = decision_period() if env == "rover" else 1.0
         unit = "s" if env == "rover" else "steps"
         section = fig3[env]
@@ -116,7 +116,7 @@ def reproduce(out: Path, docs: Path, backend, *, quick: bool = False, progress: 
         except SetupError as err:
             log(f"the deep learners are left out: {err}")
             deep = False
-        for env in ENVS:
+        for env in SHORT_NAMES:
             log(f"the field's learners ({env})")
             compared[env] = field.compare(env, out / f"learners_{env}", backend, quick=quick, deep=deep, progress=progress,
                                           figures_dir=figdir, minimum_time=minimum[env]["steps"], full_observation=env == "rover")

@@ -15,16 +15,21 @@ from selfrescue_mj.core.grid import PAPER_HIGH, PAPER_LOW, PaperGrid
 from selfrescue_mj.core.rewards import get_reward
 from selfrescue_mj.core.terrain import X_BOTTOM
 from selfrescue_mj.envs import ENV_IDS, PAPER_ENV_ID
+from selfrescue_mj.learners.deep import DEEP_LEARNERS
 from selfrescue_mj.learners.q_learning import QLearningConfig
+from selfrescue_mj.learners.sarsa_lambda import SarsaLambdaConfig
 
-LEARNERS = ("q_learning", "sarsa_lambda", "dqn", "ppo")
+LEARNER_CONFIGS = {"q_learning": QLearningConfig, "sarsa_lambda": SarsaLambdaConfig}
+"""The tabular learners and the config class whose defaults are theirs (the paper's for Q-learning,
+Sutton & Barto's for Sarsa(lambda))."""
+LEARNERS = (*LEARNER_CONFIGS, *DEEP_LEARNERS)
 """The learners a run can use: the paper's tabular Q-learning, Sutton & Barto's Sarsa(lambda)
 with tile coding (selfrescue_mj.learners.sarsa_lambda), and Stable-Baselines3's DQN and PPO (selfrescue_mj.learners.deep)."""
-DEEP_LEARNERS = ("dqn", "ppo")
-"""The learners with their own hyperparameters (the RL Zoo's): the tabular options do not apply."""
+HYPERPARAMETERS = ("alpha", "gamma", "epsilon", "q_init", "lam")
+"""The tabular learners' hyperparameters: left unset, each takes the chosen learner's default."""
 TABULAR_OPTIONS = ("bins", "alpha", "gamma", "epsilon", "q_init", "lam", "select_every", "select_from")
 """The options of the tabular learners alone, which a deep learner's config leaves at their defaults."""
-ADDED_FIELDS = {"learner": "q_learning", "lam": 0.9, "observation": "paper_state", "timesteps": 0, "select_every": 0,
+ADDED_FIELDS = {"learner": "q_learning", "lam": SarsaLambdaConfig.lam, "observation": "paper_state", "timesteps": 0, "select_every": 0,
                 "select_from": "bottom"}
 """Fields added after the first runs, with their defaults: a config writes them only when it sets
 them otherwise, so the config.json of an earlier run, and the key of an earlier sweep's task,
@@ -32,7 +37,7 @@ stay what they were."""
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {"learner": "q_learning", "reward": "heuristic", "bins": (20, 20), "alpha": 0.5, "gamma": 0.95, "epsilon": 0.1, "q_init": 0.0,
               "max_steps": 1000},
-    "sarsa_lambda": {"learner": "sarsa_lambda", "reward": "standard", "alpha": 1.5, "lam": 0.9, "gamma": 1.0, "epsilon": 0.0, "q_init": 0.0},
+    "sarsa_lambda": {"learner": "sarsa_lambda", "reward": "standard"},
     "dqn": {"learner": "dqn", "reward": "standard"},
     "ppo": {"learner": "ppo", "reward": "standard"},
     "near_optimal": {"learner": "q_learning", "reward": "energy", "bins": (20, 20), "alpha": 0.3, "gamma": 0.95,
@@ -40,16 +45,12 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 """Named sets of training options (``train --preset NAME``; flags given with it win):
 ``paper``, the paper's settings as this project reads them (docs/PAPER.md); ``sarsa_lambda``,
-Sutton & Barto's mountain-car learner (2nd edition, sections 10.1 and 12.7: replacing traces,
-lambda 0.9, alpha 1.5 over 8 tilings, no exploration, Q 0, undiscounted, the -1 reward);
+Sutton & Barto's mountain-car learner with its own defaults (SarsaLambdaConfig) on the -1 reward;
 ``dqn`` and ``ppo``, Stable-Baselines3's with the RL Zoo's MountainCar-v0 hyperparameters on the
 -1 reward they were tuned for (selfrescue_mj.learners.deep); ``near_optimal``, the fastest settling
-of the paper's learner found (issue 13, selfrescue_mj.experiments.near_optimal): the energy reward, alpha 0.3,
-epsilon 0.05, 6000 trials, and the table of the fastest of the greedy attempts made every 100
-trials (``select_every``). Chosen on the paper model's seeds 0-19 (among 20 to 40 cells, 300 to
-10,000 trials, alpha 0.2 to 0.5, epsilon 0.02 to 0.1, gamma 0.95 to 1, attempts every 50 to 200
-trials, energy and energy_progress) and the rover's seeds 0-3; docs/NEAR_OPTIMAL.md has the
-held-out figures."""
+of the paper's learner found (selfrescue_mj.experiments.near_optimal): the energy reward and the
+table of the fastest greedy attempt (``select_every``), tuned on seeds apart from those it is
+reported on (its tuning history: docs/NOTES.md)."""
 SELECT_STARTS = {"bottom": (X_BOTTOM,), "sides": (X_BOTTOM, -0.58, -0.45)}
 """Where ``select_every``'s greedy attempts start (at rest), by ``select_from``: the bottom, where
 every trial starts; or the bottom and one start either side of it in Gymnasium's start range,
@@ -81,6 +82,15 @@ def env_options() -> dict[str, tuple[type, Any, str]]:
     return options
 
 
+def learner_defaults(learner: str) -> dict[str, float]:
+    """The hyperparameters a learner takes when they are not given: its config class's defaults
+    (a deep learner keeps Q-learning's, which it does not use)."""
+    cls = LEARNER_CONFIGS.get(learner, QLearningConfig)
+    values = {f.name: f.default for f in fields(cls) if f.name in HYPERPARAMETERS}
+    values.setdefault("lam", ADDED_FIELDS["lam"])
+    return values
+
+
 def _whole(name: str, value, low: int, high: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
         raise ConfigError(f"{name} must be a whole number in [{low:,}, {high:,}], got {value!r}")
@@ -103,14 +113,14 @@ class TrainConfig:
     """Grid cells along x and along v (one number n for an n x n grid)."""
     episodes: int = 200
     """Trials to run (on --resume: the new total)."""
-    alpha: float = QLearningConfig.alpha
-    """Learning rate of equation (2), in (0, 1]."""
-    gamma: float = QLearningConfig.gamma
-    """Discount of equation (2), in [0, 1]."""
-    epsilon: float = QLearningConfig.epsilon
-    """Probability of a random action, in [0, 1]."""
-    q_init: float = QLearningConfig.q_init
-    """Initial value of every Q(s, a)."""
+    alpha: float | None = None
+    """Learning rate of equation (2), in (0, 1] (Sarsa(lambda): the step size times the tilings, in (0, 2)); unset, the learner's default."""
+    gamma: float | None = None
+    """Discount of equation (2), in [0, 1]; unset, the learner's default."""
+    epsilon: float | None = None
+    """Probability of a random action, in [0, 1]; unset, the learner's default."""
+    q_init: float | None = None
+    """Initial value of every Q(s, a); unset, the learner's default."""
     seed: int = 0
     """Seeds the learner's generator and every trial's reset."""
     max_steps: int = selfrescue_mj.MAX_EPISODE_STEPS
@@ -121,8 +131,8 @@ class TrainConfig:
     """The env's physical options (for the rover: scale)."""
     learner: str = "q_learning"
     """The learner: the paper's tabular Q-learning on the grid, or Sutton & Barto's sarsa_lambda with tile coding (8 tilings of 8 x 8; alpha is then the step size times the tilings, the book's best 1.5)."""
-    lam: float = 0.9
-    """Sarsa(lambda)'s trace decay lambda, in [0, 1] (sarsa_lambda only)."""
+    lam: float | None = None
+    """Sarsa(lambda)'s trace decay lambda, in [0, 1] (sarsa_lambda only); unset, the learner's default."""
     observation: str = "paper_state"
     """What dqn and ppo observe: paper_state, the paper's (x, v), or full, the rover's own 7 numbers (the tabular learners: the grid over paper_state)."""
     timesteps: int = 0
@@ -135,7 +145,10 @@ class TrainConfig:
     def __post_init__(self):
         if self.learner not in LEARNERS:
             raise ConfigError(f"unknown learner {self.learner!r}; choose one of: {', '.join(LEARNERS)}")
-        for name in ("alpha", "gamma", "epsilon", "q_init", "lam"):  # types first: a string compares with nothing
+        for name, default in learner_defaults(self.learner).items():
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, default)
+        for name in HYPERPARAMETERS:  # types first: a string compares with nothing
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ConfigError(f"{name} must be a finite number, got {value!r}")
@@ -163,7 +176,7 @@ class TrainConfig:
         if self.observation not in ("paper_state", "full"):
             raise ConfigError(f"unknown observation {self.observation!r}; choose paper_state or full")
         if self.learner in DEEP_LEARNERS:
-            defaults = {f.name: f.default for f in fields(TrainConfig)}
+            defaults = {**{f.name: f.default for f in fields(TrainConfig)}, **learner_defaults(self.learner)}
             given = [name for name in TABULAR_OPTIONS if getattr(self, name) != defaults[name]]
             if given:
                 raise ConfigError(f"{self.learner} takes the RL Zoo's hyperparameters (selfrescue_mj.learners.deep), not {', '.join(given)}")
@@ -177,6 +190,10 @@ class TrainConfig:
                 raise ConfigError(f"{self.learner} trains for --episodes trials: timesteps is for dqn and ppo")
             if self.select_every and self.learner != "q_learning":
                 raise ConfigError(f"select_every keeps a Q-table of q_learning, not a {self.learner} learner's")
+            if self.learner == "q_learning" and self.lam != ADDED_FIELDS["lam"]:
+                raise ConfigError("lam is Sarsa(lambda)'s trace decay: q_learning has no traces")
+            if self.learner == "sarsa_lambda" and self.bins != PaperGrid(TrainConfig.bins).shape:
+                raise ConfigError("sarsa_lambda learns on its tile coding (8 tilings of 8 x 8), not on a grid: bins does not apply")
         if not isinstance(self.select_from, str) or self.select_from not in SELECT_STARTS:
             raise ConfigError(f"unknown select_from {self.select_from!r}; choose one of: {', '.join(SELECT_STARTS)}")
         if self.select_from != ADDED_FIELDS["select_from"] and not self.select_every:
@@ -185,8 +202,6 @@ class TrainConfig:
     def learning(self):
         """The learner's hyperparameters: a QLearningConfig, or a SarsaLambdaConfig."""
         if self.learner == "sarsa_lambda":
-            from selfrescue_mj.learners.sarsa_lambda import SarsaLambdaConfig
-
             return SarsaLambdaConfig(alpha=self.alpha, lam=self.lam, gamma=self.gamma, epsilon=self.epsilon, q_init=self.q_init)
         return QLearningConfig(alpha=self.alpha, gamma=self.gamma, epsilon=self.epsilon, q_init=self.q_init)
 
