@@ -13,6 +13,26 @@ from selfrescue_mj.core import saved
 FORMAT_VERSION = 1
 """Bumped when the layout of a saved table changes."""
 
+def check_in(name: str, value: float, interval: str, why: str = "") -> None:
+    """ValueError unless ``value`` lies in ``interval``, written as the message shows it: "(0, 1]"
+    is open at 0 and closed at 1."""
+    low, high = (float(end) for end in interval[1:-1].split(","))
+    above = value > low if interval[0] == "(" else value >= low
+    below = value < high if interval[-1] == ")" else value <= high
+    if not (above and below):
+        raise ValueError(f"{name} must be in {interval}{why}, got {value}")
+
+
+def check_hyperparameters(config, alpha: str = "(0, 1]", alpha_why: str = "") -> None:
+    """The checks every tabular learner's config shares: the step size in ``alpha``, gamma and
+    epsilon in [0, 1], a finite initial value."""
+    check_in("alpha", config.alpha, alpha, alpha_why)
+    check_in("gamma", config.gamma, "[0, 1]")
+    check_in("epsilon", config.epsilon, "[0, 1]")
+    if not np.isfinite(config.q_init):
+        raise ValueError(f"q_init must be finite, got {config.q_init}")
+
+
 @dataclass(frozen=True)
 class QLearningConfig:
     """Hyperparameters of equation (2) and of the behaviour policy."""
@@ -29,14 +49,7 @@ class QLearningConfig:
     the standard reward, whose returns are all negative)."""
 
     def __post_init__(self):
-        if not 0.0 < self.alpha <= 1.0:
-            raise ValueError(f"alpha must be in (0, 1], got {self.alpha}")
-        if not 0.0 <= self.gamma <= 1.0:
-            raise ValueError(f"gamma must be in [0, 1], got {self.gamma}")
-        if not 0.0 <= self.epsilon <= 1.0:
-            raise ValueError(f"epsilon must be in [0, 1], got {self.epsilon}")
-        if not np.isfinite(self.q_init):
-            raise ValueError(f"q_init must be finite, got {self.q_init}")
+        check_hyperparameters(self)
 
 
 class QLearner:

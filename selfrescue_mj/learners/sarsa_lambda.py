@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from selfrescue_mj.core import saved
+from selfrescue_mj.learners.q_learning import check_hyperparameters, check_in
 from selfrescue_mj.learners.tile_coding import TileCoder
 
 FORMAT_VERSION = 1
@@ -37,18 +38,10 @@ FORMAT_VERSION = 1
 LEARNER = "sarsa_lambda"
 """What a saved file's header names as its learner, so no other learner's file is read as one."""
 TRACE_THRESHOLD = 0.01
-"""Traces that decay below this are dropped (pruned to exactly 0).
-
-All traces decay by the same gamma * lambda, so dropping those below ``TRACE_THRESHOLD`` cuts
-the geometric tail of every trace, and the credit cut off is at most the fraction
-TRACE_THRESHOLD of a trace's total, whatever gamma * lambda: 1%, the part that would go to
-state-actions visited more than log(0.01) / log(gamma lambda) steps before (44 steps at 0.9).
-It bounds the traces held, and with them the per-step cost (the update and the decay loop over
-the live traces), to tilings * 44 = 352 at gamma lambda = 0.9; on the book's mountain car
-successive states share most tiles, so about 60 are live (100 without clearing). Measured
-there (lambda 0.9, alpha 1.5, 30 runs of 50 episodes, mean steps per episode with its standard
-error): 202.9 +- 1.3 at 0.01, 206.0 +- 1.0 at 0.001 and 205.8 +- 1.2 at 1e-6, the same
-learning, at 35, 38 and 47 microseconds a step (two runs sharing the 2 cores)."""
+"""Traces that decay below this are dropped (pruned to exactly 0). All traces decay by the same
+gamma * lambda, so this cuts each trace's geometric tail at 1% of its total credit, and bounds the
+live traces, and with them the cost of a step, to tilings * log(0.01) / log(gamma lambda): 352 at
+0.9. Smaller thresholds learn the same (docs/NOTES.md)."""
 
 
 @dataclass(frozen=True)
@@ -58,14 +51,9 @@ class SarsaLambdaConfig:
 
     alpha: float = 1.5
     """Step size times the number of tilings (the figures' "alpha x number of tilings (8)"), in
-    (0, 2): the step per weight is alpha / tilings, and one update moves Q(S, A) by alpha * delta
-    (at 2 it would overshoot its target by the whole error, beyond it diverge). 1.5: near the
-    best step size of Figure 12.10 (left) for lambda about 0.9 (its curves for lambda = 0.84 and
-    0.92, which sweep alpha x 8 from 0.25 to 1.75). This code's own sweep at lambda 0.9 agrees
-    (mean steps per episode over the first 50, 30 runs, standard errors 1-3): 249, 209, 204,
-    203, 213 and 230 at alpha 0.5, 1.0, 1.25, 1.5, 1.75 and 1.9 with the other actions' traces
-    cleared; 186, 184, 187 and 195 at 1.0, 1.25, 1.5 and 1.75 without. For one-step Sarsa
-    (lam = 0) Figure 10.2's best of the three it shows is 0.5."""
+    (0, 2): one update moves Q(S, A) by alpha * delta, so at 2 it would overshoot by the whole
+    error. 1.5 is near the best of Figure 12.10 (left) for lambda about 0.9, and of this code's own
+    sweep (docs/NOTES.md)."""
     lam: float = 0.9
     """Trace decay lambda, in [0, 1]; 0 is one-step semi-gradient Sarsa (Figure 10.2)."""
     gamma: float = 1.0
@@ -84,21 +72,12 @@ class SarsaLambdaConfig:
     """Clear the traces of the state's features under the actions not taken, on each step: the
     replacing-trace variant of Figure 12.11 ("the traces for the state and the actions not
     selected were set to zero"), so the features of a state revisited carry credit only for the
-    action last taken there. False is the box's plain replacing trace, which Figure 12.10 uses.
-    On the book's mountain car clearing learns a little slower: 202.9 mean steps per episode
-    over the first 50 against 187.1 without (30 runs; tests/test_sarsa.py)."""
+    action last taken there. False is the box's plain replacing trace, which Figure 12.10 uses; on
+    the book's mountain car clearing learns a little slower (docs/NOTES.md)."""
 
     def __post_init__(self):
-        if not 0.0 < self.alpha < 2.0:
-            raise ValueError(f"alpha must be in (0, 2) (it is the step size times the number of tilings), got {self.alpha}")
-        if not 0.0 <= self.lam <= 1.0:
-            raise ValueError(f"lam must be in [0, 1], got {self.lam}")
-        if not 0.0 <= self.gamma <= 1.0:
-            raise ValueError(f"gamma must be in [0, 1], got {self.gamma}")
-        if not 0.0 <= self.epsilon <= 1.0:
-            raise ValueError(f"epsilon must be in [0, 1], got {self.epsilon}")
-        if not np.isfinite(self.q_init):
-            raise ValueError(f"q_init must be finite, got {self.q_init}")
+        check_hyperparameters(self, alpha="(0, 2)", alpha_why=" (it is the step size times the number of tilings)")
+        check_in("lam", self.lam, "[0, 1]")
         for name in ("tilings", "tiles"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
