@@ -40,6 +40,11 @@ def _figure(drawn: dict, name: str, alt: str) -> str:
     return f"![{alt}](figures/{name}.png) ([SVG](figures/{name}.svg))"
 
 
+def _both_envs(drawn: dict, stem: str, paper_alt: str, rover_alt: str) -> list[str]:
+    """A figure drawn for each env, the paper's model first: the lines that show both."""
+    return [_figure(drawn, f"{stem}_paper", paper_alt), "", _figure(drawn, f"{stem}_rover", rover_alt)]
+
+
 def _claim(claim) -> list[str]:
     rows = claim.rows
     rng = np.random.default_rng(SUMMARY_SEED)
@@ -300,17 +305,13 @@ def write_results(docs: Path, *, claim, minimum, fig3, fig4, single, drawn, quic
         "",
         "## Fig. 3: the learned escapes, and how fast they are learned",
         "",
-        _figure(drawn, "fig3_paper", "Fig. 3 on the paper's model: x(t), v(t) and the phase path of the greedy policies"),
-        "",
-        _figure(drawn, "fig3_rover", "Fig. 3 on the rover"),
+        *_both_envs(drawn, "fig3", "Fig. 3 on the paper's model: x(t), v(t) and the phase path of the greedy policies", "Fig. 3 on the rover"),
         "",
         f"*The greedy policy of seed 0 after {fig3['paper'].rows[0]['episodes']} trials under each reward, run from the bottom at rest, "
         "against the minimum-time escape (dashed) and rocking u = sign(v) (dotted): x(t), v(t) and the (x, v) phase path, paper units "
         "(the rover's time in simulated seconds). Command: `selfrescue-mj reproduce`.*",
         "",
-        _figure(drawn, "learning_paper", "Learning curves on the paper's model"),
-        "",
-        _figure(drawn, "learning_rover", "Learning curves on the rover"),
+        *_both_envs(drawn, "learning", "Learning curves on the paper's model", "Learning curves on the rover"),
         "",
         "*Decisions per trial against the trial: median over seeds, band from the 25th to the 75th percentile; the line at the top is "
         "the step cap. Command: `selfrescue-mj reproduce`.*",
@@ -324,9 +325,7 @@ def write_results(docs: Path, *, claim, minimum, fig3, fig4, single, drawn, quic
         "",
         "## Fig. 4: trials to the first escape against the grid",
         "",
-        _figure(drawn, "fig4_paper", "Fig. 4 on the paper's model"),
-        "",
-        _figure(drawn, "fig4_rover", "Fig. 4 on the rover"),
+        *_both_envs(drawn, "fig4", "Fig. 4 on the paper's model", "Fig. 4 on the rover"),
         "",
         "*Every seed a dot (a triangle when it never escaped within the budget), the median with its 95% interval a line; one panel per "
         "reward and swept parameter, alpha at epsilon 0.1 and epsilon at alpha 0.5. Command: `selfrescue-mj sweep --spec fig4_paper` "
@@ -359,9 +358,7 @@ def write_results(docs: Path, *, claim, minimum, fig3, fig4, single, drawn, quic
         "",
         "## Single life: getting out the first time",
         "",
-        _figure(drawn, "single_life_paper", "Single life on the paper's model"),
-        "",
-        _figure(drawn, "single_life_rover", "Single life on the rover"),
+        *_both_envs(drawn, "single_life", "Single life on the paper's model", "Single life on the rover"),
         "",
         "*A robot stuck for the first time learns from scratch in one unbroken attempt: no reset, no step cap below "
         f"{single['paper'].rows[0]['max_steps']:,} decisions (paper) or {single['rover'].rows[0]['max_steps']:,} (rover). Every seed a dot, the "
