@@ -63,10 +63,7 @@ def energy_term(x: float, v: float, u: int, x_next: float, v_next: float) -> flo
 
 PROGRESS_SCALE = 30.0
 """Weight of the progress term of ``energy_progress``, in steps of the standard reward per paper
-unit of x. Swept over 10, 30, 100 and 300 on seeds 0-19 (300 trials on PaperMountainCar-v0,
-bins 20): 10 to 100 gave median greedy escapes of 115 to 116.5 steps, 300 gave 188 (3 of 20
-greedy policies never escaped).
-30 was then measured on the held-out seeds 100-139; README "Beyond the paper" has the figures."""
+unit of x: chosen from a sweep on the tuning seeds 0-19 (docs/NOTES.md)."""
 
 
 def progress_term(x: float, v: float, u: int, x_next: float, v_next: float) -> float:

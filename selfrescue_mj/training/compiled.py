@@ -1,51 +1,17 @@
-"""The paper model's learner compiled with numba: ``training.train`` on the paper's car, to the bit, with no Python per step.
+"""The paper model's learner compiled with numba: ``training.run.train`` on the paper's car, to the bit, with no Python per step.
 
-An experiment engine runs thousands of short trainings (Fig. 4 of the paper: trials to the first
-escape over seeds and settings); ``train()`` spends its time in Python's per-step overhead.
-``train_runs`` runs the same trainings in one compiled loop per run and returns what ``train()``
-writes: the per-trial steps, escapes and returns of metrics.csv, the final table and the
-learner's generator state.
+Fig. 4-style experiments run thousands of short trainings, and ``train()`` spends its time in
+Python's per-step overhead. ``train_runs`` runs them in one compiled loop per run and returns what
+``train()`` writes (per-trial steps, escapes and returns, the final table, the generator state).
 
-Nothing of the model is written here. The kernel calls the project's own functions
-(``dynamics.paper_step``, the term functions of ``rewards.REWARDS``, and through them
-``terrain.slope``, ``terrain.height``, ``rewards.mechanical_energy``), compiled as they are:
-``_compiled`` njit-compiles a copy of a function whose globals are a copy of its module's, in
-which every project function it names is replaced by its own compiled copy, recursively. The
-originals stay plain Python, so the envs keep calling them uncompiled and numba stays optional;
-no project module needs a decorator or a numba import. This works because those functions use
-floats and ``math`` only and call each other by bare names (``from ... import``); a project
-function reached through a module attribute would fail to compile, loudly. The one piece of
-code generated here is ``_reward_total``: the terms of each reward summed in their order from
-0.0, exactly as ``rewards.Reward.__call__`` sums them, one branch per reward, so any reward of
-``REWARDS``, whatever its number of terms, is one compiled call.
-
-The kernel also restates three small things the env chain does per step, because the objects
-that do them (the env, ``PaperGrid.cell``, ``QLearner``) are Python objects: the start at the
-valley bottom at rest, the cell of a state (the float32 rounding of x and v, then the float32
-edges at or below it, which is how ``PaperGrid`` and Gymnasium's ``DiscretizeObservation`` place
-it), and ``QLearner``'s epsilon-greedy choice, tie-breaking and update, draw for draw on the
-same ``np.random.Generator`` (numba reproduces numpy's ``random()`` and ``integers(0, k)``
-streams and advances the generator passed in). tests/test_fast.py checks every run against
-``train()`` itself, to the last bit of the table, with and without exploration.
-
-Compilation is cached on disk across processes, in ``cache_dir(key)``: the user's cache directory
-(``NUMBA_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME`` or ``~/.cache``) under
-``selfrescue_mj/numba/<key>``, so an installed, read-only package still caches. Numba's own
-cache checks only the source file of the cached function itself, not of the functions it
-calls; the key (``cache_key``) hashes every compiled function's source file and the value of
-every constant it freezes (such as ``GRAVITY`` and ``THROTTLE``), so any change to them lands
-in a new directory and old compiled code is never used.
-
-Speed, measured on the 2-core machine this was written on: 40 to 60 ns a step, 17 to 25 million
-steps a second, about 100 times ``train()`` (160 to 190 thousand). The floor is ``paper_step``'s
-own chain, since each step's cosine waits for the x of the step before: 29 ns a step with a fixed
-policy and no learning. Compiling takes 2.5 s once; a later process loads the kernel in 0.15 s
-(plus 0.15 s to import numba). 1,610 Fig.-4-like runs (100 trials of at most 1000 steps, ended
-at the first escape) take 4.5 s in a fresh process with an empty cache, 2.3 s with a full one.
-
-Without numba (``available()`` False, or ``compiled=False``) ``train_runs`` runs the project's
-own loop, ``training.learn`` (``train()``'s trials on ``config.make_env()`` with a ``QLearner``,
-without its files): slower, with the same results.
+Nothing of the model is restated: ``_compiled`` njit-compiles copies of the project's own functions
+(``dynamics.paper_step``, the reward terms, the terrain), replacing each project function a copy
+names by its compiled copy, so the originals stay plain Python. The kernel restates only what
+Python objects do per step (the start, ``PaperGrid``'s float32 cell, ``QLearner``'s epsilon-greedy
+choice and update, draw for draw on the same generator); tests/test_compiled_learner.py holds every
+run to ``train()``'s table bit for bit. The disk cache is keyed by the source of every compiled
+function and the constants it freezes, so changed code is never served stale. Without numba the
+same runs go through ``training.run.learn``, slower, with the same results. Timings: docs/NOTES.md.
 """
 
 from __future__ import annotations
