@@ -81,7 +81,9 @@ class PaperMountainCarEnv(gym.Env):
 
     At rest at the valley bottom, (x, v) = (-pi/6, 0), the paper's S. ``reset(options=...)``
     takes ``{"x": x0, "v": v0}`` for a given start or ``{"low": lo, "high": hi}`` for x uniform in
-    [lo, hi) at rest (Gymnasium's starts are ``low=-0.6, high=-0.4``); see ``envs.starts``.
+    [lo, hi) at rest (Gymnasium's starts are ``low=-0.6, high=-0.4``); see ``envs.starts``. Each
+    value is a finite real number (a Python or numpy int or float, or a 0-d array); a string, a
+    bool, None or NaN raises ValueError naming the option.
 
     ## Episode End
 
@@ -98,7 +100,8 @@ class PaperMountainCarEnv(gym.Env):
     grade over x from the bottom, 0.725 (``terrain.straight_out_thrust(paper=True)``: its work
     is force times the distance in x), and that ratio is the rover's thrust_to_weight. The rewards keep the paper's constants (``energy`` measures the potential
     with gravity 0.0025), and the compiled training kernel runs only the defaults.
-    ``randomize="force=LOW:HIGH,gravity=LOW:HIGH"`` (or a mapping) draws them anew at every
+    ``randomize="force=LOW:HIGH,gravity=LOW:HIGH"`` (or a mapping ``{name: (low, high)}``, each
+    range a pair of finite numbers, each name once) draws them anew at every
     reset from the env's generator; ``info["physics"]`` of the reset says what was drawn.
 
     ## Version History
