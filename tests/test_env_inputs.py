@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -100,6 +102,18 @@ def test_every_randomizable_option_refuses_a_range_with_an_end_not_finite_before
             value = bounds if isinstance(bounds, str) else {name: bounds}
             with pytest.raises(ValueError, match=f"randomize's {name} must be a pair of finite numbers"):
                 gym.make(env_id, randomize=value)
+
+
+@pytest.mark.parametrize("bad", [NAN, INF, "480", 0, -5, 480.5, 480.0, True, None], ids=repr)
+@pytest.mark.parametrize("name", ["width", "height"])
+def test_the_frame_size_is_a_positive_integer_checked_before_building_a_model(name, bad, no_model):
+    with pytest.raises(ValueError, match=f"{name} must be a positive integer .*got {re.escape(repr(bad))}"):
+        gym.make(ROVER_ENV_ID, **{name: bad})
+
+
+def test_a_numpy_frame_size_is_taken():
+    env = PitEscapeEnv(width=np.int64(160), height=120)
+    assert env._render_size == (160, 120) and all(type(n) is int for n in env._render_size)
 
 
 # --- reset's start ------------------------------------------------------------------------------

@@ -56,6 +56,15 @@ SETTLED_STARTS_KEPT = 1024
 physics state instead of settling again (0.5 s of physics), to the last bit the same."""
 
 
+def frame_size(width, height) -> tuple[int, int]:
+    """(width, height) of rgb_array frames as ints; ValueError naming the first that is not a
+    positive integer (``int()`` would take "480" and truncate 480.5)."""
+    for name, value in (("width", width), ("height", height)):
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value <= 0:
+            raise ValueError(f"{name} must be a positive integer (pixels of an rgb_array frame), got {value!r}")
+    return int(width), int(height)
+
+
 # gymnasium.Env with mujoco directly, not gymnasium's MujocoEnv: MujocoEnv needs the
 # gymnasium[mujoco] extra (imageio), loads a model from a path (S needs the MjSpec loader), its
 # reset() does not pass options to reset_model(), and its do_simulation() checks the action and
@@ -155,7 +164,8 @@ class PitEscapeEnv(gymnasium.Env):
     ## Starting State
     At rest at the valley bottom, x = -pi/6, by default. ``reset(options=...)`` takes a
     paper-unit start as ``selfrescue_mj.envs.starts.start_state`` reads it: ``{"x": x0, "v": v0}``
-    or ``{"low": lo, "high": hi}`` (x uniform, at rest). The rover is placed on the terrain at
+    or ``{"low": lo, "high": hi}`` (x uniform, at rest), each a finite real number (a string, a
+    bool, None or NaN raises ValueError naming the option). The rover is placed on the terrain at
     X = S x0, pitched to the slope, and settled for 0.5 s with gravity along the track
     cancelled and its X held by a damped spring, so its tyres carry their load; then every
     velocity is zeroed (a start at rest is at rest) and the chassis and wheels are given the
@@ -184,7 +194,8 @@ class PitEscapeEnv(gymnasium.Env):
     ``osmesa``); ``reward`` as above (an unknown name raises ValueError); ``scale`` S in metres
     per paper unit, in [2, 8] (``SCALE_RANGE``: the rover keeps its size, and the pit's bottom and
     crest have radius S/3; the timestep grows as sqrt(S)); anything else raises ValueError, as does
-    an action other than 0, 1 or 2; ``camera_name`` ``"side"`` (fixed, whole pit) or ``"track"`` (follows the rover).
+    an action other than 0, 1 or 2; ``width`` and ``height`` the frame's pixels, positive integers;
+    ``camera_name`` ``"side"`` (fixed, whole pit) or ``"track"`` (follows the rover).
     ``env.unwrapped.paper_state()``, ``.scale`` and ``.dt`` give the calibration.
 
     The pit's physics (``selfrescue_mj.envs.assets.PitPhysics``, applied to the MjSpec; each default
@@ -227,12 +238,14 @@ class PitEscapeEnv(gymnasium.Env):
       observation has no noise.
     * ``randomize=None``: ranges of any of trench_half_width, thrust_to_weight, friction,
       mass_scale, depth_scale and roughness, as a mapping ``{name: (low, high)}`` or text
-      ``"name=low:high,..."``, drawn uniformly at every reset from the env's generator; the
-      model is compiled again when they change, so ``model`` and ``data`` are new objects then.
+      ``"name=low:high,..."`` (each range a pair of finite numbers, each name once), drawn
+      uniformly at every reset from the env's generator; the model is compiled again when they
+      change, so ``model`` and ``data`` are new objects then.
       ``info["physics"]`` of the reset, ``episode_physics()`` and every saved episode say what
       was drawn.
 
-    ``PitEscapeEnv.OPTIONS`` lists the ranges; a value outside raises ValueError naming it.
+    ``PitEscapeEnv.OPTIONS`` lists the ranges; a value outside, or one that is not a number (a
+    string, a bool, None; NaN lies in no range), raises ValueError naming it before any model is built.
 
     ## Version History
     * v1: side walls 0.25 m from the centre line (v0: 0.3, wider than the rover is long, so random
@@ -291,7 +304,7 @@ class PitEscapeEnv(gymnasium.Env):
         self.n_substeps = N_SUBSTEPS
         self._dt = terrain.decision_period(self.scale)
         self.metadata = {**type(self).metadata, "render_fps": round(1.0 / self._dt)}  # follows S
-        self._render_size, self._camera_name = (int(width), int(height)), camera_name
+        self._render_size, self._camera_name = frame_size(width, height), camera_name
         self._renderer: mujoco.Renderer | None = None
         self.action_space = spaces.Discrete(len(THROTTLE))
         self._drawn: dict[str, float] = {}
