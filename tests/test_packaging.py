@@ -41,7 +41,7 @@ def test_the_wheel_holds_the_models_and_the_package_finds_them(installed, tmp_pa
     wheel, site = installed
     names = set(zipfile.ZipFile(wheel).namelist())
     assert {"selfrescue_mj/models/rover.xml", "selfrescue_mj/models/scene.xml"} <= names
-    out = _run(site, sys.executable, "-c", "from selfrescue_mj import assets; print(assets.model_path('scene.xml'))", cwd=tmp_path)
+    out = _run(site, sys.executable, "-c", "from selfrescue_mj.envs import assets; print(assets.model_path('scene.xml'))", cwd=tmp_path)
     assert out.stdout.strip().startswith(str(site)), out.stderr
 
 
