@@ -43,9 +43,9 @@ def test_standard_reward_is_minus_one_until_the_goal(x_next, expected):
 
 
 def test_reward_lookup_by_name_and_unknown_names():
-    assert set(REWARDS) == {"standard", "heuristic", "energy", "energy_progress"}
+    assert set(REWARDS) == {"standard", "heuristic", "energy", "energy_progress", "heuristic_geq"}
     assert get_reward("heuristic") is heuristic
-    with pytest.raises(ValueError, match="unknown reward 'potential'; choose one of: standard, heuristic, energy, energy_progress"):
+    with pytest.raises(ValueError, match="unknown reward 'potential'; choose one of: standard, heuristic, energy, energy_progress, heuristic_geq"):
         get_reward("potential")
 
 

@@ -24,7 +24,7 @@ def time_term(x: float, v: float, u: int, x_next: float, v_next: float) -> float
 
 
 def heuristic_term(x: float, v: float, u: int, x_next: float, v_next: float) -> float:
-    """Equation (4), in the reading PAPER.md gives for the lost inequality signs.
+    """Equation (4) with the lost signs read as strict, ``> 0`` (``heuristic_geq_term`` reads ">= 0").
 
     +2 when the push goes along the displacement, ``(x_next - x) * u > 0``, and the velocity
     before the step is v >= 0 (moving toward the goal side); +1 for the same with v < 0; -1
@@ -32,6 +32,18 @@ def heuristic_term(x: float, v: float, u: int, x_next: float, v_next: float) -> 
     that does not move, such as one pinned against the wall.
     """
     if (x_next - x) * u > 0.0:
+        return 2.0 if v >= 0.0 else 1.0
+    return -1.0
+
+
+def heuristic_geq_term(x: float, v: float, u: int, x_next: float, v_next: float) -> float:
+    """Equation (4) in its other reading (PAPER.md): the lost signs as ">=", ``(x_next - x) * u >= 0``.
+
+    The same as ``heuristic_term`` except where the product is 0: coasting (u = 0) and a push
+    that does not move the car (pinned against the wall) count as along the motion, +2 or +1 by
+    the sign of v, not -1.
+    """
+    if (x_next - x) * u >= 0.0:
         return 2.0 if v >= 0.0 else 1.0
     return -1.0
 
@@ -104,11 +116,14 @@ REWARDS: dict[str, Reward] = {
         Reward("heuristic", (("heuristic", heuristic_term),)),
         Reward("energy", (("time", time_term), ("energy", energy_term))),
         Reward("energy_progress", (("time", time_term), ("energy", energy_term), ("progress", progress_term))),
+        Reward("heuristic_geq", (("heuristic_geq", heuristic_geq_term),)),
     )
 }
 """Every reward an env accepts as ``reward=``, by name: equation (3) ``standard``, equation (4)
-``heuristic``, and beyond the paper ``energy`` (the standard reward plus the energy shaping) and
-``energy_progress`` (that plus progress toward the goal)."""
+``heuristic`` (its lost signs read as strict "> 0"), ``heuristic_geq`` (the same read as ">= 0";
+last, so the compiled kernel's numbers of the others do not move), and beyond the paper ``energy``
+(the standard reward plus the energy shaping) and ``energy_progress`` (that plus progress toward
+the goal)."""
 
 
 def get_reward(name: str) -> Reward:
