@@ -44,3 +44,97 @@ def permutation_p_value(a, b, rng: np.random.Generator, resamples: int = 20_000)
         perm = rng.permutation(pooled)
         hits += mann_whitney_u(perm[: a.size], perm[a.size :]) >= observed
     return (hits + 1) / (resamples + 1)
+
+
+# --- censored values: a run that never escaped within its budget -------------------------------------
+def censored_median(values, censored) -> tuple[float, bool]:
+    """The median of ``values`` where ``censored`` marks the runs that never got there (their value
+    is only known to exceed the budget): (median, True) when the median falls on, or between, a
+    censored value, which is then the budget and only a lower bound; never averaged with it."""
+    values = np.asarray(values, dtype=float)
+    censored = np.asarray(censored, dtype=bool)
+    median = float(np.median(np.where(censored, np.inf, values)))
+    if np.isinf(median):
+        return float(values[censored].min()), True
+    return median, False
+
+
+def censored_median_ci(values, censored, rng: np.random.Generator, resamples: int = 10_000) -> tuple[tuple[float, bool], ...]:
+    """``censored_median`` and its 95% percentile-bootstrap interval, each end (value, censored)."""
+    values = np.asarray(values, dtype=float)
+    censored = np.asarray(censored, dtype=bool)
+    budget = float(values[censored].min()) if censored.any() else np.inf
+    marked = np.where(censored, np.inf, values)
+    medians = np.median(rng.choice(marked, size=(resamples, marked.size), replace=True), axis=1)
+    ends = [float(np.quantile(medians, q, method="lower" if q < 0.5 else "higher")) for q in (0.025, 0.975)]
+    return (censored_median(values, censored), *((budget, True) if np.isinf(e) else (e, False) for e in ends))
+
+
+def format_censored(value: tuple[float, bool], digits: int = 0) -> str:
+    """A (value, censored) as text: the number, or "> budget" when it is censored."""
+    number, censored = value
+    text = f"{number:,.{digits}f}"
+    return f"> {text}" if censored else text
+
+
+def format_censored_ci(value: tuple[tuple[float, bool], ...], digits: int = 0) -> str:
+    """A ``censored_median_ci`` as ``median [low, high]``, censored ends written "> budget"."""
+    median, low, high = (format_censored(v, digits) for v in value)
+    return f"{median} [{low}, {high}]"
+
+
+# --- time to event -------------------------------------------------------------------------------------
+def kaplan_meier(times, events) -> tuple[np.ndarray, np.ndarray]:
+    """The Kaplan-Meier estimate of the fraction not yet escaped: ``times`` the trial of each
+    run's first escape (``events`` True) or the trials it ran without one (False, censored
+    there). Returns the step function's times, starting at 0, and the surviving fraction from
+    each on."""
+    times = np.asarray(times, dtype=float)
+    events = np.asarray(events, dtype=bool)
+    at, surviving = [0.0], [1.0]
+    fraction = 1.0
+    for t in np.unique(times[events]):
+        at_risk = np.sum(times >= t)
+        fraction *= 1.0 - np.sum((times == t) & events) / at_risk
+        at.append(float(t))
+        surviving.append(fraction)
+    return np.array(at), np.array(surviving)
+
+
+# --- tests over a page's family ---------------------------------------------------------------------
+def permutation_test(a, b, rng: np.random.Generator, resamples: int = 20_000) -> dict[str, float | int]:
+    """``permutation_p_value`` with what it rests on: ``{"p", "hits", "resamples"}``; with no
+    resample as extreme as the data, p is the floor 1/(resamples + 1), a bound and not a value."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    observed = mann_whitney_u(a, b)
+    pooled = np.concatenate([a, b])
+    hits = 0
+    for _ in range(resamples):
+        perm = rng.permutation(pooled)
+        hits += mann_whitney_u(perm[: a.size], perm[a.size :]) >= observed
+    return {"p": (hits + 1) / (resamples + 1), "hits": int(hits), "resamples": int(resamples)}
+
+
+def holm(pvalues: dict[str, float]) -> dict[str, float]:
+    """Holm's step-down adjustment of a family of p-values (by name), each at most 1."""
+    order = sorted(pvalues, key=lambda name: pvalues[name])
+    m = len(order)
+    adjusted, running = {}, 0.0
+    for i, name in enumerate(order):
+        running = max(running, min(1.0, (m - i) * pvalues[name]))
+        adjusted[name] = running
+    return {name: adjusted[name] for name in pvalues}
+
+
+def format_p(p: float, at_floor: bool) -> str:
+    """A p-value as text; at the permutation floor, "p < bound" (the bound is all the test can say)."""
+    return f"p < {p:.2g}" if at_floor else f"p = {p:.2g}"
+
+
+# --- goals ---------------------------------------------------------------------------------------------
+def goal_verdict(interval: tuple[float, float], goal: float, at_most: bool = True) -> str:
+    """"met" when the whole 95% interval is on the goal's side (its far end within it), "missed"
+    when the whole interval is past it, else "undecided" (the interval crosses the goal)."""
+    low, high = interval
+    inside, outside = (high <= goal, low > goal) if at_most else (low >= goal, high < goal)
+    return "met" if inside else "missed" if outside else "undecided"

@@ -1,0 +1,65 @@
+"""Censored medians and intervals, Kaplan-Meier survival, the permutation floor, Holm's correction and goal verdicts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from selfrescue_mj.core.stats import (
+    censored_median,
+    censored_median_ci,
+    format_censored,
+    format_censored_ci,
+    format_p,
+    goal_verdict,
+    holm,
+    kaplan_meier,
+    permutation_test,
+)
+
+
+def test_a_median_on_a_censored_value_is_censored_and_never_averaged_with_the_cap():
+    # One escape at 467 and one failure at the cap of 1000: the median is not 733.5.
+    assert censored_median([467, 1000], [False, True]) == (1000.0, True)
+    assert format_censored(censored_median([467, 1000], [False, True])) == "> 1,000"
+    assert censored_median([3, 5, 1000], [False, False, True]) == (5.0, False)
+    assert censored_median([3, 101, 101], [False, True, True]) == (101.0, True)
+
+
+def test_a_censored_interval_end_is_written_as_censored():
+    rng = np.random.default_rng(0)
+    text = format_censored_ci(censored_median_ci([101] * 17 + [60, 70, 80], [True] * 17 + [False] * 3, rng))
+    assert text == "> 101 [> 101, > 101]"
+    text = format_censored_ci(censored_median_ci([1, 2, 3, 4, 5], [False] * 5, np.random.default_rng(0)))
+    assert ">" not in text and text.startswith("3 [")
+
+
+def test_kaplan_meier_steps_down_at_each_escape_and_keeps_the_censored_at_risk():
+    t, s = kaplan_meier([1, 1, 2, 5, 5], [True, True, True, False, False])
+    assert t.tolist() == [0, 1, 2] and s == pytest.approx([1.0, 0.6, 0.4])
+    t, s = kaplan_meier([3, 4], [False, False])  # no escape: the curve stays at 1
+    assert t.tolist() == [0] and s.tolist() == [1.0]
+    # A run censored at 2 leaves the risk set before the escape at 3.
+    t, s = kaplan_meier([1, 2, 3], [True, False, True])
+    assert s == pytest.approx([1.0, 2 / 3, 0.0])
+
+
+def test_the_permutation_floor_is_reported_as_a_bound():
+    result = permutation_test([1] * 10, [50] * 10, np.random.default_rng(0), resamples=500)
+    assert result["hits"] == 0 and result["p"] == 1 / 501
+    assert format_p(result["p"], result["hits"] == 0) == "p < 0.002"
+    assert format_p(0.0123, False) == "p = 0.012"
+
+
+def test_holm_multiplies_the_smallest_by_the_family_size_and_stays_monotone():
+    adjusted = holm({"a": 0.01, "b": 0.04, "c": 0.03})
+    assert adjusted == pytest.approx({"a": 0.03, "b": 0.06, "c": 0.06})
+    assert holm({"a": 0.6, "b": 0.9}) == pytest.approx({"a": 1.0, "b": 1.0})
+
+
+def test_a_goal_is_met_only_when_the_far_end_of_its_interval_is_within_it():
+    assert goal_verdict((1.019, 1.058), 1.05) == "undecided"  # the median 1.048 alone would say "met"
+    assert goal_verdict((1.015, 1.029), 1.05) == "met"
+    assert goal_verdict((1.06, 1.2), 1.05) == "missed"
+    assert goal_verdict((0.995, 1.0), 0.99, at_most=False) == "met"
+    assert goal_verdict((0.95, 0.98), 0.99, at_most=False) == "missed"
