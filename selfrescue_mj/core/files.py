@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import os
+import re
 import secrets
+import stat
 from collections.abc import Callable
 from pathlib import Path
 from typing import BinaryIO
@@ -38,6 +42,135 @@ def check_page(docs: str | os.PathLike, name: str) -> Path:
         raise ValueError(f"--docs {docs} is a file, not a folder")
     docs.mkdir(parents=True, exist_ok=True)
     return check_writable(docs / name)
+
+
+def real_dir(path: str | os.PathLike) -> Path:
+    """``path`` as a folder of its own, made if missing: ValueError if it is a symbolic link (or
+    anything but a folder), so nothing written "in" it lands in a folder somewhere else."""
+    path = Path(path)
+    try:
+        path.mkdir()
+    except FileExistsError:
+        pass
+    mode = os.lstat(path).st_mode
+    if stat.S_ISLNK(mode):
+        raise ValueError(f"{path} is a symbolic link; refusing to follow it")
+    if not stat.S_ISDIR(mode):
+        raise ValueError(f"{path} is a file, not a folder")
+    return path
+
+
+class FolderInUse(Exception):
+    """Another process holds the folder's lock; ``holder`` is its pid as it wrote it ("?" if unknown)."""
+
+    def __init__(self, holder: str):
+        super().__init__(holder)
+        self.holder = holder
+
+
+def lock_folder(folder: str | os.PathLike, pid_name: str) -> int:
+    """Take the exclusive lock of ``folder`` (made if missing) and return the descriptor that holds it.
+
+    The lock is a ``flock`` of the folder itself, not of a file in it: a lock file can be deleted
+    while its holder runs, and a second process would then lock a new one beside it; a folder that
+    holds files cannot be deleted, and one renamed away is noticed (the locked folder must still be
+    the one at ``folder``). Never through a symbolic link (ValueError). The holder's pid goes to
+    ``folder/pid_name`` for the message a second process gets (``FolderInUse``); the temporary
+    files of writers that died there are removed (``remove_dead_temps``).
+    """
+    folder = real_dir(folder)
+    fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        if not os.path.samestat(os.fstat(fd), os.lstat(folder)):
+            raise ValueError(f"{folder} was replaced while it was being locked; try again")
+        refuse_symlink(folder / pid_name)
+        pid_fd = os.open(folder / pid_name, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW, 0o644)
+        try:
+            write_all(pid_fd, f"{os.getpid()}\n".encode())
+        finally:
+            os.close(pid_fd)
+        remove_dead_temps(folder)
+    except BlockingIOError:
+        os.close(fd)
+        raise FolderInUse(_holder(folder / pid_name)) from None
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd
+
+
+def _holder(pid_file: Path) -> str:
+    try:
+        fd = os.open(pid_file, os.O_RDONLY | os.O_NOFOLLOW)
+    except OSError:
+        return "?"
+    try:
+        return os.read(fd, 32).decode(errors="replace").strip() or "?"
+    finally:
+        os.close(fd)
+
+
+TEMP_NAME = re.compile(r"^\..+\.(\d+)\.[0-9a-f]{8}\.tmp$")
+"""The name ``write_atomic`` gives its temporary file: ``.<name>.<writer's pid>.<random>.tmp``."""
+
+
+def remove_dead_temps(folder: str | os.PathLike) -> list[Path]:
+    """Remove the temporary files in ``folder`` of writers no longer running (killed part-way
+    through ``write_atomic``); a live writer's are left alone. The paths removed."""
+    removed = []
+    for entry in os.scandir(folder):
+        match = TEMP_NAME.match(entry.name)
+        if match and not entry.is_dir(follow_symlinks=False) and not _alive(int(match.group(1))):
+            try:
+                os.unlink(entry.path)
+            except FileNotFoundError:
+                continue
+            removed.append(Path(entry.path))
+    return removed
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):
+        return True  # another user's process, or not a pid this system has: not ours to judge
+    return True
+
+
+def write_all(fd: int, data: bytes) -> None:
+    """All of ``data`` to ``fd``: ``os.write`` may take only part of it (a disk filling up, a
+    signal), so the rest is written until nothing is left; OSError (ENOSPC) if a write takes nothing."""
+    view = memoryview(data)
+    while view:
+        written = os.write(fd, view)
+        if written <= 0:
+            raise OSError(errno.ENOSPC, f"{os.strerror(errno.ENOSPC)} (a write took nothing)")
+        view = view[written:]
+
+
+def append_synced(path: str | os.PathLike, data: str | bytes, header: str | bytes = "") -> None:
+    """Append ``data`` to ``path`` whole or not at all, and fsync it (``header`` first if the
+    file is new or empty); never through a symlink. If any write fails (a full disk) the file is
+    cut back to its old length: a part line left there would be glued to the next append's first."""
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+    try:
+        size = os.fstat(fd).st_size
+        data = data.encode() if isinstance(data, str) else data
+        if header and size == 0:
+            data = (header.encode() if isinstance(header, str) else header) + data
+        try:
+            write_all(fd, data)
+            os.fsync(fd)
+        except BaseException:
+            os.ftruncate(fd, size)
+            raise
+    finally:
+        os.close(fd)
 
 
 def write_atomic(path: str | os.PathLike, write: Callable[[BinaryIO], None]) -> None:

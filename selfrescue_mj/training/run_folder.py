@@ -3,16 +3,16 @@
 from __future__ import annotations
 
 import csv
-import fcntl
 import io
 import json
 import os
 import sys
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import selfrescue_mj
-from selfrescue_mj.core.files import refuse_symlink, write_text_atomic
+from selfrescue_mj.core.files import FolderInUse, lock_folder, refuse_symlink, write_text_atomic
 from selfrescue_mj.learners.q_learning import QLearner, metadata_mismatch
 from selfrescue_mj.training.config import DEEP_LEARNERS, ConfigError, TrainConfig
 
@@ -45,28 +45,27 @@ def _checked(path: Path) -> Path:
 class RunLock:
     """The exclusive right to write into a run folder, for as long as it is held.
 
-    ``flock`` on the folder's lock file, taken before anything else is written there: a second
-    process (a second ``train --out`` or ``--resume`` of the same folder) is refused in one line
+    ``files.lock_folder``: a lock of the folder itself, taken before anything else is written
+    there, which deleting the lock file cannot break: a second process (a second ``train --out``
+    or ``--resume`` of the same folder, or a sweep writing a run there) is refused in one line
     naming the holder's pid, and the lock goes with its holder, however that process ends. The
-    folder is made if it does not exist (and left empty if the lock is refused).
+    folder is made if it does not exist (and left empty if the lock is refused); one that is a
+    symbolic link is refused. The temporary files of writers killed there are removed.
     """
 
     def __init__(self, run_dir: str | os.PathLike):
         self.path = Path(run_dir)
+        self._fd = None
         if self.path.exists() and not self.path.is_dir():
             raise RunError(f"{self.path} is a file, not a run folder")
+        _checked(self.path)
         self.path.mkdir(parents=True, exist_ok=True)
-        lock = _checked(self.path / LOCK_FILE)
-        self._fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
         try:
-            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.pread(self._fd, 32, 0).decode(errors="replace").strip() or "?"
-            os.close(self._fd)
-            self._fd = None
-            raise RunError(f"{self.path} is in use by another process (pid {holder}); wait for it to finish") from None
-        os.ftruncate(self._fd, 0)
-        os.pwrite(self._fd, f"{os.getpid()}\n".encode(), 0)
+            self._fd = lock_folder(self.path, LOCK_FILE)
+        except FolderInUse as busy:
+            raise RunError(f"{self.path} is in use by another process (pid {busy.holder}); wait for it to finish") from None
+        except ValueError as err:
+            raise RunError(str(err)) from None
 
     def release(self) -> None:
         if self._fd is not None:
@@ -80,13 +79,31 @@ class RunLock:
         self.release()
 
 
+SWEEP_FILES = ("sweep.json", "results.csv")
+"""What marks a sweep's folder (``experiments.sweeps.engine``): never a run's."""
+
+
 def check_new_run_dir(out: str | os.PathLike) -> None:
-    """RunError unless ``out`` can take a new run: it must not hold one already."""
+    """RunError unless ``out`` can take a new run: a new or empty folder, or one a run's writer
+    holds (its lock file there) and has begun, not one that holds a run, a sweep or anything else.
+
+    Called before anything is made in ``out``, and again once the run's writer has the lock (and
+    may have made files of its own, a Rerun log): a folder with a lock file is one a writer of
+    runs made, so only a run or a sweep in it is refused then.
+    """
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise RunError(f"{out} is a file, not a run folder")
-    if out.exists() and any(os.path.lexists(out / name) for name in RUN_FILES):
+    if not out.exists():
+        return
+    if any(os.path.lexists(out / name) for name in RUN_FILES):
         raise RunError(f"{out} already holds a run; pass --resume {out} to continue it, or choose another --out")
+    if any(os.path.lexists(out / name) for name in SWEEP_FILES):
+        raise RunError(f"{out} is a sweep's folder, not a run's; choose another --out")
+    names = [entry.name for entry in os.scandir(out)]
+    if names and LOCK_FILE not in names:
+        raise RunError(f"{out} holds other files ({', '.join(sorted(names)[:3])}{', ...' if len(names) > 3 else ''}) and no run; "
+                       "choose a new or empty --out")
 
 
 def write_config(out: Path, config: TrainConfig) -> None:
@@ -101,11 +118,18 @@ def load_config(run_dir: str | os.PathLike) -> TrainConfig:
     if not path.is_file():
         raise RunError(f"{run_dir} holds no run ({CONFIG_FILE} is missing)")
     try:
-        return TrainConfig.from_json(json.loads(path.read_text())["config"])
-    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError) as err:
+        return TrainConfig.from_json(json.loads(path.read_text(), parse_constant=_no_constant)["config"])
+    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, OverflowError) as err:
         raise RunError(f"{path} is not a run config: {err}") from None
     except ConfigError as err:
         raise RunError(f"{path} is not a valid run config: {err}") from None
+    except ValueError as err:
+        raise RunError(f"{path} is not a run config: {err}") from None
+
+
+def _no_constant(name: str):
+    """JSON has no Infinity or NaN (Python's json reads them): no value of a config is one."""
+    raise ValueError(f"{name} is not a JSON number")
 
 
 def metrics_text(rows: list[dict[str, Any]]) -> str:
@@ -154,6 +178,11 @@ def load_kept(run_dir: str | os.PathLike, config: TrainConfig) -> tuple[QLearner
     return _fitting_table(path, config) if path.is_file() else None
 
 
+class _Unfit(RunError):
+    """A table that was read whole but does not fit the run's config: no checkpoint before it is
+    a way out (it was made with the same config)."""
+
+
 def load_table(run_dir: str | os.PathLike, config: TrainConfig, *, fall_back: bool = False) -> tuple[QLearner, dict[str, Any]]:
     """A run's Q-table, checked against its config; RunError says what differs or what is wrong
     with the file. With ``fall_back`` a table that cannot be read (truncated, corrupt, missing
@@ -166,6 +195,8 @@ def load_table(run_dir: str | os.PathLike, config: TrainConfig, *, fall_back: bo
         if not path.is_file():
             raise RunError(f"{run_dir} has no {TABLE_FILE} yet")
         return _fitting_table(path, config)
+    except _Unfit:
+        raise
     except RunError as err:
         if not (fall_back and previous.is_file()):
             if previous.is_file():
@@ -189,12 +220,26 @@ def _fitting_table(path: Path, config: TrainConfig) -> tuple[QLearner, dict[str,
             learner, meta = QLearner.load(path)
     except ValueError as err:
         raise RunError(str(err)) from None
+    done = meta.get("episodes_done")
+    if isinstance(done, bool) or not isinstance(done, int) or done < 0:
+        # Checked here, before a resume writes anything from it.
+        raise RunError(f"{path} has a damaged header: episodes_done is {done!r}, not a whole number of at least 0")
     problems = metadata_mismatch(meta, config.table_metadata())
     cells = config.bins[0] * config.bins[1]
     if config.learner == "q_learning" and learner.q.shape != (cells, 3):
         problems.append(f"the table has shape {learner.q.shape}, the grid needs {(cells, 3)}")
-    if config.learner == "sarsa_lambda" and learner.config != config.learning():
-        problems.append(f"its hyperparameters {learner.config} are not the config's {config.learning()}")
     if problems:
-        raise RunError(f"{path} does not fit this env: " + "; ".join(problems))
+        raise _Unfit(f"{path} does not fit this env: " + "; ".join(problems))
+    if config.learner in ("q_learning", "sarsa_lambda"):
+        problems = _hyperparameter_mismatch(learner.config, config.learning())
+        if problems:
+            raise _Unfit(f"{path} does not fit its run's {CONFIG_FILE}: " + "; ".join(problems))
     return learner, meta
+
+
+def _hyperparameter_mismatch(found, expected) -> list[str]:
+    """A table's hyperparameters against its run's config.json, one phrase each: a hand-edited
+    config is named, not silently overruled by the table."""
+    found, expected = asdict(found), asdict(expected)
+    return [f"{name} is {expected[name]!r} in {CONFIG_FILE} but {found.get(name)!r} in the table"
+            for name in expected if found.get(name) != expected[name]]
