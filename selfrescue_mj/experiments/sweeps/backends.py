@@ -9,21 +9,26 @@ import os
 import signal
 from collections.abc import Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 
 from selfrescue_mj.core.errors import SetupError
-from selfrescue_mj.experiments.sweeps.engine import Outcome, run_batch
+from selfrescue_mj.experiments.sweeps.engine import Outcome, SweepError, run_batch
 from selfrescue_mj.experiments.sweeps.spec import Task
 
 BACKENDS = ("local", "ray")
 
 
-def _die_with_parent() -> None:
-    """In a worker: SIGTERM when the sweep's process dies, even by SIGKILL (Linux), so no run
-    goes on training for nobody."""
+def _die_with_parent(parent: int) -> None:
+    """In a worker: SIGTERM when the sweep's process (``parent``) dies, even by SIGKILL (Linux),
+    so no run goes on training for nobody. The worker runs this only after its interpreter has
+    started and imported the package (a second or so): a parent killed before then is already
+    gone, and no signal would come, so the worker ends at once if its parent is not ``parent``."""
     try:
         ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # 1 = PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
+    if os.getppid() != parent:
+        os._exit(1)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the sweep's to handle
 
 
@@ -49,13 +54,14 @@ class LocalBackend:
             return
         # Fresh interpreters, not forks: no copy of the parent's threads (tqdm's monitor) or locks.
         context = multiprocessing.get_context("spawn")
-        pool = ProcessPoolExecutor(max_workers=min(self.jobs, max(1, len(items))), mp_context=context, initializer=_die_with_parent)
+        pool = ProcessPoolExecutor(max_workers=min(self.jobs, max(1, len(items))), mp_context=context, initializer=_die_with_parent,
+                                   initargs=(os.getpid(),))
         try:
             waiting: set[Future] = {pool.submit(function, item) for item in items}
             while waiting:
                 finished, waiting = wait(waiting, return_when=FIRST_COMPLETED)
                 for future in finished:
-                    yield future.result()
+                    yield _result(future)
         finally:
             # On Ctrl-C or an error: no new item starts, and running ones are stopped; what was
             # appended stands and a re-run resumes from it.
@@ -63,6 +69,14 @@ class LocalBackend:
                 if process.is_alive():
                     process.terminate()
             pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _result(future: Future):
+    try:
+        return future.result()
+    except BrokenProcessPool:
+        raise SweepError("a worker process of the sweep died (killed, or out of memory?); the runs finished before it are kept: "
+                         "the same command again resumes the sweep") from None
 
 
 RAY_LOCAL_ONLY = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0"}

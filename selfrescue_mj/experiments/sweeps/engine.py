@@ -10,11 +10,11 @@ lock file keeps a second process out while one runs.
 from __future__ import annotations
 
 import csv
-import fcntl
 import io
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 import time
@@ -26,13 +26,22 @@ from typing import Any
 import numpy as np
 
 import selfrescue_mj
-from selfrescue_mj.core.files import refuse_symlink, write_text_atomic
+from selfrescue_mj.core.files import FolderInUse, append_synced, lock_folder, real_dir, refuse_symlink, write_atomic, write_text_atomic
 from selfrescue_mj.envs import PAPER_ENV_ID
 from selfrescue_mj.experiments.sweeps.spec import SweepSpec, Task
+from selfrescue_mj.experiments.sweeps.tables import typed
 from selfrescue_mj.training import run_folder as runs
-from selfrescue_mj.training.config import ADDED_FIELDS, DEEP_LEARNERS, ConfigError, TrainConfig
+from selfrescue_mj.training.config import ADDED_FIELDS, DEEP_LEARNERS, TrainConfig
 
 SPEC_FILE, RESULTS_FILE, TRIALS_FILE, RUNS_DIR, LOCK_FILE = "sweep.json", "results.csv", "trials.jsonl", "runs", ".lock"
+REJECTED_FILE = "results.rejected.txt"
+"""Where a repair of results.csv moves the lines it cannot count (damaged, duplicated, another
+sweep's), as they were: set aside, never deleted."""
+TASK_KEY = re.compile(r"[0-9a-f]{16}")
+"""What ``Task.key`` looks like."""
+REQUIRED_COLUMNS = ("task", "env_id", "reward", "bins_x", "bins_v", "episodes", "alpha", "gamma", "epsilon", "max_steps", "seed",
+                    "escapes", "trials", "steps")
+"""Cells every row has a value in."""
 PARAMETER_COLUMNS = ("task", "env_id", "env_kwargs", "reward", "bins_x", "bins_v", "episodes", "alpha", "gamma", "epsilon", "q_init",
                      "max_steps", "seed", "stop_at_first_escape", "starts", "learner", "observation", "timesteps", "probe")
 """What a run was: its key, every training option, and what was measured of it."""
@@ -139,15 +148,20 @@ def run_task(task: Task, out_dir: Path, version: str) -> Outcome:
 
 
 def _write_run(path: Path, config: TrainConfig, learner, rows: list[dict[str, Any]]) -> None:
-    """A run folder as ``train`` leaves it, from a run trained in memory."""
-    if path.exists():  # a run the sweep lost the row of (killed between the two): made anew
-        for name in runs.RUN_FILES:
+    """A run folder as ``train`` leaves it, from a run trained in memory: in a real folder under
+    the sweep's own runs/ (a symbolic link planted there is refused, never followed into another
+    run), locked as ``train`` locks it."""
+    try:
+        real_dir(path.parent)
+    except ValueError as err:
+        raise SweepError(str(err)) from None
+    with runs.RunLock(path):
+        for name in runs.RUN_FILES:  # a run the sweep lost the row of (killed between the two): made anew
             if os.path.lexists(path / name):
                 os.unlink(path / name)
-    path.mkdir(parents=True, exist_ok=True)
-    runs.write_config(path, config)
-    runs.write_metrics(path, rows)
-    runs.save_table(path, learner, config, len(rows))
+        runs.write_config(path, config)
+        runs.write_metrics(path, rows)
+        runs.save_table(path, learner, config, len(rows))
 
 
 def run_batch(tasks: list[Task], out_dir: str, version: str) -> list[Outcome]:
@@ -189,33 +203,38 @@ class SweepFolder:
                 refuse_symlink(self.path / name)
             except ValueError as err:
                 raise SweepError(str(err)) from None
-        self._lock = os.open(self.path / LOCK_FILE, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        self._lock = None
         try:
-            fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.pread(self._lock, 32, 0).decode(errors="replace").strip() or "?"
-            os.close(self._lock)
-            raise SweepError(f"{self.path} is in use by another sweep (pid {holder}); wait for it or choose another --out") from None
-        os.ftruncate(self._lock, 0)
-        os.pwrite(self._lock, f"{os.getpid()}\n".encode(), 0)
+            self._lock = lock_folder(self.path, LOCK_FILE)
+        except FolderInUse as busy:
+            raise SweepError(f"{self.path} is in use by another sweep (pid {busy.holder}); wait for it or choose another --out") from None
+        except ValueError as err:
+            raise SweepError(str(err)) from None
+        try:
+            self._open(spec)
+        except BaseException:
+            self.close()
+            raise
+
+    def _open(self, spec: SweepSpec) -> None:
+        """Check that the folder is ``spec``'s (or make it so), with the lock held."""
         spec_path = self.path / SPEC_FILE
         if spec_path.is_file():
             try:
-                saved = SweepSpec.from_dict(json.loads(spec_path.read_text()), str(spec_path))
-            except (json.JSONDecodeError, ConfigError) as err:
-                self.close()
+                saved = SweepSpec.from_dict(json.loads(spec_path.read_text(), parse_constant=_no_constant), str(spec_path))
+            except (ValueError, TypeError, OverflowError) as err:
                 raise SweepError(f"{spec_path} is not a sweep spec: {err}") from None
             if not saved.same_runs(spec):
-                self.close()
                 raise SweepError(f"{self.path} holds another sweep ({spec_path} differs); choose another --out")
-        elif any(self.path.glob("*.csv")) or (self.path / RUNS_DIR).exists():
-            self.close()
+        elif any(self.path.glob("*.csv")) or any(os.path.lexists(self.path / name) for name in (RUNS_DIR, *runs.RUN_FILES)):
             raise SweepError(f"{self.path} holds files but no {SPEC_FILE}: not a sweep folder; choose another --out")
         else:
             write_text_atomic(spec_path, json.dumps(spec.to_json(), indent=2) + "\n")
         self.spec = spec
+        self._keys = {task.key for task in spec.tasks()}
         results = self.path / RESULTS_FILE
         if results.is_file():
+            self.rows()  # repaired now, before anything is appended to it
             with results.open() as f:
                 if tuple(next(csv.reader(f), ())) == FIRST_COLUMNS:
                     _rewrite_in_today_columns(results, spec)
@@ -232,11 +251,13 @@ class SweepFolder:
         self.close()
 
     def rows(self) -> list[dict[str, str]]:
-        """The finished runs, as read (strings); a torn last line, from a crash mid-write, is cut off."""
-        return read_results(self.path, repair=True)
+        """The finished runs, as read (strings); a torn last line, from a crash mid-write, is cut off,
+        and lines that cannot be counted are set aside with a warning (``read_results``)."""
+        return read_results(self.path, repair=True, keys=self._keys)
 
     def append(self, outcomes: Iterable[Outcome]) -> None:
-        """Add finished runs: each line whole in one write, fsynced before the next task counts as done."""
+        """Add finished runs: all the lines whole or none (``files.append_synced``), fsynced before
+        the next task counts as done."""
         data = "".join(_csv_line(o.row) for o in outcomes)
         trials = "".join(json.dumps(o.trials) + "\n" for o in outcomes if o.trials is not None)
         if trials:
@@ -244,22 +265,21 @@ class SweepFolder:
         append_synced(self.path / RESULTS_FILE, data, header=",".join(COLUMNS) + "\n")
 
 
-def append_synced(path: Path, data: str, header: str = "") -> None:
-    """Append ``data`` to ``path`` in one write and fsync it (``header`` first if the file is new
-    or empty); never through a symlink."""
-    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | os.O_NOFOLLOW, 0o644)
-    try:
-        if header and os.fstat(fd).st_size == 0:
-            data = header + data
-        os.write(fd, data.encode())
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+def _no_constant(name: str):
+    """JSON has no Infinity or NaN (Python's json reads them): no value of a spec is one."""
+    raise ValueError(f"{name} is not a JSON number")
 
 
-def read_results(out_dir: str | os.PathLike, *, repair: bool = False) -> list[dict[str, str]]:
-    """The rows of a sweep's results.csv ([] before the first run ends). A last line without its
-    newline is a torn write: left out, and with ``repair`` cut from the file."""
+def read_results(out_dir: str | os.PathLike, *, repair: bool = False, keys: set[str] | None = None) -> list[dict[str, str]]:
+    """The rows of a sweep's results.csv ([] before the first run ends).
+
+    A last line without its newline is a torn write (a crash mid-append): left out, and with
+    ``repair`` cut from the file. Any other line that cannot be counted (damaged: torn, glued to
+    another, an unmatched quote, a NUL byte, a bad value; a second row of one task; with ``keys``,
+    a run not of this sweep) is named with its line number: with ``repair`` it is moved to
+    REJECTED_FILE with a warning on stderr, every good row kept (its run is then done again);
+    without, SweepError. A count never changes silently.
+    """
     path = Path(out_dir) / RESULTS_FILE
     if not path.is_file():
         return []
@@ -269,13 +289,86 @@ def read_results(out_dir: str | os.PathLike, *, repair: bool = False) -> list[di
         data = data[:cut]
         if repair:
             os.truncate(path, cut)
-    reader = csv.DictReader(io.StringIO(data.decode()))
-    columns = tuple(reader.fieldnames or ())
-    if data and columns == FIRST_COLUMNS:
-        return [_from_first_columns(row) for row in reader]
-    if data and columns != COLUMNS:
+    if not data:
+        return []
+    lines = data.split(b"\n")[:-1]
+    columns = _columns(path, lines[0])
+    rows, good, bad, seen = [], [lines[0]], [], set()
+    for number, line in enumerate(lines[1:], start=2):
+        row, problem = _parse_row(line, columns)
+        if problem is None and row["task"] in seen:
+            problem = f"a second row of task {row['task']}"
+        if problem is None and keys is not None and row["task"] not in keys:
+            problem = f"task {row['task']} is not a run of this sweep"
+        if problem is not None:
+            bad.append((number, line, problem))
+            continue
+        seen.add(row["task"])
+        rows.append(row)
+        good.append(line)
+    if bad:
+        if not repair:
+            more = f" (and {len(bad) - 1} more lines)" if len(bad) > 1 else ""
+            raise SweepError(f"{path} line {bad[0][0]}: {bad[0][2]}{more}; the sweep's command sets such lines aside")
+        _set_aside(path, good, bad)
+    return rows
+
+
+def _columns(path: Path, header: bytes) -> tuple[str, ...]:
+    """The columns a results.csv's first line names: this version's, or the first version's."""
+    try:
+        columns = tuple(next(csv.reader([header.decode()], strict=True), ()))
+    except (UnicodeDecodeError, csv.Error):
+        columns = ()
+    if columns not in (COLUMNS, FIRST_COLUMNS):
         raise SweepError(f"{path} has other columns than this version writes; start a new sweep folder")
-    return list(reader)
+    return columns
+
+
+def _parse_row(line: bytes, columns: tuple[str, ...]) -> tuple[dict[str, str] | None, str | None]:
+    """A line of results.csv as a row in today's columns, or None and what is wrong with it."""
+    try:
+        text = line.decode()
+    except UnicodeDecodeError:
+        return None, "not UTF-8 text"
+    if "\0" in text:
+        return None, "a NUL byte"
+    try:
+        fields = next(csv.reader([text], strict=True), [])
+    except csv.Error as err:
+        return None, f"not a CSV row ({err})"
+    if len(fields) != len(columns):
+        return None, f"{len(fields)} fields, not {len(columns)} (a torn or glued line)"
+    row = dict(zip(columns, fields, strict=True))
+    if columns == FIRST_COLUMNS:
+        row = _from_first_columns(row)
+    if not TASK_KEY.fullmatch(row["task"]):
+        return None, f"task {row['task']!r} is not a task key"
+    empty = [c for c in REQUIRED_COLUMNS if row[c] == ""]
+    if empty:
+        return None, f"no value for {', '.join(empty)}"
+    try:
+        typed([row])
+        if not isinstance(json.loads(row["env_kwargs"]), dict):
+            raise ValueError("env_kwargs is not a JSON object")
+    except (ValueError, TypeError, OverflowError) as err:
+        return None, f"a bad value ({err})"
+    return row, None
+
+
+def _set_aside(path: Path, good: list[bytes], bad: list[tuple[int, bytes, str]]) -> None:
+    """Move the ``bad`` lines of results.csv to REJECTED_FILE (first, so that a crash between
+    the two loses nothing) and rewrite it with the ``good`` ones; a warning line for each."""
+    rejected = path.with_name(REJECTED_FILE)
+    append_synced(rejected, b"".join(f"# {path.name} line {n}: {problem}\n".encode() + line + b"\n" for n, line, problem in bad))
+    data = b"".join(line + b"\n" for line in good)
+    write_atomic(path, lambda f: f.write(data))
+    shown = 5
+    for number, _, problem in bad[:shown]:
+        print(f"warning: {path} line {number}: {problem}; moved to {rejected.name}, not counted (a run of this sweep is run again)",
+              file=sys.stderr)
+    if len(bad) > shown:
+        print(f"warning: {path}: {len(bad) - shown} more such lines moved to {rejected.name}", file=sys.stderr)
 
 
 def read_trials(out_dir: str | os.PathLike) -> dict[str, dict[str, list]]:

@@ -18,6 +18,11 @@ MAX_TASKS = 1_000_000
 SPEC_KEYS = ("description", "base", "grid", "seeds", "first_seed", "stop_at_first_escape", "starts", "save_runs", "keep_trials", "probe",
              "view")
 """The keys a spec file may hold."""
+MAX_STARTS = 100_000
+"""The most evaluation starts per run: each is an episode of up to max_steps, and past this a typo
+(1e11 of them would ask numpy for 745 GiB before the first)."""
+FLAGS = ("stop_at_first_escape", "save_runs", "keep_trials", "probe")
+"""The spec's true-or-false keys: a string such as "no" is true to Python, so only a bool will do."""
 VIEW_KEYS = ("rows", "columns")
 """The keys of a spec's ``[view]``: the axes of the printed table (e.g. rows = "bins", columns = "epsilon")."""
 
@@ -36,7 +41,10 @@ def _config(options: dict[str, Any]) -> TrainConfig:
         values["env_kwargs"] = env_kwargs
     if "bins" in values and isinstance(values["bins"], int):
         values["bins"] = (values["bins"], values["bins"])
-    return TrainConfig(**values)
+    try:
+        return TrainConfig(**values)
+    except (OverflowError, TypeError) as err:  # bins = inf, a list where a number goes: one line, not a traceback
+        raise ConfigError(f"the sweep's options {options} do not make a run: {err}") from None
 
 
 @dataclass(frozen=True)
@@ -108,21 +116,34 @@ class SweepSpec:
                 axes[name] = values
             grid.append(axes)
         object.__setattr__(self, "grid", tuple(grid) or ({},))
-        if not isinstance(self.probe, bool):
-            raise ConfigError(f"probe must be true or false, got {self.probe!r}")
+        for name in FLAGS:
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} must be true or false, got {getattr(self, name)!r}")
         for name in ("seeds", "first_seed", "starts"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < (1 if name == "seeds" else 0):
                 raise ConfigError(f"{name} must be a whole number of at least {1 if name == 'seeds' else 0}, got {value!r}")
+        if self.starts > MAX_STARTS:
+            raise ConfigError(f"starts must be at most {MAX_STARTS:,}, got {self.starts:,}")
+        if not isinstance(self.description, str):
+            raise ConfigError(f"description must be a text, got {self.description!r}")
         if self.stop_at_first_escape and self.starts:
             raise ConfigError("a run stopped at its first escape has no trained policy to evaluate: drop starts or stop_at_first_escape")
-        unknown = set(self.view) - set(VIEW_KEYS)
-        if unknown:
-            raise ConfigError(f"the sweep's view names unknown key(s) {sorted(unknown)}; keys: {', '.join(VIEW_KEYS)}")
+        self._check_view()
         count = self.count()
         if count > MAX_TASKS:
             raise ConfigError(f"the sweep holds {count:,} runs, more than {MAX_TASKS:,}")
         self.tasks()  # every run's config checked now, before any runs
+
+    def _check_view(self) -> None:
+        """``view`` names axes of this sweep, each by its name (a text)."""
+        unknown = set(self.view) - set(VIEW_KEYS)
+        if unknown:
+            raise ConfigError(f"the sweep's view names unknown key(s) {sorted(unknown)}; keys: {', '.join(VIEW_KEYS)}")
+        axes = self.axes()
+        for key, name in self.view.items():
+            if not isinstance(name, str) or name not in axes:
+                raise ConfigError(f"the sweep's view gives {key} = {name!r}, not an axis of the sweep; axes: {', '.join(axes) or 'none'}")
 
     def axes(self) -> list[str]:
         """The swept options, in the order they first appear (seeds not counted)."""

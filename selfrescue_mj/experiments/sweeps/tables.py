@@ -56,11 +56,22 @@ def _key(row: dict[str, Any], axes: Sequence[str]) -> tuple:
     return tuple(row[a] for a in axes)
 
 
-def group(rows: Sequence[dict[str, Any]], axes: Sequence[str]) -> dict[tuple, list[dict[str, Any]]]:
-    """Runs by their values of ``axes``, in the order they first appear."""
+def group(rows: Sequence[dict[str, Any]], axes: Sequence[str], values: dict[str, Sequence] | None = None) -> dict[tuple, list[dict[str, Any]]]:
+    """Runs by their values of ``axes``, each group's runs in the order of their task keys, not
+    of the results file (which depends on the order runs finished in, so on the backend and
+    --jobs: a bootstrap over the same runs in another order gives another interval); the groups
+    in the order of ``values`` (the grid's values of each axis) where given, else in the order
+    they first appear."""
     groups: dict[tuple, list[dict[str, Any]]] = {}
     for row in rows:
         groups.setdefault(_key(row, axes), []).append(row)
+    for runs in groups.values():
+        runs.sort(key=lambda r: r.get("task", ""))
+    if values is not None:
+        def rank(key: tuple) -> tuple:
+            return tuple(list(values[a]).index(v) if v in values[a] else len(values[a]) for a, v in zip(axes, key, strict=True))
+
+        groups = dict(sorted(groups.items(), key=lambda item: rank(item[0])))
     return groups
 
 
@@ -97,17 +108,17 @@ def sweep_tables(spec: SweepSpec, rows: Sequence[dict[str, Any]], rows_axis: str
         r_axis = rows_axis if rows_axis in varying else None
         c_axis = columns_axis if columns_axis in varying else next((a for a in reversed(varying) if a not in (r_axis, "reward")), None)
         if r_axis is None or c_axis is None or r_axis == c_axis:
-            for key, cell in group(mine, varying).items():
+            for key, cell in group(mine, varying, options).items():
                 lines.append("  ".join(f"{a}={v}" for a, v in zip(varying, key, strict=True)) + f": {cell_text(summarise(cell, rng))}")
             continue
         others = [a for a in varying if a not in (r_axis, c_axis)]
         fixed = ", ".join(f"{a} {options[a][0]}" for a in options if a not in varying)
-        for key, part in group(mine, others).items():
+        for key, part in group(mine, others, options).items():
             title = ", ".join(f"{a} {v}" for a, v in zip(others, key, strict=True))
             lines.append("")
             lines.append(f"{title}{'; ' if title and fixed else ''}{fixed}:")
             columns = list(options[c_axis])
-            cells = group(part, (r_axis, c_axis))
+            cells = group(part, (r_axis, c_axis), options)
             texts = {k: cell_text(summarise(v, rng)) for k, v in cells.items()}
             width = max([len(t) for t in texts.values()] + [len(f"{c_axis} {c}") for c in columns])
             lines.append(f"{r_axis:>6} " + " ".join(f"{c_axis + ' ' + str(c):>{width}}" for c in columns))
@@ -122,7 +133,7 @@ def cell_summaries(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[dict
     out = []
     for options in spec.grid:
         varying = list(options)
-        for key, cell in group([r for r in rows if _in_grid(r, options)], varying).items():
+        for key, cell in group([r for r in rows if _in_grid(r, options)], varying, options).items():
             out.append({**dict(zip(varying, key, strict=True)), **summarise(cell, rng)})
     return out
 
@@ -134,6 +145,7 @@ def compare_rewards(rows: Sequence[dict[str, Any]], minimum_time: int | None = N
     ``minimum_time`` (the fastest escape from the bottom, where known) adds the slowdown over it."""
     rng = np.random.default_rng(SUMMARY_SEED)
     by_reward = group(rows, ("reward",))
+    by_reward = dict(sorted(by_reward.items()))  # the rewards' order, not the file's: the resampling draws in this order
     summary: dict[str, Any] = {} if minimum_time is None else {"minimum_time_bottom_steps": minimum_time}
     trials = {}
     for (reward,), runs in by_reward.items():
