@@ -63,3 +63,13 @@ def test_a_goal_is_met_only_when_the_far_end_of_its_interval_is_within_it():
     assert goal_verdict((1.06, 1.2), 1.05) == "missed"
     assert goal_verdict((0.995, 1.0), 0.99, at_most=False) == "met"
     assert goal_verdict((0.95, 0.98), 0.99, at_most=False) == "missed"
+
+
+def test_the_batched_permutation_test_agrees_with_the_one_at_a_time_test():
+    from selfrescue_mj.core.stats import permutation_p_value
+
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(0, 1, 12), rng.normal(0.8, 1, 15)
+    batched = permutation_test(a, b, np.random.default_rng(0), resamples=5_000)["p"]
+    single = permutation_p_value(a, b, np.random.default_rng(0), resamples=5_000)
+    assert batched == pytest.approx(single, abs=0.01)

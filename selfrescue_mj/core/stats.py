@@ -102,17 +102,26 @@ def kaplan_meier(times, events) -> tuple[np.ndarray, np.ndarray]:
 
 
 # --- tests over a page's family ---------------------------------------------------------------------
+PERMUTATION_BATCH = 1000
+"""Permutations drawn and counted at once (a batch of U statistics is one array operation)."""
+
+
 def permutation_test(a, b, rng: np.random.Generator, resamples: int = 20_000) -> dict[str, float | int]:
-    """``permutation_p_value`` with what it rests on: ``{"p", "hits", "resamples"}``; with no
-    resample as extreme as the data, p is the floor 1/(resamples + 1), a bound and not a value."""
+    """The one-sided permutation test that ``a`` tends to be smaller than ``b`` (the Mann-Whitney
+    U of ``permutation_p_value``, permutations drawn in batches): ``{"p", "hits", "resamples"}``.
+    With no resample as extreme as the data, p is the floor 1/(resamples + 1), a bound and not a value."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     observed = mann_whitney_u(a, b)
     pooled = np.concatenate([a, b])
-    hits = 0
-    for _ in range(resamples):
-        perm = rng.permutation(pooled)
-        hits += mann_whitney_u(perm[: a.size], perm[a.size :]) >= observed
-    return {"p": (hits + 1) / (resamples + 1), "hits": int(hits), "resamples": int(resamples)}
+    hits, left = 0, resamples
+    while left:
+        batch = min(left, PERMUTATION_BATCH)
+        perm = rng.permuted(np.broadcast_to(pooled, (batch, pooled.size)), axis=1)
+        x, y = perm[:, : a.size, None], perm[:, None, a.size :]
+        u = np.sum(x < y, axis=(1, 2)) + 0.5 * np.sum(x == y, axis=(1, 2))
+        hits += int(np.sum(u >= observed))
+        left -= batch
+    return {"p": (hits + 1) / (resamples + 1), "hits": hits, "resamples": int(resamples)}
 
 
 def holm(pvalues: dict[str, float]) -> dict[str, float]:

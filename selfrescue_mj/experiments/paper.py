@@ -39,6 +39,16 @@ FIG4_QUICK_GRID = {"bins": (5, 10), "alpha": (0.3, 0.5), "epsilon": (0.1, 0.3)}
 """The grids and values Fig. 4 keeps under ``quick``."""
 QUICK_ROVER = {"episodes": 8, "max_steps": 300}
 """Under ``quick`` the rover's trials are few and short."""
+READINGS = ("heuristic", "heuristic_geq")
+"""Equation (4) under both readings of its lost signs: strict "> 0" and ">= 0" (PAPER.md)."""
+CLAIM_REWARDS = ("heuristic", "heuristic_geq", "standard", "energy", "energy_progress")
+FIG3_REWARDS = ("standard", *READINGS)
+CREDIT_GAMMAS = (0.0, 0.5)
+"""The discounts of the credit-assignment ablation, beside the paper's 0.95 of the claim: with
+gamma 0 the learner is one-step greedy on the reward, so whatever it learns the reward wrote in."""
+MATCHED_REWARDS = (*READINGS, "energy")
+"""The matched budget: both readings of equation (4) with the near_optimal preset's budget and
+selection, beside the preset itself (energy), on the preset's held-out seeds."""
 
 
 @dataclass
@@ -53,16 +63,43 @@ class Section:
 
 # --- the experiments -------------------------------------------------------------------------------
 def claim_spec(quick: bool) -> SweepSpec:
-    return SweepSpec(base={"env_id": PAPER_ENV_ID, "episodes": 30 if quick else CLAIM_TRIALS},
-                     grid=({"reward": ("heuristic", "standard", "energy", "energy_progress")},),
+    return SweepSpec(base={"env_id": PAPER_ENV_ID, "episodes": 30 if quick else CLAIM_TRIALS}, grid=({"reward": CLAIM_REWARDS},),
                      seeds=QUICK_SEEDS if quick else SEEDS, starts=10 if quick else 100, description="the paper's claim")
+
+
+def credit_spec(quick: bool) -> SweepSpec:
+    """Both readings of equation (4) at gamma 0 and 0.5, as the claim's runs otherwise."""
+    claim = claim_spec(quick)
+    return replace(claim, grid=({"reward": READINGS, "gamma": CREDIT_GAMMAS},), description="credit assignment: the heuristic at lower gamma")
+
+
+def matched_spec(quick: bool) -> SweepSpec:
+    """Both readings with the near_optimal preset's budget and selection, and the preset, on its held-out seeds."""
+    from selfrescue_mj.experiments import near_optimal
+    from selfrescue_mj.training.config import PRESETS
+
+    point = {name: (value,) for name, value in PRESETS["near_optimal"].items()}
+    point["reward"] = MATCHED_REWARDS
+    if quick:
+        point.update(episodes=(near_optimal.QUICK["episodes"],), max_steps=(near_optimal.QUICK["max_steps"],),
+                     select_every=(near_optimal.QUICK["select_every"],))
+    return SweepSpec(base={"env_id": PAPER_ENV_ID}, grid=(point,), seeds=near_optimal.QUICK["seeds"] if quick else near_optimal.SEEDS["paper"],
+                     first_seed=near_optimal.FIRST_SEED, starts=near_optimal.QUICK["starts"] if quick else near_optimal.STARTS,
+                     description="the matched budget: equation (4) with the near_optimal preset's budget and selection")
+
+
+def fig4_geq_spec(quick: bool) -> SweepSpec:
+    """Fig. 4's heuristic cells on the paper's model under the ">= 0" reading."""
+    spec = fig4_spec("paper", quick)
+    grid = tuple({**options, "reward": ("heuristic_geq",)} for options in spec.grid)
+    return replace(spec, grid=grid, description="Fig. 4's heuristic cells, equation (4) read as >= 0")
 
 
 def fig3_spec(env_id: str, quick: bool) -> SweepSpec:
     base = {"env_id": env_id, "episodes": 20 if quick else FIG3_TRIALS}
     if quick and env_id == ROVER_ENV_ID:
         base.update(QUICK_ROVER)
-    return SweepSpec(base=base, grid=({"reward": ("standard", "heuristic")},), seeds=QUICK_SEEDS if quick else SEEDS,
+    return SweepSpec(base=base, grid=({"reward": FIG3_REWARDS},), seeds=QUICK_SEEDS if quick else SEEDS,
                      starts=5 if quick else 100, save_runs=True, keep_trials=True, description="Fig. 3 and the learning curves")
 
 
@@ -78,7 +115,7 @@ def fig4_spec(env: str, quick: bool) -> SweepSpec:
 
 def single_life_spec(env_id: str, quick: bool) -> SweepSpec:
     cap = SINGLE_LIFE_CAP[env_id] // (100 if quick else 1)
-    return SweepSpec(base={"env_id": env_id, "episodes": 1, "max_steps": cap}, grid=({"reward": ("standard", "heuristic")},),
+    return SweepSpec(base={"env_id": env_id, "episodes": 1, "max_steps": cap}, grid=({"reward": FIG3_REWARDS},),
                      seeds=QUICK_SEEDS if quick else SEEDS, description="single life: one unbroken attempt, no reset, no step cap")
 
 

@@ -1,8 +1,7 @@
-"""``selfrescue-mj reproduce``: run (or resume) every experiment of docs/RESULTS.md, draw its figures and write the page."""
+"""``selfrescue-mj reproduce``: run (or resume) every experiment of docs/RESULTS.md, keep what the page needs in docs/data, and write the page and its figures from that data alone."""
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -15,118 +14,119 @@ from selfrescue_mj.experiments.paper import (
     actions_curve,
     cached_minimum_time,
     claim_spec,
-    env_words,
+    credit_spec,
     fig3_spec,
-    fig4_panels,
+    fig4_geq_spec,
     fig4_spec,
     greedy_curve,
-    machine,
+    matched_spec,
     rocking_actions,
     run_section,
     single_life_spec,
 )
 from selfrescue_mj.experiments.sweeps.engine import RUNS_DIR, read_trials
-from selfrescue_mj.viz import figures
+from selfrescue_mj.reports.data import load_data, study, write_study
+from selfrescue_mj.reports.learners_data import learners_studies
+from selfrescue_mj.reports.results import write_results
+
+COMMAND = "selfrescue-mj reproduce"
 
 
-def reproduce(out: Path, docs: Path, backend, *, quick: bool = False, progress: bool = True,
-              rover_fig4: bool = True, learners: bool = True, log: Callable[[str], None] = print) -> Path:
-    """Run (or resume) every experiment into ``out``, draw the figures into ``docs/figures`` and
-    write ``docs/RESULTS.md``; its path."""
-    t_start = time.perf_counter()
-    figdir = docs / "figures"
-    flag = " --quick" if quick else ""
-    data: dict[str, Any] = {"quick": quick, "sections": {}}
+def _command(quick: bool) -> str:
+    return COMMAND + (" --quick" if quick else "")
 
-    log("the paper's claim (paper model)")
-    claim = run_section(claim_spec(quick), out / "claim_paper", backend, progress, f"selfrescue-mj reproduce{flag}")
-    data["claim"] = claim
 
-    minimum = {}
-    for env, env_id in SHORT_NAMES.items():
+def _minimum(out: Path, env: str, quick: bool) -> dict[str, Any]:
+    """The fastest escape from the bottom found and rocking's, as data."""
+    env_id = SHORT_NAMES[env]
+    actions, how = cached_minimum_time(out / f"min_time_{env}.json", env_id, quick)
+    rock = rocking_actions(env_id)
+    scale = decision_period() if env == "rover" else 1.0
+    curves = {"minimum time": actions_curve(env_id, actions, scale), "rocking u = sign(v)": actions_curve(env_id, rock, scale)}
+    return {"steps": len(actions), "how": how, "rocking": len(rock), "dt": decision_period() if env == "rover" else None,
+            "curves": {label: {k: np.asarray(v).tolist() for k, v in c.items()} for label, c in curves.items()}}
+
+
+def _fig3_extra(folder: Path, rows: list[dict[str, Any]], env: str) -> dict[str, Any]:
+    """Fig. 3's drawing data: each reward's seed-0 greedy path and every seed's steps per trial."""
+    scale = decision_period() if env == "rover" else 1.0
+    trials = read_trials(folder)
+    curves, learning = {}, {}
+    for reward in sorted({r["reward"] for r in rows}):
+        mine = sorted((r for r in rows if r["reward"] == reward), key=lambda r: r["seed"])
+        curve, steps, escaped = greedy_curve(folder / RUNS_DIR / mine[0]["task"], scale)
+        curves[reward] = {"seed": mine[0]["seed"], "steps": steps, "escaped": escaped, **{k: np.asarray(v).tolist() for k, v in curve.items()}}
+        learning[reward] = [trials[r["task"]]["steps"] for r in mine if r["task"] in trials]
+    return {"curves": curves, "learning": learning}
+
+
+def _grid(spec) -> list[dict[str, list]]:
+    return [{name: list(values) for name, values in options.items()} for options in spec.grid]
+
+
+def run_studies(out: Path, backend, *, quick: bool, progress: bool, envs: tuple[str, ...], rover_fig4: bool,
+                learners: bool, log: Callable[[str], None]) -> dict[str, dict[str, Any]]:
+    """Run (or resume) every study into ``out``; each one's data, by the name of its file in docs/data."""
+    command = _command(quick)
+    data: dict[str, dict[str, Any]] = {}
+
+    def section(name: str, spec, what: str):
+        log(what)
+        return run_section(spec, out / name, backend, progress, command).rows
+
+    if "paper" in envs:
+        data["claim_paper"] = study(section("claim_paper", claim_spec(quick), "the paper's claim, both readings (paper model)"),
+                                    command=command, description="the claim: every reward, 20 seeds, 300 trials")
+        data["credit_paper"] = study(section("credit_paper", credit_spec(quick), "credit assignment: gamma 0 and 0.5"),
+                                     command=command, description="equation (4), both readings, at gamma 0 and 0.5")
+        data["matched_paper"] = study(section("matched_paper", matched_spec(quick), "the matched budget"), command=command,
+                                      description="equation (4) with the near_optimal preset's budget and selection, beside the preset")
+    for env in envs:
+        env_id = SHORT_NAMES[env]
         log(f"minimum time from the bottom ({env})")
-        t0 = time.perf_counter()
-        actions, how = cached_minimum_time(out / f"min_time_{env}.json", env_id, quick)
-        rock = rocking_actions(env_id)
-        minimum[env] = {"actions": actions, "steps": len(actions), "how": how, "rocking": len(rock), "seconds": time.perf_counter() - t0,
-                        "rocking_actions": rock}
-
-    fig3, fig4_rows, single = {}, {}, {}
-    for env, env_id in SHORT_NAMES.items():
-        log(f"Fig. 3 runs ({env})")
-        fig3[env] = run_section(fig3_spec(env_id, quick), out / f"fig3_{env}", backend, progress, f"selfrescue-mj reproduce{flag}")
-        log(f"single-life runs ({env})")
-        single[env] = run_section(single_life_spec(env_id, quick), out / f"single_life_{env}", backend, progress, f"selfrescue-mj reproduce{flag}")
+        minimum = _minimum(out, env, quick)
+        data[f"minimum_{env}"] = {**study([], command=command, description="the fastest escape found, and rocking's"),
+                                  "extra": minimum}
+        data[f"minimum_{env}"]["provenance"]["envs"] = [env_id]
+        rows = section(f"fig3_{env}", fig3_spec(env_id, quick), f"Fig. 3 runs ({env})")
+        data[f"fig3_{env}"] = study(rows, command=command, extra=_fig3_extra(out / f"fig3_{env}", rows, env),
+                                    description="Fig. 3 and the learning curves")
+        data[f"single_life_{env}"] = study(section(f"single_life_{env}", single_life_spec(env_id, quick), f"single lives ({env})"),
+                                           command=command, description="single life: one unbroken attempt")
         if env == "rover" and not rover_fig4:
             continue
-        log(f"Fig. 4 runs ({env})")
         spec = fig4_spec(env, quick)
-        fig4_rows[env] = (spec, run_section(spec, out / f"fig4_{env}", backend, progress, f"selfrescue-mj sweep --spec fig4_{env}"))
-
-    log("figures")
-    drawn = {}
-    for env, env_id in SHORT_NAMES.items():
-        scale = decision_period() if env == "rover" else 1.0
-        unit = "s" if env == "rover" else "steps"
-        section = fig3[env]
-        folder = out / f"fig3_{env}"
-        curves, greedy = {}, {}
-        for reward in ("standard", "heuristic"):
-            mine = sorted((r for r in section.rows if r["reward"] == reward), key=lambda r: r["seed"])
-            curve, steps, escaped = greedy_curve(folder / RUNS_DIR / mine[0]["task"], scale)
-            curves[f"{reward} (seed {mine[0]['seed']}, {'escapes in ' + str(steps) if escaped else 'no escape in ' + str(steps)})"] = curve
-            greedy[reward] = [r["bottom_steps"] for r in mine if r["bottom_escaped"]]
-        curves["minimum time"] = actions_curve(env_id, minimum[env]["actions"], scale)
-        curves["rocking u = sign(v)"] = actions_curve(env_id, minimum[env]["rocking_actions"], scale)
-        episodes = section.rows[0]["episodes"]
-        drawn[f"fig3_{env}"] = figures.save(figures.trajectories(curves, f"Fig. 3 on the {env_words(env)}: the greedy policy after {episodes} "
-                                                                  "trials, from the bottom at rest", unit), figdir, f"fig3_{env}")
-        trials = read_trials(folder)
-        learning = {}
-        for reward in ("standard", "heuristic"):
-            tasks = [r["task"] for r in section.rows if r["reward"] == reward]
-            learning[reward] = np.array([trials[t]["steps"] for t in tasks if t in trials], dtype=float)
-        drawn[f"learning_{env}"] = figures.save(figures.learning_curves(learning, f"Learning curves on the {env_words(env)}",
-                                                                         section.rows[0]["max_steps"]), figdir, f"learning_{env}")
-        fig3[env].extra = {"greedy": greedy, "learning": {r: np.median(v, axis=0).tolist() for r, v in learning.items()}}
-        life = {reward: np.array([r["steps"] if r["first_escape"] else r["max_steps"] for r in single[env].rows if r["reward"] == reward])
-                for reward in ("standard", "heuristic")}
-        references = {"minimum time": minimum[env]["steps"]}
-        for reward in ("heuristic", "standard"):
-            if greedy[reward]:
-                references[f"{reward}: learned policy after {episodes} trials (median)"] = float(np.median(greedy[reward]))
-        drawn[f"single_life_{env}"] = figures.save(
-            figures.single_life(life, references, f"Single life on the {env_words(env)}: learning from scratch in one unbroken attempt",
-                                "decisions", single[env].rows[0]["max_steps"]), figdir, f"single_life_{env}")
-        single[env].extra = {"decisions": {k: v.tolist() for k, v in life.items()}, "dt": decision_period() if env == "rover" else None}
-        if env in fig4_rows:
-            spec, section4 = fig4_rows[env]
-            drawn[f"fig4_{env}"] = figures.save(figures.fig4(fig4_panels(spec, section4.rows), spec.base["episodes"],
-                                                             f"Fig. 4 on the {env_words(env)}"), figdir, f"fig4_{env}")
-    compared = {}
+        rows = section(f"fig4_{env}", spec, f"Fig. 4 runs ({env})")
+        grid = _grid(spec)
+        if env == "paper":
+            geq = fig4_geq_spec(quick)
+            rows += section("fig4_paper_geq", geq, "Fig. 4's heuristic cells, read as >= 0 (paper)")
+            grid += _grid(geq)
+        data[f"fig4_{env}"] = study(rows, command=command + (f" (or selfrescue-mj sweep --spec fig4_{env})" if not quick else ""),
+                                    extra={"grid": grid, "budget": spec.base["episodes"]}, description="Fig. 4")
     if learners:
-        from selfrescue_mj.core.errors import SetupError
-        from selfrescue_mj.experiments import comparison as field
 
-        try:
-            from selfrescue_mj.learners.deep import check_installed
-
-            check_installed()
-            deep = True
-        except SetupError as err:
-            log(f"the deep learners are left out: {err}")
-            deep = False
-        for env in SHORT_NAMES:
-            log(f"the field's learners ({env})")
-            compared[env] = field.compare(env, out / f"learners_{env}", backend, quick=quick, deep=deep, progress=progress,
-                                          figures_dir=figdir, minimum_time=minimum[env]["steps"], full_observation=env == "rover")
-            drawn[f"learners_{env}"] = compared[env].pop("figure")
-    total = time.perf_counter() - t_start
-    from selfrescue_mj.reports.results import write_results
-
-    path = write_results(docs, claim=claim, minimum=minimum, fig3=fig3, fig4=fig4_rows, single=single, drawn=drawn,
-                         quick=quick, seconds=total, machine=machine(), learners=compared)
-    log(f"wrote {path} and {sum(len(p) for p in drawn.values())} figure files in {figdir} ({total:.0f} s)")
-    return path
+        data.update(learners_studies(out, backend, quick=quick, progress=progress, envs=envs, command=command, log=log,
+                                     minimum={env: data[f"minimum_{env}"]["extra"]["steps"] for env in envs}))
+    return data
 
 
+def reproduce(out: Path, docs: Path, backend, *, quick: bool = False, progress: bool = True, rover: bool = True,
+              rover_fig4: bool = True, learners: bool = True, log: Callable[[str], None] = print) -> Path:
+    """Run (or resume) every experiment into ``out``, keep their data in ``docs/data`` and write
+    ``docs/RESULTS.md`` and its figures from that data (``reproduce_from_data``); the page's path."""
+    envs = tuple(env for env in SHORT_NAMES if env == "paper" or rover)
+    data = run_studies(out, backend, quick=quick, progress=progress, envs=envs, rover_fig4=rover_fig4, learners=learners, log=log)
+    for name, values in data.items():
+        write_study(docs, name, values)
+    log(f"wrote {len(data)} data files in {docs / 'data'}")
+    written = reproduce_from_data(docs)
+    log(f"wrote {len(written)} files from the data")
+    return Path(docs) / "RESULTS.md"
+
+
+def reproduce_from_data(docs: Path) -> list[Path]:
+    """Every page and figure, from docs/data alone (no training): the same data, the same bytes."""
+
+    data = load_data(docs)
+    return write_results(Path(docs), data)

@@ -1,184 +1,425 @@
-"""docs/RESULTS.md as text: the tables filled from the experiments' rows, each figure with its caption and command, and what agrees with the paper and what does not."""
+"""docs/RESULTS.md and its figures, from docs/data alone: every table and every sentence that states a finding is computed from the data, with its condition."""
 
 from __future__ import annotations
 
 import itertools
-import time
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from selfrescue_mj.core.dynamics import paper_step
 from selfrescue_mj.core.files import write_text_atomic
 from selfrescue_mj.core.grid import PaperGrid
-from selfrescue_mj.core.stats import bootstrap_median_ci, permutation_p_value
-from selfrescue_mj.core.terrain import X_BOTTOM, X_GOAL, decision_period
-from selfrescue_mj.experiments.comparison import LIFE_CAP_ROVER
-from selfrescue_mj.experiments.sweeps.tables import SUMMARY_SEED, censored_trials, group, summarise
+from selfrescue_mj.core.rewards import get_reward
+from selfrescue_mj.core.stats import (
+    censored_median,
+    censored_median_ci,
+    format_censored,
+    format_censored_ci,
+    format_p,
+    goal_verdict,
+    holm,
+    kaplan_meier,
+    median_ci,
+    permutation_test,
+)
+from selfrescue_mj.core.terrain import V_MAX, X_BOTTOM, X_GOAL, X_MIN
+from selfrescue_mj.experiments.near_optimal import GOALS
+from selfrescue_mj.experiments.sweeps.tables import SUMMARY_SEED
+from selfrescue_mj.reports.data import DATA_DIR, rows_of
+from selfrescue_mj.reports.learners_data import draw_learners, learners_section
 
+READING_WORDS = {"heuristic": 'strict, "> 0"', "heuristic_geq": '">= 0"'}
+"""Equation (4)'s two readings of its lost signs, as the page names them."""
+READINGS = tuple(READING_WORDS)
 ENV_WORDS = {"paper": "the paper's model (PaperMountainCar-v0)", "rover": "the MuJoCo rover (PitEscape-v1)"}
+LEVEL = 0.05
+"""The significance level of the page's tests, after Holm's correction over all of them."""
+RESAMPLES = 20_000
+"""Permutations per test."""
+
+
+# --- reading the data ------------------------------------------------------------------------------
+def _by(rows: Sequence[dict[str, Any]], **where) -> list[dict[str, Any]]:
+    return [r for r in rows if all(r.get(k) == v for k, v in where.items())]
+
+
+def first_escapes(runs: Sequence[dict[str, Any]]) -> tuple[np.ndarray, np.ndarray]:
+    """Trials to the first escape and which runs are censored (never escaped: the trials they ran)."""
+    censored = np.array([r["first_escape"] is None for r in runs], dtype=bool)
+    values = np.array([r["episodes"] if r["first_escape"] is None else r["first_escape"] for r in runs], dtype=float)
+    return values, censored
+
+
+def greedy_bottom(runs: Sequence[dict[str, Any]]) -> tuple[np.ndarray, np.ndarray]:
+    """The greedy policy's decisions from the bottom and which never got out (censored at the step cap)."""
+    censored = np.array([not r["bottom_escaped"] for r in runs], dtype=bool)
+    return np.array([r["bottom_steps"] for r in runs], dtype=float), censored
+
+
+def _ci(values, censored, digits: int = 0) -> str:
+    if len(values) == 0:
+        return "-"
+    return format_censored_ci(censored_median_ci(values, censored, np.random.default_rng(SUMMARY_SEED)), digits)
 
 
 def _g(x: float) -> str:
-    return f"{x:.3g}" if abs(x) < 1000 else f"{x:,.0f}"
+    return f"{x:,.3g}" if abs(x) < 1000 else f"{x:,.0f}"
 
 
-def _median_ci(values) -> str:
-    values = np.asarray(values, dtype=float)
-    if values.size == 0:
-        return "-"
-    low, high = bootstrap_median_ci(values, np.random.default_rng(SUMMARY_SEED))
-    return f"{_g(float(np.median(values)))} [{_g(low)}, {_g(high)}]"
+def _reward_name(reward: str) -> str:
+    return f"heuristic ({READING_WORDS[reward]})" if reward in READING_WORDS else reward
 
 
-def _p(a, b) -> str:
-    return f"{permutation_p_value(a, b, np.random.default_rng(SUMMARY_SEED)):.2g}"
+# --- the page's tests ------------------------------------------------------------------------------
+class Tests:
+    """The page's family of one-sided permutation tests, Holm-corrected together once all are in."""
+
+    def __init__(self):
+        self.results: dict[str, dict[str, Any]] = {}
+
+    def add(self, name: str, smaller, larger) -> None:
+        """The test that ``smaller`` tends to be smaller than ``larger`` (censored values at their budget, ranked last)."""
+        rng = np.random.default_rng(SUMMARY_SEED)
+        self.results[name] = permutation_test(smaller, larger, rng, RESAMPLES)
+
+    def adjusted(self) -> dict[str, float]:
+        return holm({name: r["p"] for name, r in self.results.items()})
+
+    def significant(self, name: str) -> bool:
+        return name in self.results and self.adjusted()[name] < LEVEL
+
+    def text(self, name: str) -> str:
+        """``p = ...`` (or ``p < ...`` at the permutation floor), raw and Holm-adjusted over the family."""
+        r = self.results[name]
+        floor = r["hits"] == 0
+        return f"{format_p(r['p'], floor)}, Holm-adjusted over the page's {len(self.results)} tests {format_p(self.adjusted()[name], floor)}"
 
 
-def _figure(drawn: dict, name: str, alt: str) -> str:
-    if name not in drawn:
-        return f"*({name} was not drawn in this run.)*"
-    return f"![{alt}](figures/{name}.png) ([SVG](figures/{name}.svg))"
-
-
-def _both_envs(drawn: dict, stem: str, paper_alt: str, rover_alt: str) -> list[str]:
-    """A figure drawn for each env, the paper's model first: the lines that show both."""
-    return [_figure(drawn, f"{stem}_paper", paper_alt), "", _figure(drawn, f"{stem}_rover", rover_alt)]
-
-
-def _claim(claim) -> list[str]:
-    rows = claim.rows
-    rng = np.random.default_rng(SUMMARY_SEED)
-    lines = ["| reward | median trials to the first escape [95% CI] | greedy policies escaping from the bottom | median greedy steps from the bottom | median success from the starts |",
-             "|---|---|---|---|---|"]
-    by = group(rows, ("reward",))
-    for (reward,), runs in by.items():
-        s = summarise(runs, rng)
-        lines.append(f"| {reward} | {_median_ci(s['trials'])} | {s['greedy_escapes_from_bottom']} of {len(runs)} | "
-                     f"{_g(s['median_greedy_bottom_steps'])} | {s['median_success_rate']:.2f} |")
-    trials = {reward: censored_trials(runs) for (reward,), runs in by.items()}
-    steps = {reward: [r["bottom_steps"] for r in runs] for (reward,), runs in by.items()}
-    lines += ["", f"p = {_p(trials['heuristic'], trials['standard'])} that the heuristic reward needs fewer trials than the standard one; "
-              f"p = {_p(steps['energy_progress'], steps['heuristic'])} that energy_progress's greedy policies escape in fewer steps than the "
-              "heuristic's (permutation tests on the Mann-Whitney U)."]
+# --- sections ------------------------------------------------------------------------------------------
+def _provenance(data: dict[str, dict[str, Any]]) -> list[str]:
+    lines = ["| data file | what | command | code | date | envs |", "|---|---|---|---|---|---|"]
+    for name, study in data.items():
+        p = study["provenance"]
+        lines.append(f"| [{name}.json]({DATA_DIR}/{name}.json) | {study.get('description', '')} | `{p['command']}` | {p['code']} | "
+                     f"{p['date']} | {', '.join(p['envs'])} |")
     return lines
 
 
-def _fig3_table(fig3, minimum) -> list[str]:
-    lines = ["| env | reward | median trials to the first escape [95% CI] | greedy policies escaping from the bottom | "
-             "median greedy decisions from the bottom [95% CI] | over the minimum time | rocking u = sign(v) |", "|---|---|---|---|---|---|---|"]
-    for env, section in fig3.items():
-        for (reward,), runs in group(section.rows, ("reward",)).items():
-            escaped = [r["bottom_steps"] for r in runs if r["bottom_escaped"]]
-            over = f"{np.median(escaped) / minimum[env]['steps'] - 1:+.0%}" if escaped else "-"
-            lines.append(f"| {env} | {reward} | {_median_ci(censored_trials(runs))} | {len(escaped)} of {len(runs)} | {_median_ci(escaped)} | "
-                         f"{over} | {minimum[env]['rocking']} |")
-    return lines
+def _reward_table(runs: Sequence[dict[str, Any]], rewards: Sequence[str]) -> list[str]:
+    budget = runs[0]["episodes"]
+    cap = runs[0]["max_steps"]
+    lines = [f"| reward | trials to the first escape: median [95% CI] | escaped within {budget} trials | greedy policies escaping "
+             f"from the bottom | greedy decisions from the bottom: median [95% CI] | success from the starts: median |",
+             "|---|---|---|---|---|---|"]
+    for reward in rewards:
+        mine = _by(runs, reward=reward)
+        if not mine:
+            continue
+        trials, never = first_escapes(mine)
+        steps, failed = greedy_bottom(mine)
+        lines.append(f"| {_reward_name(reward)} | {_ci(trials, never)} | {int((~never).sum())} of {len(mine)} | "
+                     f"{int((~failed).sum())} of {len(mine)} | {_ci(steps, failed)} | {np.median([r['success_rate'] for r in mine]):.2f} |")
+    return [*lines, "", f"(\"> {budget}\": the median, or an end of its interval, falls on runs that never escaped within their "
+                        f"{budget} trials; \"> {cap:,}\": on greedy policies that did not get out within the {cap:,}-decision cap.)"]
 
 
-def _fig4_tables(spec, rows) -> list[str]:
-    rng = np.random.default_rng(SUMMARY_SEED)
+def _claim_findings(runs: Sequence[dict[str, Any]], tests: Tests) -> list[str]:
     lines = []
-    for options in spec.grid:
-        swept = next(name for name in ("alpha", "epsilon") if len(options.get(name, ())) > 1)
-        fixed = {name: values[0] for name, values in options.items() if len(values) == 1}
-        for reward in options["reward"]:
-            title = ", ".join(f"{k} {v}" for k, v in fixed.items() if k != "env_id")
-            lines += ["", f"{reward} reward, {swept} swept ({title}): median trials [95% CI] (runs that never escaped)", "",
-                      "| n | " + " | ".join(f"{swept} {v:g}" for v in options[swept]) + " |", "|---" * (len(options[swept]) + 1) + "|"]
-            for n in options["bins"]:
-                cells = []
-                for value in options[swept]:
-                    cell = [r for r in rows if r["reward"] == reward and r["bins"] == n and r[swept] == value
-                            and all(r[k] == v for k, v in fixed.items())]
-                    if not cell:
-                        cells.append("-")
-                        continue
-                    s = summarise(cell, rng)
-                    never = f" ({s['never_escaped']})" if s["never_escaped"] else ""
-                    cells.append(f"{_g(s['median_trials_to_first_escape'])} [{_g(s['ci95'][0])}, {_g(s['ci95'][1])}]{never}")
-                lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    standard = _by(runs, reward="standard")
+    for reward in READINGS:
+        mine = _by(runs, reward=reward)
+        if not mine or not standard:
+            continue
+        name = f"claim: {reward} fewer trials than standard"
+        m_h, c_h = censored_median(*first_escapes(mine))
+        m_s, c_s = censored_median(*first_escapes(standard))
+        failed = greedy_bottom(mine)[1]
+        if tests.significant(name) and m_h < m_s:
+            verdict = (f"**Agrees with the paper under the {READING_WORDS[reward]} reading**: the heuristic reward needs a median "
+                       f"{format_censored((m_h, c_h))} trials to its first escape, the standard reward "
+                       f"{format_censored((m_s, c_s))} ({tests.text(name)}).")
+        else:
+            verdict = (f"**Not shown under the {READING_WORDS[reward]} reading**: the heuristic reward's median "
+                       f"{format_censored((m_h, c_h))} trials against the standard reward's {format_censored((m_s, c_s))} "
+                       f"({tests.text(name)}) does not make fewer trials significant.")
+        verdict += (f" Its greedy policies get out from the bottom in {int((~failed).sum())} of {len(mine)} seeds"
+                    + (", every one." if not failed.any() else f"; {int(failed.sum())} {'does' if failed.sum() == 1 else 'do'} not get out "
+                       f"within {mine[0]['max_steps']:,} decisions."))
+        lines += [verdict, ""]
+    strict, geq = _by(runs, reward="heuristic"), _by(runs, reward="heuristic_geq")
+    if strict and geq:
+        name = "claim: strict greedy faster than >="
+        s_med = censored_median(*greedy_bottom(strict))
+        g_med = censored_median(*greedy_bottom(geq))
+        differ = tests.significant(name)
+        lines += [f"The two readings {'differ' if differ else 'do not differ significantly'} in what the greedy policy learns: "
+                  f"median {format_censored(s_med)} decisions from the bottom under the strict reading, {format_censored(g_med)} "
+                  f"under \">= 0\" ({tests.text(name)}).", ""]
     return lines
 
 
-def _fig4_medians(rows, reward: str, where: dict) -> dict[int, float]:
-    """Fig. 4's median trials per n for one reward at fixed options (censored runs at the budget + 1)."""
-    by_n = {}
-    for (n,), runs in group([r for r in rows if r["reward"] == reward and all(r[k] == v for k, v in where.items())], ("bins",)).items():
-        by_n[n] = float(np.median(censored_trials(runs)))
-    return dict(sorted(by_n.items()))
+def _survival_lines(runs: Sequence[dict[str, Any]], rewards: Sequence[str]) -> list[str]:
+    """The Kaplan-Meier fraction not yet escaped after the first trial and after ten, per reward."""
+    parts = []
+    for reward in rewards:
+        mine = _by(runs, reward=reward)
+        if not mine:
+            continue
+        trials, never = first_escapes(mine)
+        t, s = kaplan_meier(trials, ~never)
+        after = {k: float(s[np.searchsorted(t, k, side="right") - 1]) for k in (1, 10)}
+        parts.append(f"{_reward_name(reward)} {after[1]:.2f} after trial 1 and {after[10]:.2f} after trial 10")
+    return ["Fraction of seeds not yet escaped (Kaplan-Meier, runs that never escaped censored at their budget): " + "; ".join(parts) + "."]
 
 
-def _trend_in_n(spec, rows) -> str:
-    """How the standard reward's trials move with n at the paper's alpha 0.5 and epsilon 0.1, in words."""
-    medians = _fig4_medians(rows, "standard", {"alpha": 0.5, "epsilon": 0.1})
+def one_step_best(reward_name: str, points: int = 60) -> tuple[float, float]:
+    """Over a ``points`` x ``points`` grid of the box, the fractions of states where pushing along
+    the motion, u = sign(v), has the largest immediate reward of the three actions (alone, and
+    tied with another): where a learner with gamma = 0 is told the rocking rule by the reward."""
+
+    reward = get_reward(reward_name)
+    alone = tied = total = 0
+    for x in np.linspace(X_MIN, X_GOAL, points, endpoint=False):
+        for v in np.linspace(-V_MAX, V_MAX, points):
+            values = {u: reward(x, v, u, *paper_step(x, v, u))[0] for u in (-1, 0, 1)}
+            rock = 1 if v >= 0 else -1
+            others = [values[u] for u in values if u != rock]
+            total += 1
+            alone += values[rock] > max(others)
+            tied += values[rock] == max(others)
+    return alone / total, tied / total
+
+
+def _credit(credit: Sequence[dict[str, Any]], claim: Sequence[dict[str, Any]], rocking: int | None) -> list[str]:
+    """The heuristic at gamma 0, 0.5 and the claim's 0.95, both readings: a table and what it means."""
+    runs = list(credit) + [r for r in claim if r["reward"] in READINGS]
+    gammas = sorted({r["gamma"] for r in runs})
+    lines = ["| reading | gamma | trials to the first escape: median [95% CI] | first escape in trial 1 | greedy policies escaping "
+             "from the bottom | greedy decisions from the bottom: median [95% CI] | exactly rocking's decisions |",
+             "|---|---|---|---|---|---|---|"]
+    for reward in READINGS:
+        for gamma in gammas:
+            mine = _by(runs, reward=reward, gamma=gamma)
+            if not mine:
+                continue
+            trials, never = first_escapes(mine)
+            steps, failed = greedy_bottom(mine)
+            same = f"{int(np.sum((steps == rocking) & ~failed))} of {len(mine)}" if rocking else "-"
+            lines.append(f"| {READING_WORDS[reward]} | {gamma:g} | {_ci(trials, never)} | {int(np.sum(trials == 1))} of {len(mine)} | "
+                         f"{int((~failed).sum())} of {len(mine)} | {_ci(steps, failed)} | {same} |")
+    lines.append("")
+    for reward in READINGS:
+        zero = _by(credit, reward=reward, gamma=0.0)
+        if not zero:
+            continue
+        trials, never = first_escapes(zero)
+        steps, failed = greedy_bottom(zero)
+        median = censored_median(steps, failed)
+        alone, tied = one_step_best(reward)
+        head = (f"**Gamma 0, {READING_WORDS[reward]} reading.** With gamma = 0 the update keeps only the immediate reward: there "
+                f"is no credit assignment over time. Pushing along the motion has the largest immediate reward of the three "
+                f"actions, alone, in {alone:.0%} of the states of the box" + (f", tied with another in {tied:.0%}" if tied else "") + ".")
+        if np.all(trials == 1) and not failed.any():
+            rock = (f" (rocking: {rocking}; {int(np.sum(steps == rocking))} of {len(zero)} seeds exactly it)" if rocking else "")
+            lines.append(head + f" The learner escapes in trial 1 on all {len(zero)} seeds and all {len(zero)} greedy policies get out, "
+                         f"a median {format_censored(median)} decisions{rock}. So under this reading the heuristic reward does not "
+                         "guide a search: it writes the answer in, and the paper's claim that it makes Q-learning learn faster "
+                         "is a claim about the reward's content (a one-step rule that is already the escape), not about learning.")
+        elif np.median(trials) <= 2 and (~failed).sum() * 2 > len(zero):
+            lines.append(head + f" It escapes within a median {format_censored(censored_median(trials, never))} trials and "
+                         f"{int((~failed).sum())} of {len(zero)} greedy policies get out (median {format_censored(median)} decisions): "
+                         "most of the speed-up needs no credit assignment, though not every seed gets it from the reward alone.")
+        else:
+            lines.append(head + f" Its greedy policies get out in {int((~failed).sum())} of {len(zero)} seeds, first escape median "
+                         f"{format_censored(censored_median(trials, never))} trials: under this reading the heuristic needs credit "
+                         "assignment over time, so its speed-up is learning and not the reward alone.")
+        lines.append("")
+    return lines
+
+
+def _matched(runs: Sequence[dict[str, Any]], minimum: int | None, tests: Tests) -> list[str]:
+
+    seeds = sorted({r["seed"] for r in runs})
+    first = runs[0]
+    lines = [f"Every reward with the `near_optimal` preset's budget and selection ({first['episodes']:,} trials, alpha "
+             f"{first['alpha']:g}, epsilon {first['epsilon']:g}, the table of the fastest greedy attempt kept), on the preset's "
+             f"held-out seeds {seeds[0]}-{seeds[-1]}. These seeds were looked at before (NEAR_OPTIMAL.md); no setting is chosen on "
+             "them here, they only hold the readings to the preset at equal cost.", "",
+             f"| reward | greedy decisions from the bottom: median [95% CI] | over the minimum {minimum}: median [95% CI] | goal "
+             f"<= {GOALS['bottom_ratio']:.2f} | greedy policies escaping | success from the starts: lowest seed |", "|---|---|---|---|---|---|"]
+    rng = np.random.default_rng(SUMMARY_SEED)
+    for reward in ("energy", *READINGS):
+        mine = _by(runs, reward=reward)
+        if not mine:
+            continue
+        steps, failed = greedy_bottom(mine)
+        if minimum and not failed.any():
+            ratio = median_ci(steps / minimum, rng)
+            over = f"{ratio[0]:.3f} [{ratio[1]:.3f}, {ratio[2]:.3f}]"
+            verdict = goal_verdict(ratio[1:], GOALS["bottom_ratio"])
+        else:
+            over, verdict = "-", "missed" if failed.any() else "-"
+        name = "energy (the preset)" if reward == "energy" else _reward_name(reward)
+        lines.append(f"| {name} | {_ci(steps, failed)} | {over} | {verdict} | {int((~failed).sum())} of {len(mine)} | "
+                     f"{min(r['success_rate'] for r in mine):.2f} |")
+    lines.append("")
+    preset = _by(runs, reward="energy")
+    for reward in READINGS:
+        mine = _by(runs, reward=reward)
+        name = f"matched: energy faster than {reward}"
+        if not mine or not preset or name not in tests.results:
+            continue
+        p_med = censored_median(*greedy_bottom(preset))
+        h_med = censored_median(*greedy_bottom(mine))
+        if tests.significant(name):
+            lines.append(f"At the same budget the preset's energy reward still settles faster than equation (4) read "
+                         f"{READING_WORDS[reward]}: median {format_censored(p_med)} against {format_censored(h_med)} decisions "
+                         f"({tests.text(name)}); the preset's speed is its reward, not only its budget.")
+        else:
+            lines.append(f"At the same budget the preset's energy reward is not shown to settle faster than equation (4) read "
+                         f"{READING_WORDS[reward]}: median {format_censored(p_med)} against {format_censored(h_med)} decisions "
+                         f"({tests.text(name)}); what the data do show of the preset's advantage over the paper's learner is "
+                         "its budget and selection.")
+        lines.append("")
+    return lines
+
+
+def _minimum_rows(data: dict[str, dict[str, Any]]) -> list[str]:
+    lines = ["| env | fastest escape from the bottom found (an upper bound on the minimum time) | decisions | rocking u = sign(v) |",
+             "|---|---|---|---|"]
+    for env in ENV_WORDS:
+        study = data.get(f"minimum_{env}")
+        if study is None:
+            lines.append(f"| {env} | no data in docs/data | - | - |")
+            continue
+        m = study["extra"]
+        steps, rocking = (f"{n} ({n * m['dt']:.2f} s)" if m.get("dt") else f"{n}" for n in (m["steps"], m["rocking"]))
+        lines.append(f"| {env} | {m['how']} | {steps} | {rocking} |")
+    return lines
+
+
+def _minimum_words(data: dict[str, dict[str, Any]]) -> list[str]:
+    paper = data.get("minimum_paper", {}).get("extra")
+    words = []
+    if paper:
+        words.append(f"On the paper's model the search keeps one exact state per cell of a fine grid and expands every action "
+                     f"sequence breadth first: its {paper['steps']} decisions really escape, so the minimum is at most that; "
+                     f"rocking takes {paper['rocking']}, {paper['rocking'] / paper['steps'] - 1:+.0%}.")
+    rover = data.get("minimum_rover", {}).get("extra")
+    if rover:
+        words.append(f"On the rover the search is local, over the switching times of bang-bang controls started from rocking's: "
+                     f"its {rover['steps']} decisions are an upper bound, exact only if the true optimum is a local optimum its moves "
+                     f"reach; rocking takes {rover['rocking']}, {rover['rocking'] / rover['steps'] - 1:+.0%}.")
+        if "push left first" in rover["how"]:
+            words.append("The rover's fastest escape found pushes *left* first; equation (1)'s fastest starts right.")
+    else:
+        words.append("The rover (PitEscape-v1) has no minimum-time data in docs/data at this commit.")
+    return [" ".join(words)]
+
+
+def _fig3_table(study: dict[str, Any], minimum: dict[str, Any] | None) -> list[str]:
+    runs = rows_of(study)
+    lines = ["| reward | trials to the first escape: median [95% CI] | greedy policies escaping from the bottom | greedy decisions "
+             "from the bottom: median [95% CI] | median over the minimum time |", "|---|---|---|---|---|"]
+    for reward in ("standard", *READINGS):
+        mine = _by(runs, reward=reward)
+        if not mine:
+            continue
+        steps, failed = greedy_bottom(mine)
+        median = censored_median(steps, failed)
+        over = f"{median[0] / minimum['steps'] - 1:+.0%}" if minimum and not median[1] else "-"
+        lines.append(f"| {_reward_name(reward)} | {_ci(*first_escapes(mine))} | {int((~failed).sum())} of {len(mine)} | "
+                     f"{_ci(steps, failed)} | {over} |")
+    return lines
+
+
+def _fig4_cell(runs) -> str:
+    trials, never = first_escapes(runs)
+    return _ci(trials, never) + (f" ({int(never.sum())} never)" if never.any() else "")
+
+
+def _fig4_tables(study: dict[str, Any]) -> list[str]:
+    runs = rows_of(study)
+    lines = []
+    for options in study["extra"]["grid"]:
+        swept = next(name for name in ("alpha", "epsilon") if len(options.get(name, ())) > 1)
+        fixed = {name: values[0] for name, values in options.items() if len(values) == 1 and name not in ("reward", "env_id")}
+        for reward in options["reward"]:
+            title = ", ".join(f"{k} {v}" for k, v in fixed.items())
+            lines += ["", f"{_reward_name(reward)} reward, {swept} swept ({title}): median trials to the first escape [95% CI] (runs "
+                      "that never escaped)", "", "| n | " + " | ".join(f"{swept} {v:g}" for v in options[swept]) + " |",
+                      "|---" * (len(options[swept]) + 1) + "|"]
+            for n in options["bins"]:
+                cells = [_by(runs, reward=reward, bins=n, **{swept: value}, **fixed) for value in options[swept]]
+                lines.append(f"| {n} | " + " | ".join(_fig4_cell(c) if c else "-" for c in cells) + " |")
+    return lines
+
+
+def fig4_cells(study: dict[str, Any]) -> dict[tuple, dict[str, list[dict[str, Any]]]]:
+    """Fig. 4's runs by cell (bins, alpha, epsilon) and reward."""
+    cells: dict[tuple, dict[str, list[dict[str, Any]]]] = {}
+    for row in rows_of(study):
+        cells.setdefault((row["bins"], row["alpha"], row["epsilon"]), {}).setdefault(row["reward"], []).append(row)
+    return cells
+
+
+def heuristic_wins(study: dict[str, Any], reward: str) -> tuple[int, int]:
+    """In how many of Fig. 4's cells ``reward``'s median trials are below the standard reward's (censored medians compared as lower bounds)."""
+    won = total = 0
+    for by in fig4_cells(study).values():
+        if reward in by and "standard" in by:
+            total += 1
+            h, hc = censored_median(*first_escapes(by[reward]))
+            s, _ = censored_median(*first_escapes(by["standard"]))
+            won += (not hc) and h < s
+    return won, total
+
+
+def _trend(study: dict[str, Any]) -> str:
+    runs = _by(rows_of(study), reward="standard", alpha=0.5, epsilon=0.1)
+    medians = {}
+    for n in sorted({r["bins"] for r in runs}):
+        medians[n] = censored_median(*first_escapes(_by(runs, bins=n)))
     if len(medians) < 2:
         return ""
-    values = list(medians.values())
-    shape = "rise with n" if all(a <= b for a, b in itertools.pairwise(values)) else "are not monotone in n"
+    values = [m for m, _ in medians.values()]
+    shape = ("rise with n" if all(a <= b for a, b in itertools.pairwise(values)) else "fall with n"
+             if all(a >= b for a, b in itertools.pairwise(values)) else "are not monotone in n")
     return (f"Under the standard reward at alpha 0.5 and epsilon 0.1 the median trials {shape}: "
-            + ", ".join(f"{_g(m)} at n = {n}" for n, m in medians.items()) + ".")
+            + ", ".join(f"{format_censored(m)} at n = {n}" for n, m in medians.items()) + ".")
 
 
-def _heuristic_wins(fig4) -> tuple[int, int, str]:
-    """In how many of Fig. 4's cells the heuristic's median is below the standard reward's."""
-    won = total = 0
-    for _, (spec, section) in fig4.items():
-        for runs in group(section.rows, ("bins", "alpha", "epsilon")).values():
-            by = {reward: [r for r in runs if r["reward"] == reward] for reward in ("heuristic", "standard")}
-            if by["heuristic"] and by["standard"]:
-                total += 1
-                won += np.median(censored_trials(by["heuristic"])) < np.median(censored_trials(by["standard"]))
-    envs = " and ".join("the paper's model" if env == "paper" else "the rover" for env in fig4)
-    return int(won), total, f"in {won} of Fig. 4's {total} cells (grid, alpha, epsilon) on {envs}"
+def _fig4_findings(study: dict[str, Any]) -> list[str]:
+    lines = []
+    for reward in READINGS:
+        won, total = heuristic_wins(study, reward)
+        if total:
+            lines.append(f"- Equation (4) read {READING_WORDS[reward]}: its median first escape is below the standard reward's in "
+                         f"{won} of the {total} cells (grid, alpha, epsilon)" + (", every cell." if won == total else "."))
+        firsts = [censored_median(*first_escapes(by[reward])) for by in fig4_cells(study).values() if reward in by]
+        if firsts:
+            early = sum(1 for m, c in firsts if not c and m <= 2)
+            lines.append(f"  In {early} of its {len(firsts)} cells its median first escape is in trial 1 or 2.")
+    return lines
 
 
-def _single_life_words(single, dt: float) -> str:
-    """The single-life medians of both rewards on each env, in words."""
-    parts = []
-    for env, section in single.items():
-        cap = section.rows[0]["max_steps"]
-        words = []
-        for reward in ("heuristic", "standard"):
-            values = np.asarray(section.extra["decisions"][reward])
-            never = int(np.sum(values >= cap))
-            seconds = f" ({np.median(values) * dt:,.0f} simulated s)" if env == "rover" else ""
-            if never * 2 > len(values):
-                words.append(f"the {reward} reward's robot {'never gets' if never == len(values) else 'mostly does not get'} out within "
-                             f"{cap:,} decisions ({never} of {len(values)} lives{seconds.replace(' (', ', ').rstrip(')')})")
-            else:
-                words.append(f"the {reward} reward's robot is out after a median {np.median(values):,.0f} decisions{seconds}")
-        parts.append(f"on {'the paper' + chr(39) + 's model' if env == 'paper' else 'the rover'}, " + "; ".join(words))
-    return "In a single life, " + "; ".join(parts) + "."
-
-
-def _rover_life_caveat(single) -> list[str]:
-    """When the rover's standard-reward lives mostly never get out: what is known not to be the cause."""
-    section = single.get("rover")
-    if section is None:
-        return []
-    values = np.asarray(section.extra["decisions"]["standard"])
-    if np.sum(values >= section.rows[0]["max_steps"]) * 2 <= len(values):
-        return []
-    return ["", "**The learner, not the trench.** PitEscape-v0's trench let a rover left rocking at the bottom for thousands of "
-            "decisions turn sideways and stick; v1's walls stand 15 mm beside the tyres, and random throttle no longer turns it "
-            "(`selfrescue_mj/core/terrain.py`, TRENCH_HALF_WIDTH; `tests/test_rover_physics.py`). These lives are v1's."]
-
-
-def _grid_analysis(minimum) -> list[str]:
-    """What each grid makes of the rocking escape on the paper's model: cell sizes against the
-    car's step, how long it stays in a cell, and whether "push along the motion" is a function of
-    the cell at all (a policy the table could hold)."""
-    from selfrescue_mj.core.dynamics import paper_step
+def _grid_analysis(study: dict[str, Any]) -> list[str]:
+    """What each grid makes of the rocking escape (computed from equation (1)), and whether the
+    fastest grid of the standard reward can hold rocking at all (from the data)."""
 
     x, v = X_BOTTOM, 0.0
     path = [(x, v)]
     while x < X_GOAL:
         x, v = paper_step(x, v, 1 if v >= 0 else -1)
         path.append((x, v))
-    dx = np.median(np.abs(np.diff([p[0] for p in path])))
+    ns = sorted({r["bins"] for r in rows_of(study) if isinstance(r["bins"], int)})
     lines = ["| n | cell dx, dv | rocking's cells | steps staying in a cell | cells where rocking pushes both ways | the cell-wise majority of rocking escapes |",
              "|---|---|---|---|---|---|"]
-    for n in (5, 10, 20, 40, 80):
+    mixed = {}
+    for n in ns:
         grid = PaperGrid(n)
         cells = [grid.cell(a, b) for a, b in path]
         votes: dict[int, list[int]] = {}
@@ -191,206 +432,260 @@ def _grid_analysis(minimum) -> list[str]:
             if x >= X_GOAL:
                 escaped = t + 1
                 break
+        mixed[n] = sum(len(set(vs)) > 1 for vs in votes.values())
         lines.append(f"| {n} | {1.7 / n:.3f}, {0.14 / n:.4f} | {len(set(cells))} | {np.mean([a == b for a, b in itertools.pairwise(cells)]):.0%} | "
-                     f"{sum(len(set(vs)) > 1 for vs in votes.values())} | {'yes, in ' + str(escaped) + ' steps' if escaped else 'no'} |")
-    return [f"The car moves a median {dx:.3f} in x per step while rocking out, and v changes by at most 0.0035 a step.", "", *lines]
+                     f"{mixed[n]} | {'yes, in ' + str(escaped) + ' steps' if escaped else 'no'} |")
+    runs = _by(rows_of(study), reward="standard", alpha=0.5, epsilon=0.1)
+    medians = {n: censored_median(*first_escapes(_by(runs, bins=n))) for n in ns if _by(runs, bins=n)}
+    if medians:
+        fastest = min(medians, key=lambda n: (medians[n][1], medians[n][0]))
+        if mixed.get(fastest):
+            lines += ["", f"The standard reward's fastest grid at alpha 0.5 and epsilon 0.1, n = {fastest} (median "
+                      f"{format_censored(medians[fastest])} trials), has {mixed[fastest]} cells where rocking pushes both ways: it "
+                      "cannot even hold rocking, so \"a coarse grid aliases the states the car must tell apart\" does not explain Fig. 4."]
+        else:
+            lines += ["", f"The standard reward's fastest grid at alpha 0.5 and epsilon 0.1 is n = {fastest} (median "
+                      f"{format_censored(medians[fastest])} trials), which holds rocking cell by cell."]
+    return lines
 
 
-def _learners(learners: dict, drawn: dict) -> list[str]:
-    """The comparison of the field's learners: per env its table, its figure, and which method led."""
-    from selfrescue_mj.experiments.comparison import DEEP_SEEDS, TABULAR_SEEDS
-    from selfrescue_mj.learners.deep import DEFAULT_TIMESTEPS
-
-    first = next((result["summaries"][0] for result in learners.values() if result["summaries"]), {"trials": "-", "starts": "-"})
-    L = ["## The field's learners on the same benchmark", "",
-         f"Every method trains for {first['trials']} trials, each from the bottom at rest (the paper's start S) with the same "
-         "reset seeds, is probed during training "
-         "(its greedy policy from the bottom at rest, after every trial, every 1000 steps at most for the deep learners) and is "
-         f"evaluated alike after it (from the bottom, and from {first['starts']} starts in [-0.6, -0.4] at rest). The tabular methods run "
-         f"{TABULAR_SEEDS} seeds: the paper's Q-learner (20 x 20, alpha 0.5, gamma 0.95, epsilon 0.1) under three rewards, and "
-         "Sutton & Barto's Sarsa(lambda) with 8 tilings of 8 x 8 (alpha 1.5 / 8, lambda 0.9, gamma 1, epsilon 0, the -1 reward). "
-         f"Stable-Baselines3's DQN and PPO run {DEEP_SEEDS} seeds on the -1 reward with the RL Zoo's MountainCar-v0 hyperparameters "
-         f"unchanged, tuned for nothing here, and stop at {DEFAULT_TIMESTEPS:,} environment steps if the trials last that long (the "
-         "Zoo's DQN budget, of which its exploration schedule is a fraction; PPO's own entry asks for 1,000,000 over 16 envs, "
-         "which this 2-core machine cannot give 10 seeds of). PPO's 16 envs run side by side, so its trials end out of step and "
-         "\"the trial of the first escape\" means nothing for it (left out); its environment steps count all 16. "
-         "On the rover they also learn on its full 7-number observation (`learners --full-observation`; \"full obs.\"). Medians with 95% bootstrap intervals; a run that never "
-         "did a thing counts its whole budget + 1 (and \"never\" says how many); the minimum time is the search's above. Command: "
-         "`selfrescue-mj learners --env paper` (and `--env rover --full-observation`).", ""]
-    for env, result in learners.items():
-        summaries = result["summaries"]
-        L += [f"### {ENV_WORDS[env]}", "", *result["table"], "", _figure(drawn, f"learners_{env}", f"Learning curves of the field's learners on the {env} env"),
-              "", "*Decisions per trial against environment steps trained: median over seeds and the 25-75% band.*", ""]
-        if not summaries:
+def _single_life(study: dict[str, Any]) -> list[str]:
+    runs = rows_of(study)
+    cap = runs[0]["max_steps"]
+    lines = ["| reward | decisions to the first escape: median [95% CI] | never escaped |", "|---|---|---|"]
+    words = []
+    for reward in ("standard", *READINGS):
+        mine = _by(runs, reward=reward)
+        if not mine:
             continue
-        first = min(summaries, key=lambda s: s["steps_to_first_escape"][0])
-        escaping = [s for s in summaries if s["greedy_bottom_escapes"] * 2 > s["runs"]]
-        fastest = min(escaping, key=lambda s: s["greedy_bottom_steps"][0]) if escaping else None
-        median, low, high = first["steps_to_first_escape"]
-        words = f"Fastest to a first escape: **{first['method']}**, a median {median:,.0f} environment steps [{low:,.0f}, {high:,.0f}]."
-        if fastest is not None:
-            m, lo, hi = fastest["greedy_bottom_steps"]
-            words += (f" Fastest greedy escape from the bottom among the methods whose policies mostly escape: **{fastest['method']}**, "
-                      f"{m:,.0f} decisions [{lo:,.0f}, {hi:,.0f}], {m / result['minimum_time'] - 1:+.0%} over the minimum "
-                      f"{result['minimum_time']}.")
-        repeated = [f"{s['method']} {s['distinct_runs']} of {s['runs']}" for s in summaries if s["distinct_runs"] < s["runs"]]
-        if repeated:
-            words += (" Seeds that trained alike: with no exploration (epsilon 0) and every trial from the same start, a seed only "
-                      "breaks ties between equal values, and some seeds break them alike (distinct training runs: "
-                      + ", ".join(repeated) + "), so their intervals are narrower than independent runs would give.")
-        L.append(words)
-        caveat = f" On the rover a life ends at {LIFE_CAP_ROVER:,} decisions." if env == "rover" else ""
-        L += ["", "Single life, each method learning from scratch in one unbroken attempt (no reset; DQN within its step budget, "
-              "of which its exploration schedule is a fraction; PPO left out: it learns from 16 robots at once, not one)."
-              f"{caveat}", "", *result["single_life"], ""]
-        if not result.get("deep", True):
-            L.append("The deep learners were left out of this run (the baselines extra was not installed).")
-        L.append("")
-    return L
+        never = np.array([r["first_escape"] is None for r in mine])
+        values = np.array([cap if r["first_escape"] is None else r["steps"] for r in mine], dtype=float)
+        lines.append(f"| {_reward_name(reward)} | {_ci(values, never)} | {int(never.sum())} of {len(mine)} |")
+        words.append(f"{_reward_name(reward)} {format_censored(censored_median(values, never))}")
+    return [*lines, "", f"In a single life (no reset, at most {cap:,} decisions) the median decisions to get out: " + "; ".join(words) + "."]
 
 
-def write_results(docs: Path, *, claim, minimum, fig3, fig4, single, drawn, quick: bool, seconds: float, machine: str,
-                  learners: dict | None = None) -> Path:
-    """Write docs/RESULTS.md from the experiments' outcomes; its path."""
-    dt = decision_period()
-    flag = " --quick" if quick else ""
-    when = time.strftime("%Y-%m-%d")
-    paper, rover = minimum["paper"], minimum["rover"]
-    sections = [claim, *fig3.values(), *single.values(), *(section for _, section in fig4.values())]
-    every = [row for section in sections for row in section.rows] + [row for result in (learners or {}).values() for row in result["rows"]]
-    cpu_hours = sum(r["cpu_seconds"] or 0.0 for r in every) / 3600
-    runs_total = len(every)
-    fig4_hours = sum(r["cpu_seconds"] or 0.0 for r in fig4["rover"][1].rows) / 3600 if "rover" in fig4 else 0.0
-    learner_hours = sum(r["cpu_seconds"] or 0.0 for result in (learners or {}).values() for r in result["rows"]) / 3600
-    L: list[str] = [
-        "# Results",
-        "",
-        f"Everything on this page was made by `selfrescue-mj reproduce{flag}` (or `python scripts/reproduce.py{flag}`) on {when}, on "
-        f"{machine}{' (this is the --quick version: few seeds and small grids, for the test)' if quick else ''}. Its runs took "
-        f"{cpu_hours:.1f} CPU-hours in all ({runs_total:,} training runs; the rover's Fig. 4 {fig4_hours:.1f} of them, the learners' "
-        f"comparison {learner_hours:.1f}), about half that in wall time on the 2 cores; this last invocation took {seconds / 60:.1f} "
-        "minutes, since every experiment resumes from its results file and a finished one is only redrawn. `--quick` takes a few "
-        "minutes. The commands are the project's; the paper is described in "
-        "[PAPER.md](PAPER.md). Medians come with 95% percentile-bootstrap intervals over seeds; p-values are one-sided permutation "
-        "tests of the Mann-Whitney U; a run that never escaped within its budget counts as the budget + 1 (censored).",
-        "",
-        "Two further pages have commands of their own: [NEAR_OPTIMAL.md](NEAR_OPTIMAL.md), the learned escapes against each "
-        "start's minimum time over held-out seeds (`selfrescue-mj near-optimal --docs docs`), and [CAPABILITY.md](CAPABILITY.md), "
-        "where self-rescue works over motors, surfaces, pits and payloads (`selfrescue-mj capability --docs docs`).",
-        "",
-        "## The paper's claim on its own model",
-        "",
-        f"Each reward trained for {claim.rows[0]['episodes']} trials per seed over {len({r['seed'] for r in claim.rows})} seeds, then its "
-        f"greedy policy run from the bottom at rest and from {claim.rows[0]['starts']} starts in [-0.6, -0.4]:",
-        "",
-        *_claim(claim),
-        "",
-        "**Agrees with the paper.** The heuristic reward escapes in its first trial, the standard reward needs tens of trials: the "
-        "heuristic's prior knowledge does keep the search pointed the right way.",
-        "",
-        "## The minimum time, on both envs",
-        "",
-        "| env | fastest escape from the bottom found | decisions (simulated s) | rocking u = sign(v) |",
-        "|---|---|---|---|",
-        f"| paper | {paper['how']} | {paper['steps']} | {paper['rocking']} |",
-        f"| rover | {rover['how']} | {rover['steps']} ({rover['steps'] * dt:.2f} s) | {rover['rocking']} ({rover['rocking'] * dt:.2f} s) |",
-        "",
-        "`selfrescue-mj min-time --env ENV` finds each, replays it through a fresh env and saves it as an open-loop policy that "
-        "`evaluate` and `replay` take. On the paper's model the switching-time search started from rocking finds the same 103 steps "
-        "as the breadth-first search. **Beyond the paper:** the rover's fastest escape pushes *left* first and needs a single reversal: "
-        "its motor pushes along the track, so on the steep walls it does more work per unit of x than equation (1)'s, which pushes "
-        "along x, and one swing back stores enough. Equation (1) cannot escape that way (its fastest is right, left, right). Rocking "
-        f"from rest pushes right first and takes {rover['rocking']} decisions, {rover['rocking'] / rover['steps'] - 1:.0%} more than the "
-        "minimum.",
-        "",
-        "## Fig. 3: the learned escapes, and how fast they are learned",
-        "",
-        *_both_envs(drawn, "fig3", "Fig. 3 on the paper's model: x(t), v(t) and the phase path of the greedy policies", "Fig. 3 on the rover"),
-        "",
-        f"*The greedy policy of seed 0 after {fig3['paper'].rows[0]['episodes']} trials under each reward, run from the bottom at rest, "
-        "against the minimum-time escape (dashed) and rocking u = sign(v) (dotted): x(t), v(t) and the (x, v) phase path, paper units "
-        "(the rover's time in simulated seconds). Command: `selfrescue-mj reproduce`.*",
-        "",
-        *_both_envs(drawn, "learning", "Learning curves on the paper's model", "Learning curves on the rover"),
-        "",
-        "*Decisions per trial against the trial: median over seeds, band from the 25th to the 75th percentile; the line at the top is "
-        "the step cap. Command: `selfrescue-mj reproduce`.*",
-        "",
-        *_fig3_table(fig3, minimum),
-        "",
-        "**Agrees with the paper:** under the heuristic reward the car rocks out from the first trial on both envs, under the standard "
-        "reward late; the learning curves show the standard reward's long failures before its first escape. **Beyond it:** the "
-        "heuristic's learned policies are slower than the minimum time on both envs, most of all on the rover, where the fastest "
-        "escape starts the other way.",
-        "",
-        "## Fig. 4: trials to the first escape against the grid",
-        "",
-        *_both_envs(drawn, "fig4", "Fig. 4 on the paper's model", "Fig. 4 on the rover"),
-        "",
-        "*Every seed a dot (a triangle when it never escaped within the budget), the median with its 95% interval a line; one panel per "
-        "reward and swept parameter, alpha at epsilon 0.1 and epsilon at alpha 0.5. Command: `selfrescue-mj sweep --spec fig4_paper` "
-        "(and `fig4_rover`).*",
-    ]
-    for env, (spec, section) in fig4.items():
-        cpu = sum(r["cpu_seconds"] or 0.0 for r in section.rows)
-        cost = f"{cpu:.1f} CPU-seconds" if cpu < 120 else f"{cpu / 60:.1f} CPU-minutes"
-        L += ["", f"### {ENV_WORDS[env]}", "", f"{len(section.rows)} runs, {cost} in all. {_trend_in_n(spec, section.rows)}",
-              *_fig4_tables(spec, section.rows)]
-    L += [
-        "",
-        "**Which parameter the paper swept.** The copy states alpha = 0.5 and gamma = 0.95 as the algorithm's settings and lost "
-        "epsilon; a figure over four values of alpha would contradict a single stated alpha, while epsilon is just the value a figure "
-        "over it would leave out of the text. So epsilon is the better reading (an inference: the copy does not say). On the "
-        "heuristic reward neither matters: its first escape is trial 1 or 2 almost everywhere. On the standard reward both do, and not "
-        "as the paper's panels suggest: the number of trials is not monotone in n.",
-        "",
-        "**Why n matters as it does.** With Q initialised to 0 and the standard reward's -1 a step, every untried action looks best, "
-        "so the first escape comes from systematic optimistic exploration, not from luck: a uniformly random policy escapes in 1 of "
-        "2,000 trials. The more cells, the more there is to try (n = 80 at alpha 0.1 mostly never escapes within 100 trials). What "
-        "each grid makes of the rocking escape on the paper's model:",
-        "",
-        *_grid_analysis(minimum),
-        "",
-        "n = 5 cannot even hold rocking (a cell covers both signs of v), yet its first escape comes within about 10 trials: there is "
-        "little to explore. So \"the coarsest grid aliases the states the car must tell apart\" does not explain Fig. 4: the aliased "
-        "grid is the fast one. n = 10 holds rocking exactly, yet is slow and its per-seed values fall into clusters (see the figure): "
-        "the one case these measurements do not explain.",
-        "",
-        "## Single life: getting out the first time",
-        "",
-        *_both_envs(drawn, "single_life", "Single life on the paper's model", "Single life on the rover"),
-        "",
-        "*A robot stuck for the first time learns from scratch in one unbroken attempt: no reset, no step cap below "
-        f"{single['paper'].rows[0]['max_steps']:,} decisions (paper) or {single['rover'].rows[0]['max_steps']:,} (rover). Every seed a dot, the "
-        "median a bar; the lines are the learned greedy policy's escape after Fig. 3's training and the minimum time. Command: "
-        "`selfrescue-mj reproduce`.*",
-        "",
-        "| env | reward | median decisions to the first escape [95% CI] | simulated time | never escaped |",
-        "|---|---|---|---|---|",
-    ]
-    for env, section in single.items():
-        for reward, values in section.extra["decisions"].items():
-            cap = section.rows[0]["max_steps"]
-            seconds = f"{np.median(values) * dt:.1f} s" if env == "rover" else "-"
-            L.append(f"| {env} | {reward} | {_median_ci(values)} | {seconds} | {sum(v >= cap for v in values)} of {len(values)} |")
-    L += [
-        "",
-        f"**Beyond the paper:** {_single_life_words(single, dt)} The paper counts trials; for a robot that cannot be reset this is "
-        "the figure that matters, and the heuristic's advantage is larger in it.",
-        *_rover_life_caveat(single),
-        "",
-        *(_learners(learners, drawn) if learners else []),
-        "## Where this agrees with the paper, and where it does not",
-        "",
-        f"- **{'Agrees' if _heuristic_wins(fig4)[0] == _heuristic_wins(fig4)[1] else 'Mostly agrees'}:** the heuristic reward "
-        f"learns self-rescue in fewer trials than the standard reward {_heuristic_wins(fig4)[2]}.",
-        "- **Does not:** on the paper's model the standard reward's trials to the first escape are not a smooth function of n; the "
-        "coarsest grid is fast and n = 10 slow (the rover's trend is in its Fig. 4 section above). The paper's panels cannot be "
-        "checked against numbers (the copy keeps none).",
-        "- **Beyond it:** the heuristic's policies settle slower than the minimum time (the README explains why equation (4) prefers "
-        "rocking), and the rover's minimum time needs a strategy, left first, that the paper's model does not allow.",
-        "",
-    ]
+def _summary(data: dict[str, dict[str, Any]], tests: Tests) -> list[str]:
+    """Which findings hold under which reading: one row a finding, one column a reading."""
+    claim = rows_of(data["claim_paper"]) if "claim_paper" in data else []
+    credit = rows_of(data["credit_paper"]) if "credit_paper" in data else []
+
+    def yes(flag: bool | None) -> str:
+        return "-" if flag is None else "yes" if flag else "no"
+
+    rows = []
+    def add(what: str, check) -> None:
+        rows.append(f"| {what} | " + " | ".join(yes(check(r)) for r in READINGS) + " |")
+
+    add("fewer trials to the first escape than the standard reward (the claim, Holm-adjusted p < 0.05)",
+        lambda r: tests.significant(f"claim: {r} fewer trials than standard") if claim else None)
+    add("every greedy policy gets out from the bottom (claim runs)",
+        lambda r: (not greedy_bottom(_by(claim, reward=r))[1].any()) if _by(claim, reward=r) else None)
+    add("with gamma 0, every seed escapes in trial 1 (no credit assignment needed)",
+        lambda r: bool(np.all(first_escapes(_by(credit, reward=r, gamma=0.0))[0] == 1)) if _by(credit, reward=r, gamma=0.0) else None)
+    add("with gamma 0, every greedy policy gets out",
+        lambda r: (not greedy_bottom(_by(credit, reward=r, gamma=0.0))[1].any()) if _by(credit, reward=r, gamma=0.0) else None)
+    if "fig4_paper" in data:
+        add("below the standard reward's median in every Fig. 4 cell", lambda r: (lambda w: w[0] == w[1] if w[1] else None)(heuristic_wins(data["fig4_paper"], r)))
+    return ["| finding on the paper's model | " + " | ".join(f"{READING_WORDS[r]}" for r in READINGS) + " |", "|---|---|---|", *rows]
+
+
+def _figure(name: str, alt: str) -> str:
+    return f"![{alt}](figures/{name}.png) ([SVG](figures/{name}.svg))"
+
+
+def _absent(what: str) -> list[str]:
+    return [f"*No {what} data in docs/data at this commit: this section is empty until `selfrescue-mj reproduce` measures it.*"]
+
+
+# --- figures --------------------------------------------------------------------------------------
+def draw(data: dict[str, dict[str, Any]], figdir: Path) -> dict[str, list[Path]]:
+    """Every figure the data allow, by name."""
+    from selfrescue_mj.viz import figures
+
+    drawn = {}
+    if "claim_paper" in data:
+        panels = {}
+        claim = rows_of(data["claim_paper"])
+        panels["the claim: gamma 0.95, 300 trials"] = {_reward_name(r): first_escapes(_by(claim, reward=r)) for r in
+                                                       ("standard", *READINGS, "energy", "energy_progress") if _by(claim, reward=r)}
+        if "credit_paper" in data:
+            credit = rows_of(data["credit_paper"])
+            for gamma in sorted({r["gamma"] for r in credit}):
+                panels[f"equation (4) at gamma {gamma:g}"] = {_reward_name(r): first_escapes(_by(credit, reward=r, gamma=gamma))
+                                                             for r in READINGS if _by(credit, reward=r, gamma=gamma)}
+        curves = {title: {label: kaplan_meier(t, ~c) for label, (t, c) in by.items()} for title, by in panels.items()}
+        budget = claim[0]["episodes"]
+        drawn["survival_paper"] = figures.save(figures.survival(curves, budget, "Seeds not yet escaped against the trial (Kaplan-Meier)"),
+                                               figdir, "survival_paper")
+    for env in ENV_WORDS:
+        words = "paper's model" if env == "paper" else "MuJoCo rover"
+        minimum = data.get(f"minimum_{env}", {}).get("extra")
+        if f"fig3_{env}" in data:
+            extra = data[f"fig3_{env}"]["extra"]
+            curves = {}
+            for reward, c in extra["curves"].items():
+                label = f"{_reward_name(reward)} (seed {c['seed']}, {'escapes in ' if c['escaped'] else 'no escape in '}{c['steps']})"
+                curves[label] = {k: np.asarray(c[k]) for k in ("t", "x", "v")}
+            if minimum:
+                curves.update({label: {k: np.asarray(v) for k, v in c.items()} for label, c in minimum["curves"].items()})
+            runs = rows_of(data[f"fig3_{env}"])
+            unit = "s" if env == "rover" else "steps"
+            drawn[f"fig3_{env}"] = figures.save(figures.trajectories(curves, f"Fig. 3 on the {words}: the greedy policy after "
+                                                                     f"{runs[0]['episodes']} trials, from the bottom at rest", unit),
+                                                figdir, f"fig3_{env}")
+            learning = {_reward_name(r): np.array(steps, dtype=float) for r, steps in extra["learning"].items() if steps}
+            drawn[f"learning_{env}"] = figures.save(figures.learning_curves(learning, f"Learning curves on the {words}", runs[0]["max_steps"]),
+                                                    figdir, f"learning_{env}")
+        if f"fig4_{env}" in data:
+            drawn[f"fig4_{env}"] = figures.save(figures.fig4(_fig4_panels(data[f"fig4_{env}"]), data[f"fig4_{env}"]["extra"]["budget"],
+                                                             f"Fig. 4 on the {words}"), figdir, f"fig4_{env}")
+        if f"single_life_{env}" in data:
+            runs = rows_of(data[f"single_life_{env}"])
+            cap = runs[0]["max_steps"]
+            life = {_reward_name(r): np.array([cap if x["first_escape"] is None else x["steps"] for x in _by(runs, reward=r)])
+                    for r in ("standard", *READINGS) if _by(runs, reward=r)}
+            references = {"minimum time": minimum["steps"]} if minimum else {}
+            drawn[f"single_life_{env}"] = figures.save(figures.single_life(life, references, f"Single life on the {words}: learning "
+                                                                           "from scratch in one unbroken attempt", "decisions", cap),
+                                                       figdir, f"single_life_{env}")
+    if any(name.startswith("learners_") for name in data):
+
+        drawn.update(draw_learners(data, figdir))
+    return drawn
+
+
+def _fig4_panels(study: dict[str, Any]) -> dict[tuple[str, str], list[dict[str, Any]]]:
+    """Fig. 4's cells by (reward, swept parameter), as figures.fig4 takes them (censored at budget + 1 for the triangles)."""
+    runs = rows_of(study)
+    panels: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    rng = np.random.default_rng(SUMMARY_SEED)
+    for options in study["extra"]["grid"]:
+        swept = next(name for name in ("alpha", "epsilon") if len(options.get(name, ())) > 1)
+        fixed = {name: values[0] for name, values in options.items() if len(values) == 1 and name not in ("reward", "env_id")}
+        for reward in options["reward"]:
+            for n in options["bins"]:
+                for value in options[swept]:
+                    cell = _by(runs, reward=reward, bins=n, **{swept: value}, **fixed)
+                    if not cell:
+                        continue
+                    trials, never = first_escapes(cell)
+                    drawn = np.where(never, trials + 1, trials)
+                    (median, _), low, high = censored_median_ci(trials, never, rng)
+                    panels.setdefault((_reward_name(reward), swept), []).append(
+                        {"n": n, "value": value, "trials": drawn.tolist(), "median": median, "ci95": (low[0], high[0]),
+                         "never": int(never.sum())})
+    return panels
+
+
+# --- the page ----------------------------------------------------------------------------------------
+def _tests(data: dict[str, dict[str, Any]]) -> Tests:
+    """The page's family of tests, all of them, before any is reported (Holm needs the family)."""
+    tests = Tests()
+    if "claim_paper" in data:
+        claim = rows_of(data["claim_paper"])
+        standard = _by(claim, reward="standard")
+        for reward in READINGS:
+            if _by(claim, reward=reward) and standard:
+                tests.add(f"claim: {reward} fewer trials than standard", first_escapes(_by(claim, reward=reward))[0], first_escapes(standard)[0])
+        if _by(claim, reward="heuristic") and _by(claim, reward="heuristic_geq"):
+            tests.add("claim: strict greedy faster than >=", greedy_bottom(_by(claim, reward="heuristic"))[0],
+                      greedy_bottom(_by(claim, reward="heuristic_geq"))[0])
+    if "matched_paper" in data:
+        matched = rows_of(data["matched_paper"])
+        for reward in READINGS:
+            if _by(matched, reward=reward) and _by(matched, reward="energy"):
+                tests.add(f"matched: energy faster than {reward}", greedy_bottom(_by(matched, reward="energy"))[0],
+                          greedy_bottom(_by(matched, reward=reward))[0])
+    return tests
+
+
+def page(data: dict[str, dict[str, Any]]) -> str:
+    """docs/RESULTS.md's text from the data."""
+    tests = _tests(data)
+    minimum_paper = data.get("minimum_paper", {}).get("extra")
+    L = ["# Results", "",
+         "Every table, figure and finding on this page is computed from the files in [docs/data](data) by "
+         "`reproduce_from_data` (no training); each file records the command, code version, envs and date that made it. A "
+         "finding's sentence is chosen by the data: other data, another sentence. The paper is described in [PAPER.md](PAPER.md).", "",
+         *_provenance(data), "",
+         "Medians come with 95% percentile-bootstrap intervals over seeds. A run that never escaped within its budget is censored: "
+         "a median or interval end that falls on such runs is written \"> budget\" (a lower bound), never averaged with the cap. "
+         "p-values are one-sided permutation tests of the Mann-Whitney U "
+         f"({RESAMPLES:,} permutations; when none is as extreme as the data the p-value is the floor 1/{RESAMPLES + 1:,}, written "
+         f"\"p <\"), Holm-corrected over the page's family of {len(tests.results)} tests at level {LEVEL}.", "",
+         "Equation (4) lost its comparison signs; the page reports both readings: **strict** (`heuristic`, `(x'-x)u > 0`) and "
+         "**\">= 0\"** (`heuristic_geq`, coasting and a push that does not move count as along the motion).", ""]
+    L += ["## The paper's claim on its own model, both readings", ""]
+    if "claim_paper" in data:
+        claim = rows_of(data["claim_paper"])
+        L += [f"Each reward trained for {claim[0]['episodes']} trials per seed over {len({r['seed'] for r in claim})} seeds "
+              f"(20 x 20, alpha {claim[0]['alpha']:g}, gamma {claim[0]['gamma']:g}, epsilon {claim[0]['epsilon']:g}), then its greedy "
+              f"policy run from the bottom at rest and from {claim[0]['starts']} starts in [-0.6, -0.4]:", "",
+              *_reward_table(claim, ("standard", *READINGS, "energy", "energy_progress")), "", *_claim_findings(claim, tests),
+              _figure("survival_paper", "Kaplan-Meier curves of the first escape"), "",
+              "*The fraction of seeds that have not yet escaped against the trial (Kaplan-Meier; a run that never escaped is "
+              "censored at its budget).*", "", *_survival_lines(claim, ("standard", *READINGS)), ""]
+    else:
+        L += [*_absent("claim"), ""]
+    L += ["## Credit assignment: the heuristic at lower gamma", ""]
+    if "credit_paper" in data:
+        L += _credit(rows_of(data["credit_paper"]), rows_of(data["claim_paper"]) if "claim_paper" in data else [],
+                     minimum_paper["rocking"] if minimum_paper else None)
+    else:
+        L += [*_absent("gamma-ablation"), ""]
+    L += ["## A matched budget: equation (4) with the near_optimal preset's training", ""]
+    if "matched_paper" in data:
+        L += _matched(rows_of(data["matched_paper"]), minimum_paper["steps"] if minimum_paper else None, tests)
+    else:
+        L += [*_absent("matched-budget"), ""]
+    L += ["## The minimum time", "", *_minimum_rows(data), "", *_minimum_words(data), ""]
+    L += ["## Fig. 3: the learned escapes, and how fast they are learned", ""]
+    for env in ENV_WORDS:
+        L += [f"### {ENV_WORDS[env]}", ""]
+        if f"fig3_{env}" not in data:
+            L += [*_absent(f"Fig. 3 ({env})"), ""]
+            continue
+        runs = rows_of(data[f"fig3_{env}"])
+        L += [_figure(f"fig3_{env}", f"Fig. 3 on {ENV_WORDS[env]}"), "",
+              f"*The greedy policy of each reward's first seed after {runs[0]['episodes']} trials, from the bottom at rest, against "
+              "the fastest escape found (dashed) and rocking u = sign(v) (dotted): x(t), v(t) and the phase path.*", "",
+              _figure(f"learning_{env}", f"Learning curves on {ENV_WORDS[env]}"), "",
+              "*Decisions per trial against the trial: median over seeds, band from the 25th to the 75th percentile; the line at the "
+              "top is the step cap.*", "", *_fig3_table(data[f"fig3_{env}"], data.get(f"minimum_{env}", {}).get("extra")), ""]
+    L += ["## Fig. 4: trials to the first escape against the grid", ""]
+    for env in ENV_WORDS:
+        L += [f"### {ENV_WORDS[env]}", ""]
+        if f"fig4_{env}" not in data:
+            L += [*_absent(f"Fig. 4 ({env})"), ""]
+            continue
+        study = data[f"fig4_{env}"]
+        L += [_figure(f"fig4_{env}", f"Fig. 4 on {ENV_WORDS[env]}"), "",
+              "*Every seed a dot (a triangle when it never escaped within the budget), the median with its 95% interval a line; one "
+              "panel per reward and swept parameter.*", "", f"{len(study['rows'])} runs. {_trend(study)}", "", *_fig4_findings(study),
+              *_fig4_tables(study), ""]
+        if env == "paper":
+            L += ["**Which parameter the paper swept** is an inference from the copy, not a measurement: it states alpha = 0.5 and "
+                  "gamma = 0.95 and lost epsilon, so a figure over four values of epsilon fits the text better than one over alpha. "
+                  "The tables give both.", "", "What each grid makes of the rocking escape (computed from equation (1)):", "",
+                  *_grid_analysis(study), ""]
+    L += ["## Single life: getting out the first time", ""]
+    for env in ENV_WORDS:
+        L += [f"### {ENV_WORDS[env]}", ""]
+        if f"single_life_{env}" not in data:
+            L += [*_absent(f"single-life ({env})"), ""]
+            continue
+        L += [_figure(f"single_life_{env}", f"Single life on {ENV_WORDS[env]}"), "", *_single_life(data[f"single_life_{env}"]), ""]
+    if any(k.startswith("learners_") for k in data):
+
+        L += learners_section(data)
+    L += ["## Which findings hold under which reading", "", *_summary(data, tests), ""]
+    return "\n".join(L)
+
+
+def write_results(docs: Path, data: dict[str, dict[str, Any]]) -> list[Path]:
+    """docs/RESULTS.md and the figures its data allow; the paths written."""
+    drawn = draw(data, Path(docs) / "figures")
     path = Path(docs) / "RESULTS.md"
-    write_text_atomic(path, "\n".join(L))
-    return path
+    write_text_atomic(path, page(data))
+    return [path, *(p for paths in drawn.values() for p in paths)]

@@ -29,11 +29,18 @@ STYLE = {
     "axes.spines.right": False,
 }
 """One look for every figure: small type, light grid, no top or right frame."""
-REWARD_COLORS = {"standard": "#1f77b4", "heuristic": "#d62728", "energy": "#9467bd", "energy_progress": "#2ca02c"}
+REWARD_COLORS = {"standard": "#1f77b4", "heuristic": "#d62728", "energy": "#9467bd", "energy_progress": "#2ca02c", "heuristic_geq": "#ff7f0e"}
 REFERENCE_STYLES = {"minimum time": dict(color="black", linestyle="--", linewidth=1.0),
                     "rocking u = sign(v)": dict(color="0.45", linestyle=":", linewidth=1.2)}
 """The two references every trajectory figure draws: the fastest escape found, and pushing along the motion."""
 FORMATS = ("png", "svg")
+
+
+def reward_color(label: str) -> str | None:
+    """The colour of the reward a label starts with; equation (4)'s ">= 0" reading (``heuristic_geq``, or a label that says ">= 0") its own."""
+    if label.startswith("heuristic_geq") or '">= 0"' in label:
+        return REWARD_COLORS["heuristic_geq"]
+    return REWARD_COLORS.get(label.split()[0]) if label else None
 
 
 def save(fig, folder: str | os.PathLike, name: str) -> list[Path]:
@@ -64,7 +71,7 @@ def trajectories(curves: dict[str, dict[str, np.ndarray]], title: str, time_unit
     with _style():
         fig, axes = plt.subplots(1, 3, figsize=(11, 3.2))
         for label, c in curves.items():
-            style = REFERENCE_STYLES.get(label, dict(color=REWARD_COLORS.get(label.split()[0]), linewidth=1.5))
+            style = REFERENCE_STYLES.get(label, dict(color=reward_color(label), linewidth=1.5))
             axes[0].plot(c["t"], c["x"], label=label, **style)
             axes[1].plot(c["t"], c["v"], **style)
             axes[2].plot(c["x"], c["v"], **style)
@@ -75,9 +82,10 @@ def trajectories(curves: dict[str, dict[str, np.ndarray]], title: str, time_unit
         axes[1].set(xlabel=f"time ({time_unit})", ylabel="v (paper units per step)", ylim=(-V_MAX, V_MAX))
         axes[2].set(xlabel="x", ylabel="v", xlim=(X_MIN, X_GOAL + 0.05), ylim=(-V_MAX, V_MAX), title="phase path")
         axes[2].axvline(X_GOAL, color="green", linewidth=0.8)
-        axes[0].legend(loc="lower right")
         fig.suptitle(title)
         fig.tight_layout()
+        handles, names = axes[0].get_legend_handles_labels()  # under the panels: inside it would hide the paths
+        fig.legend(handles, names, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=3, fontsize=7, frameon=False)
     return fig
 
 
@@ -89,12 +97,12 @@ def learning_curves(curves: dict[str, np.ndarray], title: str, cap: int) -> plt.
         for reward, steps in curves.items():
             trials = np.arange(1, steps.shape[1] + 1)
             low, median, high = np.percentile(steps, [25, 50, 75], axis=0)
-            color = REWARD_COLORS.get(reward)
+            color = reward_color(reward)
             ax.plot(trials, median, color=color, label=f"{reward} (median of {steps.shape[0]} seeds)")
             ax.fill_between(trials, low, high, color=color, alpha=0.2, linewidth=0)
         ax.axhline(cap, color="0.6", linewidth=0.6)
         ax.set(xlabel="trial", ylabel="decisions in the trial", yscale="log", title=title)
-        ax.legend()
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # outside: the bands fill the axes
         fig.tight_layout()
     return fig
 
@@ -128,7 +136,8 @@ def fig4(panels: dict[tuple[str, str], list[dict[str, Any]]], budget: int, title
 
     ``panels`` maps (reward, parameter) to cells {"n", "value", "trials", "median", "ci95"}.
     """
-    rewards = sorted({r for r, _ in panels}, key=lambda r: list(REWARD_COLORS).index(r) if r in REWARD_COLORS else 9)
+    order = list(REWARD_COLORS)
+    rewards = sorted({r for r, _ in panels}, key=lambda r: (order.index(r.split()[0]) if r.split()[0] in order else len(order), r))
     parameters = sorted({p for _, p in panels})
     with _style():
         fig, axes = plt.subplots(len(rewards), len(parameters), figsize=(5.2 * len(parameters), 3.3 * len(rewards)), squeeze=False)
@@ -160,7 +169,7 @@ def fig4(panels: dict[tuple[str, str], list[dict[str, Any]]], budget: int, title
                 ax.set_xticks([pos[n] for n in ns], [str(n) for n in ns])
                 ax.set(xlabel="grid resolution n (n x n cells)", ylabel="trials to the first escape", yscale="log",
                        title=f"{reward} reward, {parameter} swept")
-                ax.legend(loc="upper left", ncol=2)
+                ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)  # outside: the dots fill the axes
         fig.suptitle(f"{title} (triangles: never escaped within {budget} trials)")
         fig.tight_layout()
     return fig
@@ -177,7 +186,7 @@ def single_life(decisions: dict[str, np.ndarray], references: dict[str, float], 
             values = np.asarray(values, dtype=float)
             x = k + rng.uniform(-0.12, 0.12, values.size)
             censored = values >= cap
-            color = REWARD_COLORS.get(reward)
+            color = reward_color(reward)
             ax.scatter(x[~censored], values[~censored], s=14, color=color, alpha=0.7, linewidths=0)
             ax.scatter(x[censored], values[censored], s=20, marker="^", facecolors="none", edgecolors=color)
             ax.hlines(np.median(values), k - 0.3, k + 0.3, color=color, linewidth=2)
@@ -300,4 +309,23 @@ def near_optimal(per_seed: dict[str, dict[str, dict[str, list[float]]]], goals: 
                     ax.set_title(env)
         fig.subplots_adjust(wspace=0.3)  # room for the goal's label right of each panel
         fig.suptitle(title, y=1.02)
+    return fig
+
+
+def survival(panels: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]], budget: int, title: str) -> plt.Figure:
+    """Kaplan-Meier curves side by side: per panel title, per label, the (times, surviving
+    fraction) of ``stats.kaplan_meier``, drawn as steps to the budget; one legend per panel,
+    outside its axes so it hides no curve."""
+    with _style():
+        fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels) + 1.2, 3.2), squeeze=False, sharey=True)
+        for ax, (name, curves) in zip(axes[0], panels.items(), strict=True):
+            for k, (label, (t, s)) in enumerate(curves.items()):
+                color = reward_color(label) or f"C{k}"
+                style = "--" if color == REWARD_COLORS["heuristic_geq"] else "-"
+                ax.step(np.append(t, budget), np.append(s, s[-1]), where="post", color=color, linestyle=style, label=label)
+            ax.set(xlabel="trial", xscale="symlog", xlim=(0, budget), ylim=(-0.03, 1.03), title=name)
+            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.22), frameon=False)
+        axes[0][0].set_ylabel("fraction of seeds not yet escaped")
+        fig.suptitle(title)
+        fig.tight_layout()
     return fig

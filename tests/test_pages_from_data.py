@@ -1,0 +1,112 @@
+"""RESULTS.md from docs/data: each finding's sentence follows the data (altered data flip it), censored values stay censored, and the quick pipeline's page regenerates from its data byte for byte."""
+
+from __future__ import annotations
+
+import hashlib
+
+import pytest
+
+from selfrescue_mj.envs import PAPER_ENV_ID
+from selfrescue_mj.reports.data import load_data, rows_of, study, write_study
+from selfrescue_mj.reports.results import page
+
+SEEDS = 20
+
+
+def run(reward: str, seed: int, first: int | None, escaped: bool = True, steps: int = 120, **options) -> dict:
+    """One run's row as the sweep engine types it."""
+    row = {"env_id": PAPER_ENV_ID, "reward": reward, "learner": "q_learning", "bins_x": 20, "bins_v": 20, "episodes": 300, "alpha": 0.5,
+           "gamma": 0.95, "epsilon": 0.1, "q_init": 0.0, "max_steps": 1000, "seed": seed, "starts": 100, "first_escape": first,
+           "escapes": 1, "trials": 300, "steps": 30000, "bottom_escaped": int(escaped), "bottom_steps": steps if escaped else 1000,
+           "success_rate": 1.0, "mean_steps": 120.0, "median_steps": 120.0, "cpu_seconds": 0.1}
+    return {**row, **options}
+
+
+def claim(heuristic_first=1, standard_first=20) -> dict:
+    rows = [run(reward, s, first) for s in range(SEEDS) for reward, first in
+            (("heuristic", heuristic_first), ("heuristic_geq", heuristic_first), ("standard", standard_first + s % 5))]
+    return study(rows, command="test", description="claim")
+
+
+def credit(strict_escapes=True) -> dict:
+    rows = [run("heuristic", s, 1, escaped=strict_escapes or s < 3, steps=119, gamma=0.0) for s in range(SEEDS)]
+    rows += [run("heuristic_geq", s, 1, steps=200, gamma=0.0) for s in range(SEEDS)]
+    return study(rows, command="test", description="credit")
+
+
+def minimum() -> dict:
+    data = study([], command="test", description="minimum")
+    data["extra"] = {"steps": 103, "how": "breadth-first search", "rocking": 119, "dt": None, "curves": {}}
+    return data
+
+
+def matched(energy_steps) -> dict:
+    rows = [run("energy", 100 + s, 1, steps=energy_steps[s % len(energy_steps)], episodes=6000) for s in range(SEEDS)]
+    rows += [run(r, 100 + s, 1, steps=150, episodes=6000) for s in range(SEEDS) for r in ("heuristic", "heuristic_geq")]
+    return study(rows, command="test", description="matched")
+
+
+def test_the_claim_is_stated_as_agreeing_only_when_its_test_holds():
+    text = page({"claim_paper": claim()})
+    assert "**Agrees with the paper under the strict" in text
+    assert "p < 5e-05" in text  # at the permutation floor: a bound
+    flipped = page({"claim_paper": claim(heuristic_first=80, standard_first=1)})  # the standard reward wins
+    assert "**Agrees with the paper" not in flipped and "**Not shown under the strict" in flipped
+
+
+def test_a_median_on_runs_that_never_escaped_is_written_censored():
+    data = claim()
+    data = study([{**r, "first_escape": None} if r["reward"] == "standard" else r for r in rows_of(data)], command="test")
+    assert "| standard | > 300 [> 300, > 300] | 0 of 20 |" in page({"claim_paper": data})
+
+
+def test_gamma_zero_says_the_reward_writes_the_answer_in_only_when_it_does():
+    text = page({"credit_paper": credit(), "minimum_paper": minimum()})
+    assert "it writes the answer in" in text and "20 of 20 seeds exactly it" in text
+    flipped = page({"credit_paper": credit(strict_escapes=False), "minimum_paper": minimum()})
+    strict = flipped.split("**Gamma 0, strict")[1].split("**Gamma 0")[0]
+    assert "writes the answer in" not in strict and "needs credit assignment" in strict
+
+
+def test_the_matched_goal_is_met_only_when_the_whole_interval_is_within_it():
+    met = page({"matched_paper": matched([105, 106, 107]), "minimum_paper": minimum()})
+    assert "| energy (the preset) | 106 [" in met and "| met |" in met
+    crossing = page({"matched_paper": matched([104, 106, 112]), "minimum_paper": minimum()})  # the interval crosses 1.05
+    assert "| undecided |" in crossing.split("energy (the preset)")[1].split("\n")[0]
+
+
+def test_the_matched_sentence_follows_its_test():
+    faster = page({"matched_paper": matched([105, 106, 107]), "minimum_paper": minimum()})
+    assert "the preset's energy reward still settles faster" in faster
+    slower = page({"matched_paper": matched([150, 151, 149]), "minimum_paper": minimum()})
+    assert "is not shown to settle faster" in slower
+
+
+def test_sections_without_data_say_so_and_quote_nothing():
+    text = page({"claim_paper": claim()})
+    assert "No Fig. 3 (rover) data in docs/data" in text and "PitEscape-v0" not in text
+    assert "The rover (PitEscape-v1) has no minimum-time data" in text
+
+
+@pytest.mark.slow
+def test_the_quick_pipeline_writes_data_and_the_page_regenerates_from_it_byte_for_byte(tmp_path):
+    from selfrescue_mj.experiments.sweeps.backends import LocalBackend
+    from selfrescue_mj.reports.reproduce import reproduce, reproduce_from_data
+
+    docs = tmp_path / "docs"
+    reproduce(tmp_path / "out", docs, LocalBackend(1), quick=True, progress=False, rover=False, learners=False, log=lambda _: None)
+    assert {"claim_paper", "credit_paper", "matched_paper", "fig3_paper", "fig4_paper", "single_life_paper", "minimum_paper"} <= set(load_data(docs))
+
+    def sums():
+        return {p.relative_to(docs): hashlib.sha256(p.read_bytes()).hexdigest() for p in docs.rglob("*") if p.is_file()}
+
+    before = sums()
+    for p in (docs / "figures").iterdir():
+        p.unlink()
+    (docs / "RESULTS.md").unlink()
+    reproduce_from_data(docs)
+    assert sums() == before
+    # The data alone: written again from what was loaded, the same bytes too.
+    for name, values in load_data(docs).items():
+        write_study(docs, name, values)
+    assert sums() == before
