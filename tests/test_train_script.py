@@ -6,6 +6,7 @@ import csv
 import json
 import signal
 import subprocess
+import threading
 import time
 
 import numpy as np
@@ -76,6 +77,25 @@ def _wait_for_rows(out, rows, proc, timeout=120):
     raise AssertionError("no checkpoint appeared")
 
 
+def _read_until(stream, text: str, timeout: float) -> str:
+    """What ``stream`` (a child's pipe) says up to and including the first line holding ``text``,
+    read no further (the rest is the caller's); AssertionError if not said within ``timeout`` seconds."""
+    seen: list[str] = []
+
+    def read() -> None:
+        for line in iter(stream.readline, ""):
+            seen.append(line)
+            if text in line:
+                return
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    reader.join(timeout)
+    if reader.is_alive() or not seen or text not in seen[-1]:
+        raise AssertionError(f"no {text!r} within {timeout} s: {''.join(seen)!r}")
+    return "".join(seen)
+
+
 @pytest.mark.slow
 @pytest.mark.subprocess
 def test_sigkilled_run_resumes_to_the_same_table_as_an_uninterrupted_one(script, tmp_path):
@@ -118,15 +138,20 @@ def test_ctrl_c_saves_and_exits_cleanly_and_the_run_resumes(script, tmp_path):
 @pytest.mark.slow
 def test_a_second_ctrl_c_abandons_the_trial_in_one_line_and_the_last_checkpoint_stands(script, tmp_path):
     out = tmp_path / "run"
-    # Trials of up to 10^6 random steps (seconds each), so the second Ctrl-C falls inside one.
-    proc = start_script("train.py", "--env", PAPER, "--reward", "standard", "--epsilon", 1, "--max-steps", 1_000_000, "--seed", 3,
+    # No motor: the car never escapes, so every trial runs all its 100,000 steps (a second or more;
+    # random steps could escape at any moment and end the trial before the second Ctrl-C).
+    proc = start_script("train.py", "--env", PAPER, "--reward", "standard", "--motor-force", 0, "--max-steps", 100_000, "--seed", 3,
                         "--episodes", 100, "--checkpoint-every", 1, "--out", out, "--quiet", stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                         text=True)
     _wait_for_rows(out, 1, proc)
+    time.sleep(0.3)  # into the second trial: a Ctrl-C between two trials stops the run with no trial to abandon
     proc.send_signal(signal.SIGINT)
-    time.sleep(0.05)
+    # The second Ctrl-C only once the first was handled: two signals that arrive before Python runs
+    # its handler are one, and under load that was the whole run's luck.
+    first = _read_until(proc.stderr, "stopping after this episode", timeout=120)
     proc.send_signal(signal.SIGINT)
-    _, stderr = proc.communicate(timeout=60)
+    _, rest = proc.communicate(timeout=60)
+    stderr = first + rest
     assert proc.returncode == 130 and "Traceback" not in stderr, stderr
     assert stderr.strip().splitlines()[-1] == "train.py: interrupted"
     done = len(list(csv.DictReader(open(out / "metrics.csv"))))

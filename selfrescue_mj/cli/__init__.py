@@ -1,7 +1,9 @@
 """The ``selfrescue-mj`` command: one subcommand per job, each a module of this package with ``add_arguments`` and ``run``.
 
 ``scripts/*.py`` call ``script_main`` with their subcommand, so ``python scripts/train.py ...`` and
-``selfrescue-mj train ...`` are the same command.
+``selfrescue-mj train ...`` are the same command. A module may also have ``prepare(argv)``, run
+before any command's flags are built (building train's imports MuJoCo, so a command that renders
+chooses MuJoCo's OpenGL platform there).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import signal
 import sys
 from collections.abc import Sequence
 
+from selfrescue_mj.cli.extras import missing_extra
 from selfrescue_mj.core.errors import SetupError
 
 COMMANDS = {
@@ -51,10 +54,13 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse with every default in the help, and a bad argument as one line (no usage block), status 2."""
+    """argparse with every default in the help, a bad argument as one line (no usage block), status
+    2, and no abbreviated flags (``--episode`` is not taken for ``--episodes``). Subcommands' parsers
+    are of the same class."""
 
     def __init__(self, *args, **kwargs):
         kwargs.setdefault("formatter_class", HelpFormatter)
+        kwargs.setdefault("allow_abbrev", False)
         super().__init__(*args, **kwargs)
 
     def error(self, message: str):
@@ -63,6 +69,12 @@ class Parser(argparse.ArgumentParser):
 
 def _command(name: str):
     return importlib.import_module(COMMANDS[name])
+
+
+def _prepare(module, argv: Sequence[str]) -> None:
+    prepare = getattr(module, "prepare", None)
+    if prepare is not None:
+        prepare(list(argv))
 
 
 def _add_command(parser: argparse.ArgumentParser, module) -> None:
@@ -81,6 +93,12 @@ def _execute(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> Non
         # Output piped into a reader that stopped (``| head``): nothing more to say to it.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         status = 1
+    except ModuleNotFoundError as err:
+        line = missing_extra(err)  # an optional extra that is not installed: one line naming it
+        if line is None:
+            raise
+        print(f"{parser.prog}: error: {line}", file=sys.stderr)
+        status = USAGE_ERROR
     except (ValueError, OSError, SetupError) as err:
         # A user's mistake (a bad value, a run folder that does not fit, a path that cannot be
         # written) or a machine that lacks what the command needs: one line naming it, no traceback.
@@ -94,6 +112,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     """``selfrescue-mj COMMAND ...``: the console command installed by pyproject.toml."""
     parser = Parser(prog="selfrescue-mj", description="A robot stuck in a pit learns to rock itself out (Wang et al. 2009), "
                     "on the paper's mountain car and on a MuJoCo rover.")
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in COMMANDS:
+        _prepare(_command(argv[0]), argv[1:])
     commands = parser.add_subparsers(title="commands", metavar="COMMAND", required=True)
     for name in COMMANDS:
         module = _command(name)
@@ -105,6 +126,8 @@ def script_main(command, prog: str, argv: Sequence[str] | None = None) -> None:
     """One subcommand (its name, or a module with ``add_arguments`` and ``run``) as a script of
     its own (``scripts/<prog>``)."""
     module = _command(command) if isinstance(command, str) else command
+    argv = sys.argv[1:] if argv is None else list(argv)
+    _prepare(module, argv)
     parser = Parser(prog=prog, description=module.__doc__)
     _add_command(parser, module)
     _execute(parser, argv)

@@ -47,6 +47,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true", help="let --out overwrite an existing file")
 
 
+def prepare(argv: list[str]) -> None:
+    """Before the command line is parsed (its parser imports MuJoCo): the OpenGL platform."""
+    prefer_headless_gl()
+
+
 def prefer_headless_gl(environ=os.environ) -> None:
     """MUJOCO_GL=egl where it is unset (or empty) on a Linux machine without a display, before
     mujoco is imported.
@@ -80,10 +85,12 @@ def load_animation():
 def output_path(args: argparse.Namespace, default: Path) -> Path:
     """--out checked before any work (an existing file only with --force), or the default beside
     the run, made fresh as replay makes its .rrd (``replay.fresh_path``)."""
+    from selfrescue_mj.cli.outputs import refuse_own_file
     from selfrescue_mj.viz.replay import check_output, fresh_path
 
     if args.out is None:
         return check_output(fresh_path(default.parent, default.name))
+    refuse_own_file(args.out, "--out", sources=[args.run_dir])  # even with --force
     if os.path.lexists(args.out) and not args.out.is_dir() and not args.force:
         raise ValueError(f"{args.out} exists; choose another --out, or pass --force to overwrite it")
     return check_output(args.out, force=True)

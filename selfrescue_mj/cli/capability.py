@@ -12,6 +12,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from selfrescue_mj.cli.options import add_experiment_arguments, check_docs_page, experiment_backend, experiment_out
+
 SUMMARY = "heat maps of where the rover escapes (motor x friction, depth x payload) for rules and learned policies"
 
 
@@ -20,17 +22,35 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--map", choices=(*MAPS, "transfer", "all"), default="all",
                    help="which map (transfer: the first map's policies at other scales and with sensor noise)")
-    p.add_argument("--quick", action="store_true", help="2 x 2 cells, one seed of a few short trials: a smoke test")
-    p.add_argument("--out", type=Path, default=None, help="where the sweeps and evaluations go (default: logs/capability)")
     p.add_argument("--figures", type=Path, default=None, metavar="DIR", help="also draw the heat maps into DIR (default with --docs: DOCS/figures)")
-    p.add_argument("--docs", type=Path, default=None, metavar="DIR", help="also write DIR/CAPABILITY.md, every map's tables, escape windows and findings (with --map all)")
-    p.add_argument("--jobs", type=int, default=None, help="parallel runs (default: every core here)")
-    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_experiment_arguments(p, quick="2 x 2 cells, one seed of a few short trials: a smoke test",
+                             out="where the sweeps and evaluations go (default: logs/capability)",
+                             docs="also write DIR/CAPABILITY.md, every map's tables, escape windows and findings (with --map all)", backend=False)
 
 
 def run(args: argparse.Namespace) -> int:
     import time
 
+    from selfrescue_mj.cli.extras import need
+
+    check_docs_page(args, "CAPABILITY.md", whole=args.map == "all", needs="every map's page: use it with --map all")
+    if args.figures is not None:
+        need("figures", "--figures")
+    started = time.perf_counter()
+    with experiment_backend(args) as backend:
+        results, transfers, drawn = _maps(args, backend)
+    if args.docs is not None:
+        from selfrescue_mj.experiments.paper import machine
+        from selfrescue_mj.reports.capability import write_capability
+
+        path = write_capability(args.docs, results, transfers, drawn, quick=args.quick, machine=machine(),
+                                seconds=time.perf_counter() - started)
+        print(f"wrote {path}")
+    return 0
+
+
+def _maps(args: argparse.Namespace, backend) -> tuple[dict, dict | None, set[str]]:
+    """Each map asked for, run (or resumed), printed and drawn: (results, transfers, drawn figures)."""
     import numpy as np
 
     from selfrescue_mj.experiments.capability import (
@@ -43,28 +63,16 @@ def run(args: argparse.Namespace) -> int:
         table,
         transfer,
     )
-    from selfrescue_mj.experiments.sweeps.backends import LocalBackend
+    from selfrescue_mj.reports.capability import window_lines
 
-    if args.docs is not None and args.map != "all":
-        raise ValueError("--docs writes every map's page: use it with --map all")
-    if args.docs is not None:  # before any run: a page that cannot be written is known now
-        from selfrescue_mj.core.files import check_page
-
-        check_page(args.docs, "CAPABILITY.md")
-    started = time.perf_counter()
-    backend = LocalBackend(args.jobs)
-    out = args.out or Path("logs") / ("capability_quick" if args.quick else "capability")
+    out = experiment_out(args, "capability")
     figures = args.figures if args.figures is not None else (args.docs / "figures" if args.docs is not None else None)
     results, drawn = {}, set()
     for name in MAPS if args.map == "all" else () if args.map == "transfer" else (args.map,):
         result = results[name] = capability(name, out, backend, quick=args.quick, progress=not args.quiet)
         summaries = cell_summaries(result, np.random.default_rng(0))
         print(f"\n## {result['map'].title}")
-        for line in table(result, summaries):
-            print(line)
-        from selfrescue_mj.reports.capability import window_lines
-
-        for line in window_lines(result):
+        for line in [*table(result, summaries), *window_lines(result)]:
             print(line)
         if figures is not None:
             for path in draw(result, summaries, figures):
@@ -81,11 +89,4 @@ def run(args: argparse.Namespace) -> int:
             for path in draw_transfer(transfers, figures):
                 print(f"wrote {path}")
             drawn.add("capability_transfer")
-    if args.docs is not None:
-        from selfrescue_mj.experiments.paper import machine
-        from selfrescue_mj.reports.capability import write_capability
-
-        path = write_capability(args.docs, results, transfers, drawn, quick=args.quick, machine=machine(),
-                                seconds=time.perf_counter() - started)
-        print(f"wrote {path}")
-    return 0
+    return results, transfers, drawn

@@ -16,6 +16,7 @@ import argparse
 import json
 from pathlib import Path
 
+from selfrescue_mj.cli.options import add_json_argument
 from selfrescue_mj.core.terrain import START_RANGE
 
 SUMMARY = "the greedy policy of a run from the bottom and from spread starts, beside rocking"
@@ -27,7 +28,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("run_dir", type=Path, help="a folder written by train, or an open-loop policy file (.json, from min-time)")
     p.add_argument("--starts", type=int, default=STARTS, help=f"starts drawn uniformly in [{START_RANGE[0]}, {START_RANGE[1]}) at rest")
     p.add_argument("--seed", type=int, default=0, help="seeds the starts and tie-breaking")
-    p.add_argument("--json", type=Path, default=None, metavar="PATH", help="write the whole report here as JSON (- prints it instead of the summary)")
+    add_json_argument(p, "write the whole report here as JSON (- prints it instead of the summary)")
 
 
 def summary(report: dict) -> list[str]:
@@ -59,21 +60,22 @@ def minimum_time_lines(part: dict | None) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from selfrescue_mj.core.files import check_writable, write_text_atomic
-    from selfrescue_mj.training.evaluation import evaluate_open_loop, evaluate_run
+    from selfrescue_mj.cli.outputs import check_json
+    from selfrescue_mj.core.files import write_text_atomic
+    from selfrescue_mj.training.evaluation import check_starts, evaluate_open_loop, evaluate_run
     from selfrescue_mj.training.policies import is_policy_file
 
+    check_starts(args.starts)
     to_stdout = args.json is not None and str(args.json) == "-"
-    if args.json is not None and not to_stdout:
-        check_writable(args.json)
+    json_path = check_json(args, sources=(args.run_dir,))
     open_loop = is_policy_file(args.run_dir)
     report = evaluate_open_loop(args.run_dir) if open_loop else evaluate_run(args.run_dir, starts=args.starts, seed=args.seed)
     text = json.dumps(report, indent=2) + "\n"
     if to_stdout:  # --json -: the report alone, for a pipe
         print(text, end="")
         return 0
-    if args.json is not None:
-        write_text_atomic(args.json, text)
+    if json_path is not None:
+        write_text_atomic(json_path, text)
     if open_loop:
         outcome = f"escapes in {report['steps']} decisions ({report['seconds']:.2f} s)" if report["escaped"] else "does not escape"
         print(f"{args.run_dir}: {report['env_id']}, from (x, v) = {tuple(report['start'])}: {outcome}; {report['note']}")

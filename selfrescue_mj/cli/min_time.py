@@ -10,6 +10,7 @@ holds every policy against.
 from __future__ import annotations
 
 import argparse
+import shlex
 from pathlib import Path
 
 from selfrescue_mj.core.terrain import X_BOTTOM
@@ -73,10 +74,13 @@ def run(args: argparse.Namespace) -> int:
     if args.reference:
         write_reference(args.env)
         return 0
+    from selfrescue_mj.cli.outputs import refuse_own_file
     from selfrescue_mj.training.evaluation import evaluate_open_loop
     from selfrescue_mj.training.policies import OpenLoopPolicy
     from selfrescue_mj.viz.replay import check_output
 
+    if args.out is not None:
+        refuse_own_file(args.out, "--out")
     env_kwargs = {} if args.scale is None else {"scale": args.scale}
     name = f"{args.env.split('/')[-1]}_x{args.x0:+.4f}_v{args.v0:+.4f}.json"
     out = check_output(args.out if args.out is not None else Path("logs") / "min_time" / name, force=args.force, flag="--out")
@@ -89,5 +93,6 @@ def run(args: argparse.Namespace) -> int:
         raise RuntimeError(f"the sequence found does not replay to an escape in {len(actions)} decisions: {report}")
     print(f"{args.env} from (x, v) = ({args.x0:g}, {args.v0:g}): escapes in {report['steps']} decisions "
           f"({report['seconds']:.3f} s simulated); {note}")
-    print(f"wrote {out} (selfrescue-mj evaluate {out}; selfrescue-mj replay {out})")
+    path = shlex.quote(str(out))  # commands to paste into a shell
+    print(f"wrote {out} (selfrescue-mj evaluate {path}; selfrescue-mj replay {path})")
     return 0

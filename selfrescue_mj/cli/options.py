@@ -1,22 +1,28 @@
-"""Command-line flags made from TrainConfig's fields: their names, types, defaults and help are the dataclass's own."""
+"""Command-line flags: those made from TrainConfig's fields (their names, types, defaults and help the dataclass's own), and those every experiment command shares."""
 
 from __future__ import annotations
 
 import argparse
 import ast
+import contextlib
 import dataclasses
 import inspect
 import itertools
 import textwrap
+import types
 import typing
+from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
+from selfrescue_mj.core.errors import SetupError
 from selfrescue_mj.core.rewards import REWARDS
 from selfrescue_mj.envs import ENV_IDS
 from selfrescue_mj.training.config import LEARNERS, TrainConfig, env_options
 
-FLAG_NAMES = {"env_id": "env"}
-"""Fields whose flag is not their own name: ``--env`` reads better than ``--env-id``."""
+FLAG_NAMES = {"env_id": "env", "force": "motor_force"}
+"""Fields whose flag is not their own name: ``--env`` reads better than ``--env-id``, and the
+paper model's ``force`` is ``--motor-force`` because ``--force`` lets a command overwrite a file."""
 CHOICES = {"env_id": ENV_IDS, "reward": tuple(REWARDS), "learner": LEARNERS}
 """Fields whose help lists the valid values (the config itself checks them)."""
 ENV_KWARGS = "env_kwargs"
@@ -52,13 +58,21 @@ def option_specs() -> list[tuple[str, type, Any, str]]:
             for name, (kind, default, text) in env_options().items():
                 specs.append((name, kind, default, text))
             continue
-        kind = hints[f.name]
+        kind = _unless_unset(hints[f.name])
         element = int if typing.get_origin(kind) is tuple else kind
         text = docs[f.name]
         if f.name in CHOICES:
             text += f" One of: {', '.join(CHOICES[f.name])}."
         specs.append((f.name, element, getattr(defaults, f.name), text))
     return specs
+
+
+def _unless_unset(kind):
+    """The type of a field that may be left unset (``float | None``: the learner's default): a
+    flag always gives a value."""
+    if isinstance(kind, types.UnionType) or typing.get_origin(kind) is typing.Union:
+        (kind,) = (arg for arg in typing.get_args(kind) if arg is not type(None))
+    return kind
 
 
 def add_config_arguments(parser: argparse.ArgumentParser, *, many: bool = False, skip: tuple[str, ...] = ()) -> None:
@@ -138,3 +152,88 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
             raise ValueError(f"--bins takes one or two numbers, got {len(bins)}")
         given["bins"] = tuple(bins * 2 if len(bins) == 1 else bins)
     return TrainConfig(**given)
+
+
+def add_experiment_arguments(p: argparse.ArgumentParser, *, out: str, quick: str | None = None, docs: str | None = None,
+                             docs_default: Path | None = None, backend: bool = True) -> None:
+    """The flags the experiment commands share, each defined here once: --quick (``quick``: what it
+    shrinks, in the command's words), --out (``out``: its help, naming the command's default),
+    --docs (``docs``: its help), --backend, --address and --dashboard (where the runs go, with
+    ``backend``), --jobs and --quiet."""
+    from selfrescue_mj.experiments.sweeps.backends import BACKENDS
+
+    if quick is not None:
+        p.add_argument("--quick", action="store_true", help=quick)
+    p.add_argument("--out", type=Path, default=None, help=out)
+    if docs is not None:
+        p.add_argument("--docs", type=Path, default=docs_default, metavar="DIR", help=docs)
+    if backend:
+        p.add_argument("--backend", choices=BACKENDS, default="local", help="local processes, or Ray (pip install 'selfrescue_mj[ray]')")
+        p.add_argument("--address", default=None, help="with --backend ray: the cluster to join (auto, or ray://host:10001); none starts one on 127.0.0.1")
+        p.add_argument("--dashboard", action="store_true", help="with --backend ray and no --address: start Ray's dashboard too (on 127.0.0.1)")
+    cores = "every core here; with Ray, the cluster's CPUs" if backend else "every core here"
+    p.add_argument("--jobs", type=int, default=None, help=f"parallel runs (default: {cores})")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def add_json_argument(p: argparse.ArgumentParser, text: str) -> None:
+    """``--json PATH`` (``text``: what is written there) and the ``--force`` that lets it overwrite a file."""
+    p.add_argument("--json", type=Path, default=None, metavar="PATH", help=text)
+    # dest: not "force", the paper model's option of that name (--motor-force) on the training commands
+    p.add_argument("--force", dest="overwrite", action="store_true", help="let --json overwrite an existing file (never a run's or a sweep's own)")
+
+
+@contextlib.contextmanager
+def experiment_backend(args: argparse.Namespace) -> Iterator[Any]:
+    """The backend the flags of ``add_experiment_arguments`` name (local processes where the
+    command has no --backend), closed (a Ray instance it started, shut down) however the command ends."""
+    from selfrescue_mj.experiments.sweeps.backends import make_backend
+
+    name, dashboard = getattr(args, "backend", "local"), getattr(args, "dashboard", False)
+    if name == "ray":
+        check_ray(dashboard)
+    backend = make_backend(name, jobs=args.jobs, address=getattr(args, "address", None), dashboard=dashboard)
+    try:
+        yield backend
+    finally:
+        close = getattr(backend, "close", None)
+        if close is not None:
+            close()
+
+
+def check_ray(dashboard: bool) -> None:
+    """SetupError, one line, before Ray starts: Ray missing, or --dashboard without the packages
+    Ray's dashboard needs, which the ray extra (Ray alone) does not install."""
+    from selfrescue_mj.cli.extras import need
+
+    need("ray", "--backend ray")
+    if not dashboard:
+        return
+    import ray
+
+    try:
+        import ray.dashboard.optional_deps  # Ray's own test of a dashboard install
+    except ImportError as err:
+        raise SetupError(f"--dashboard needs Ray's dashboard packages ({err.name} is missing), which the ray extra leaves out: "
+                         f"pip install 'ray[default]=={ray.__version__}', or drop --dashboard") from None
+
+
+def experiment_out(args: argparse.Namespace, name: str) -> Path:
+    """--out, or by default logs/NAME (logs/NAME_quick with --quick, so a smoke test never mixes
+    its runs into the full experiment's)."""
+    return args.out or Path("logs") / (f"{name}_quick" if args.quick else name)
+
+
+def check_docs_page(args: argparse.Namespace, page: str, *, whole: bool, needs: str) -> None:
+    """Before any run, with --docs: the command runs the whole experiment its page is of (``whole``;
+    else ``needs`` says what the page needs), the figures extra that draws the page's figures is
+    installed, and the page can be written (``files.check_page``)."""
+    if args.docs is None:
+        return
+    if not whole:
+        raise ValueError(f"--docs writes {needs}")
+    from selfrescue_mj.cli.extras import need
+    from selfrescue_mj.core.files import check_page
+
+    need("figures", "--docs")
+    check_page(args.docs, page)

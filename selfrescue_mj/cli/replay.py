@@ -11,6 +11,15 @@ from selfrescue_mj.core.terrain import START_RANGE
 SUMMARY = "replay a run to Rerun (.rrd, the web viewer on 127.0.0.1, or the native viewer)"
 
 
+def prepare(argv: list[str]) -> None:
+    """Before the command line is parsed (its parser imports MuJoCo): with --video, the OpenGL
+    platform that renders its frames (without it, replay renders nothing and needs none)."""
+    if "--video" in argv:
+        from selfrescue_mj.cli.animate import prefer_headless_gl
+
+        prefer_headless_gl()
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from selfrescue_mj.viz.rerun_log.names import EPISODES_DIR
 
@@ -60,6 +69,10 @@ def run(args: argparse.Namespace) -> int:
     else:
         runs.load_config(args.run_dir)  # a folder that holds no run is named before anything else
         default = fresh_path(args.run_dir, REPLAY_FILE)
+    if args.save is not None:
+        from selfrescue_mj.cli.outputs import refuse_own_file
+
+        refuse_own_file(args.save, "--save", sources=[args.run_dir])  # even with --force
     save = check_output(args.save if args.save is not None else default, force=args.force)
     if is_policy_file(args.run_dir):
         replay = plan_policy_replay(args.run_dir)

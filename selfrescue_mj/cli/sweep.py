@@ -13,25 +13,17 @@ import argparse
 import json
 from pathlib import Path
 
-from selfrescue_mj.cli.options import add_config_arguments, given_options
+from selfrescue_mj.cli.options import add_config_arguments, add_experiment_arguments, add_json_argument, experiment_backend, given_options
 
 SUMMARY = "a grid of training runs times seeds (the paper's Fig. 4: --spec fig4_paper), resumable, on local cores or Ray"
 
 
 def add_engine_arguments(p: argparse.ArgumentParser, command: str) -> None:
     """The flags every command over the sweep engine takes: where, on what, how many seeds."""
-    from selfrescue_mj.experiments.sweeps.backends import BACKENDS
-
     p.add_argument("--seeds", type=int, default=None, help="seeds per grid point (default: the spec's, else 20)")
     p.add_argument("--first-seed", type=int, default=None, help="seeds run from this one, e.g. 100 for seeds held out from tuning (default: the spec's, else 0)")
-    p.add_argument("--out", type=Path, default=None,
-                   help=f"the sweep's folder; the same command again resumes it (default: logs/{command}/<name of the runs>, printed first)")
-    p.add_argument("--backend", choices=BACKENDS, default="local", help="local processes, or Ray (pip install 'selfrescue_mj[ray]')")
-    p.add_argument("--jobs", type=int, default=None, help="parallel runs (default: every core here; with Ray, the cluster's CPUs)")
-    p.add_argument("--address", default=None, help="with --backend ray: the cluster to join (auto, or ray://host:10001); none starts one on 127.0.0.1")
-    p.add_argument("--dashboard", action="store_true", help="with --backend ray and no --address: start Ray's dashboard too (on 127.0.0.1)")
-    p.add_argument("--json", type=Path, default=None, metavar="PATH", help="also write the summary here")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_experiment_arguments(p, out=f"the sweep's folder; the same command again resumes it (default: logs/{command}/<name of the runs>, printed first)")
+    add_json_argument(p, "also write the summary here")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -76,36 +68,30 @@ def out_dir(spec, args: argparse.Namespace, command: str) -> Path:
 
 def execute(spec, args: argparse.Namespace) -> list[dict]:
     """Run ``spec`` into --out on --backend and return the typed rows of every run."""
-    from selfrescue_mj.experiments.sweeps.backends import make_backend
     from selfrescue_mj.experiments.sweeps.engine import run_sweep
     from selfrescue_mj.experiments.sweeps.tables import typed
 
-    backend = make_backend(args.backend, jobs=args.jobs, address=args.address, dashboard=args.dashboard)
-    def announce(total: int, pending: int) -> None:
-        merged = spec.count() - total
-        print(f"{args.out}: {total} runs" + (f" ({merged} shared by two grids, run once)" if merged else "")
-              + (f", {total - pending} done before" if pending < total else "")
-              + (f"; {pending} to run on {args.backend} with {backend.jobs} workers" if pending else ""), flush=True)
+    with experiment_backend(args) as backend:
+        def announce(total: int, pending: int) -> None:
+            merged = spec.count() - total
+            print(f"{args.out}: {total} runs" + (f" ({merged} shared by two grids, run once)" if merged else "")
+                  + (f", {total - pending} done before" if pending < total else "")
+                  + (f"; {pending} to run on {args.backend} with {backend.jobs} workers" if pending else ""), flush=True)
 
-    try:
         return typed(run_sweep(spec, args.out, backend, progress=not args.quiet, announce=announce))
-    finally:
-        close = getattr(backend, "close", None)
-        if close is not None:
-            close()
 
 
 def run(args: argparse.Namespace) -> int:
-    from selfrescue_mj.core.files import check_writable, write_text_atomic
+    from selfrescue_mj.cli.outputs import check_json
+    from selfrescue_mj.core.files import write_text_atomic
     from selfrescue_mj.experiments.sweeps.tables import cell_summaries, sweep_tables
 
-    if args.json is not None:
-        check_writable(args.json)  # now, not after the runs
     spec = spec_from_args(args)
     args.out = out_dir(spec, args, "sweep")
+    json_path = check_json(args, sweeps=(args.out,))  # now, not after the runs
     rows = execute(spec, args)
     for line in sweep_tables(spec, rows, args.rows, args.columns):
         print(line)
-    if args.json is not None:
-        write_text_atomic(args.json, json.dumps({"spec": spec.to_json(), "cells": cell_summaries(spec, rows)}, indent=2) + "\n")
+    if json_path is not None:
+        write_text_atomic(json_path, json.dumps({"spec": spec.to_json(), "cells": cell_summaries(spec, rows)}, indent=2) + "\n")
     return 0

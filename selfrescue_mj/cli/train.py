@@ -8,6 +8,7 @@ to the last bit, as a run never stopped; with --episodes N it extends the run to
 from __future__ import annotations
 
 import argparse
+import shlex
 from dataclasses import replace
 from pathlib import Path
 
@@ -88,11 +89,11 @@ def run(args: argparse.Namespace) -> int:
     else:
         config = config_from_args(args)
         out = args.out or Path("logs") / config.run_name()
-        runs.check_new_run_dir(out)  # before anything is made in it
+        runs.check_new_run_dir(out)  # before anything is made in it: a new or empty folder (run_folder refuses the rest)
         if config.learner in DEEP_LEARNERS:
-            from selfrescue_mj.learners.deep import check_installed
+            from selfrescue_mj.cli.extras import need
 
-            check_installed()  # one line naming the extra, before the folder gains a lock file
+            need("baselines", f"the {config.learner} learner")  # one line naming the extra, before the folder gains a lock file
     with runs.RunLock(out) as lock:  # before the Rerun logger makes files in it
         if args.resume is not None:
             done = len(runs.read_metrics(out))
@@ -109,9 +110,10 @@ def run(args: argparse.Namespace) -> int:
     state = "interrupted" if result.interrupted else "done"
     print(f"{state}: {result.episodes_done} episodes, {escaped} escaped, first escape at trial {result.first_escape}; "
           f"run folder {result.out_dir}")
-    print(f"next: selfrescue-mj evaluate {out}    # the greedy policy from the bottom and 100 starts\n"
-          f"      selfrescue-mj replay {out} --serve    # watch it in Rerun's web viewer")
+    path = shlex.quote(str(out))  # the lines are for pasting into a shell, whatever the folder's name holds
+    print(f"next: selfrescue-mj evaluate {path}    # the greedy policy from the bottom and 100 starts\n"
+          f"      selfrescue-mj replay {path} --serve    # watch it in Rerun's web viewer")
     if config.learner not in DEEP_LEARNERS:  # a deep learner's run cannot resume
-        print(f"      selfrescue-mj train --resume {out} --episodes {max(result.episodes_done, config.episodes) + config.episodes}"
+        print(f"      selfrescue-mj train --resume {path} --episodes {max(result.episodes_done, config.episodes) + config.episodes}"
               f"    # {'finish' if result.interrupted else 'go on with'} the run")
     return 130 if result.interrupted else 0

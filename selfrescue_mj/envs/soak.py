@@ -32,6 +32,9 @@ class SoakReport:
     truncations: int = 0
     failures: Counter = field(default_factory=Counter)
     """Episodes ended by a failure, by kind ("flipped", "off_terrain")."""
+    cut_short: int = 0
+    """Episodes the decision budget ended before the goal, a failure or the step cap: with rescues,
+    truncations and failures, every episode is counted once."""
     nan_states: int = 0
     """Decisions after which qpos, qvel or the observation held a NaN or an infinity."""
     mujoco_warnings: Counter = field(default_factory=Counter)
@@ -50,6 +53,7 @@ class SoakReport:
         self.rescues += other.rescues
         self.truncations += other.truncations
         self.failures.update(other.failures)
+        self.cut_short += other.cut_short
         self.nan_states += other.nan_states
         self.mujoco_warnings.update(other.mujoco_warnings)
         self.failed_starts = (self.failed_starts + other.failed_starts)[:FAILURES_KEPT]
@@ -61,7 +65,8 @@ class SoakReport:
         failures = ", ".join(f"{kind} {n}" for kind, n in sorted(self.failures.items())) or "none"
         warnings = ", ".join(f"{kind} {n}" for kind, n in sorted(self.mujoco_warnings.items())) or "none"
         out = [f"{self.decisions:,} decisions in {self.episodes:,} episodes ({self.refused_starts:,} starts refused and drawn again)",
-               f"rescues {self.rescues:,}, time limits {self.truncations:,}, failures: {failures}",
+               f"rescues {self.rescues:,}, time limits {self.truncations:,}, cut short by the decision budget {self.cut_short:,}, "
+               f"failures: {failures}",
                f"MuJoCo warnings: {warnings}; decisions with NaN or infinite state: {self.nan_states}",
                f"largest heading off the track: {self.largest_heading:.1f} degrees; episodes turned past {TURNED_DEGREES:g}: {self.turned}"]
         out += [f"  failed: start x0 = {x:+.4f}, v0 = {v:+.4f}: {kind} after {n} decisions" for x, v, kind, n in self.failed_starts]
@@ -113,6 +118,8 @@ def soak(decisions: int, seed: int, scale: float | None = None, max_steps: int =
             report.rescues += 1
         elif step == max_steps:
             report.truncations += 1
+        else:  # the budget ran out mid-episode: counted apart, so the outcomes add up to the episodes
+            report.cut_short += 1
     env.close()
     return report
 

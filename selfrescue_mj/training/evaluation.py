@@ -13,6 +13,19 @@ from selfrescue_mj.training import run_folder as runs
 from selfrescue_mj.training.config import TrainConfig
 from selfrescue_mj.training.policies import RockingPolicy
 
+MAX_STARTS = 100_000
+"""The most evaluation starts one report may hold (as a sweep's spec allows): each is an episode of
+up to max_steps, and past this a typo (1e11 starts would ask numpy for 745 GiB before the first)."""
+
+
+def check_starts(starts, why: str = "") -> int:
+    """ValueError, one line, unless ``starts`` is a whole number in [1, MAX_STARTS] (``why``: what
+    the caller needs them for, said in the message)."""
+    if isinstance(starts, bool) or not isinstance(starts, int) or not 1 <= starts <= MAX_STARTS:
+        reason = f" ({why})" if why else ""
+        raise ValueError(f"--starts must be a whole number in [1, {MAX_STARTS:,}]{reason}, got {starts!r}")
+    return starts
+
 
 def _rollouts(env, grid, policy, xs, max_steps: int) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     bottom = run_episode(env, grid, policy, max_steps=max_steps, learn=False, options={"x": X_BOTTOM, "v": 0.0})
@@ -58,8 +71,7 @@ def evaluate_policy(config: TrainConfig, policy, *, starts: int = 100, seed: int
     (``"minimum_time"``, ``against_minimum_time``; the nominal envs only). Steps of a trial that did
     not escape count as its full length (the step cap), so a failure never flatters the mean or
     median."""
-    if isinstance(starts, bool) or not isinstance(starts, int) or starts < 1:
-        raise ValueError(f"--starts must be a whole number of at least 1, got {starts!r}")
+    check_starts(starts)
     env, grid = config.make_env(), config.grid()
     xs = np.random.default_rng(seed).uniform(*start_range, size=starts)
     report: dict[str, Any] = {"env_id": config.env_id, "start_range": list(start_range), "seed": seed}
@@ -81,8 +93,9 @@ def evaluate_run(run_dir: str | os.PathLike, starts: int = 100, seed: int = 0, s
     """``evaluate_policy`` of a run folder's table, with the rocking reference. Ties between
     actions of equal value (cells training never reached) are broken with ``seed``, not with the
     generator training left."""
-    if isinstance(starts, bool) or not isinstance(starts, int) or starts < 1:
-        raise ValueError(f"--starts must be a whole number of at least 1, got {starts!r}")
+    check_starts(starts)
+    if not os.path.lexists(run_dir):  # before load_config, which would call it a folder without a run
+        raise FileNotFoundError(f"{run_dir} does not exist")
     config = runs.load_config(run_dir)
     learner, meta = runs.load_table(run_dir, config)
     learner.rng = np.random.default_rng(seed)
