@@ -129,7 +129,7 @@ def test_near_optimal_quick_writes_the_page_its_table_and_figure(script, tmp_pat
     assert (tmp_path / "docs" / "figures" / "near_optimal.svg").stat().st_size > 1000
     ratios = json.loads((tmp_path / "runs" / "paper" / "per_start.json").read_text())["runs"]
     assert len(ratios) == 10 and all(len(r["ratios"]) == 21 and min(r["ratios"]) >= 0.99 for r in ratios.values())
-    assert "met:" in proc.stdout or "missed:" in proc.stdout
+    assert "met:" in proc.stdout or "missed:" in proc.stdout or "undecided:" in proc.stdout
     # A second run resumes: nothing trained again, the same page, even with its cache torn (measured again).
     (tmp_path / "runs" / "paper" / "per_start.json").write_text('{"reference": [1, 2')
     again = script("near_optimal.py", "--quick", "--out", tmp_path / "runs", "--docs", tmp_path / "docs", "--quiet")

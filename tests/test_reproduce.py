@@ -10,7 +10,7 @@ from conftest import run_script
 pytestmark = [pytest.mark.slow, pytest.mark.subprocess]
 
 FIGURES = ("fig3_paper", "fig3_rover", "learning_paper", "learning_rover", "fig4_paper", "fig4_rover", "single_life_paper", "single_life_rover",
-           "learners_paper", "learners_rover")
+           "learners_paper", "learners_rover", "survival_paper")
 
 
 def test_reproduce_quick_writes_every_figure_and_table_and_resumes(tmp_path):
@@ -23,11 +23,14 @@ def test_reproduce_quick_writes_every_figure_and_table_and_resumes(tmp_path):
     text = (docs / "RESULTS.md").read_text()
     for name in FIGURES:
         assert f"figures/{name}.png" in text
-    # Every table has its rows: the claim's four rewards, Fig. 3's two rewards on two envs, the
-    # single life's, Fig. 4's per grid, the minimum times'.
-    assert len(re.findall(r"^\| (heuristic|standard|energy|energy_progress) \|", text, re.M)) == 4
-    assert len(re.findall(r"^\| (paper|rover) \| (standard|heuristic) \| [0-9]", text, re.M)) == 8
+    # Every table has its rows: the claim's five rewards, Fig. 3's three on two envs and the single
+    # lives' (both readings of equation (4) beside the standard reward), the gamma ablation's six,
+    # the matched budget's three, Fig. 4's per grid, the minimum times'.
+    assert len(re.findall(r"^\| (heuristic \(strict, \"> 0\"\)|heuristic \(\">= 0\"\)|standard|energy|energy_progress) \| [0-9>]", text, re.M)) == 5 + 3 * 2 * 2 + 2  # and the matched table's two readings
+    assert len(re.findall(r"^\| (strict, \"> 0\"|\">= 0\") \| [0-9.]+ \| ", text, re.M)) == 6
+    assert len(re.findall(r"^\| (energy \(the preset\)|heuristic \(strict, \"> 0\"\)|heuristic \(\">= 0\"\)) \| [0-9>]", text, re.M)) >= 3
     assert len(re.findall(r"^\| (5|10) \| ", text, re.M)) >= 16
+    assert {p.stem for p in (docs / "data").glob("*.json")} >= {"claim_paper", "credit_paper", "matched_paper", "fig4_rover", "learners_rover"}
     assert re.search(r"^\| rover \| bang-bang: push (left|right) first", text, re.M)
     # The learners' tables: four tabular methods and two deep ones on each env, two more on the rover's full observation.
     methods = re.findall(r"^\| (Q-learning, \w+|Sarsa\(lambda\)|DQN|PPO)(, full obs\.)? \| 2 \|", text, re.M)

@@ -140,7 +140,8 @@ def figure_of_merit(env: str, out: Path, backend, *, quick: bool = False, progre
         records.append({"method": names[row["task"]], "seed": row["seed"], "first_escape": row["first_escape"],
                         "bottom_steps": row["bottom_steps"], "bottom_ratio": ratio["bottom_ratio"], "mean_ratio": ratio["mean_ratio"],
                         "success_rate": row["success_rate"], "trials": row["trials"], "steps": row["steps"],
-                        "cpu_seconds": row["cpu_seconds"], "ratios": ratio["ratios"]})
+                        "cpu_seconds": row["cpu_seconds"], "ratios": ratio["ratios"], "escaped": ratio["escaped"],
+                        "reference_starts": ratio["starts"]})
     records.sort(key=lambda r: (list(METHODS).index(r["method"]), r["seed"]))
     rng = np.random.default_rng(SUMMARY_SEED)
     summaries = [summarise(name, [r for r in records if r["method"] == name], rng) for name in METHODS]
@@ -165,6 +166,8 @@ def summarise(name: str, records: Sequence[dict[str, Any]], rng: np.random.Gener
         "mean_ratio": median_ci([r["mean_ratio"] for r in records], rng),
         "trials": int(np.median([r["trials"] for r in records])), "steps": float(np.median([r["steps"] for r in records])),
         "cpu_seconds": float(np.median([r["cpu_seconds"] for r in records])),
+        # Seeds that fail from some reference start: their mean ratio counts the step cap there, a lower bound.
+        "capped_seeds": sum(r.get("escaped", r.get("reference_starts", 0)) < r.get("reference_starts", 0) for r in records),
     }
 
 
@@ -179,8 +182,8 @@ def minimum_from_bottom(env_id: str) -> int:
 
 
 def table(result: dict[str, Any]) -> list[str]:
-    """The figure of merit as a Markdown table."""
-    minimum = minimum_from_bottom(result["env_id"])
+    """The figure of merit as a Markdown table (against ``result``'s reference times where it carries them)."""
+    minimum = result["reference"]["decisions"][0] if "reference" in result else minimum_from_bottom(result["env_id"])
     seeds = f"seeds {result['first_seed']}-{result['first_seed'] + result['seeds'] - 1}"
     lines = [f"| method ({seeds}) | trial of 1st escape (in trial 1) | greedy from the bottom (min {minimum}) | over minimum "
              f"(goal <= {GOALS['bottom_ratio']:.2f}) | success from {STARTS} starts: lowest seed (seeds >= {GOALS['success']:.0%}) | "
@@ -193,12 +196,13 @@ def table(result: dict[str, Any]) -> list[str]:
     return lines
 
 
-def per_start_table(result: dict[str, Any]) -> list[str]:
+def per_start_table(result: dict[str, Any], reference: dict[str, list] | None = None) -> list[str]:
     """Each reference start's minimum time and every method's median escape over it, across seeds:
-    where the learned policies lose their time."""
+    where the learned policies lose their time (``reference``: the starts and their minimum
+    times, by default those of minimum_times.json)."""
     from selfrescue_mj.training.optimal import reference_times
 
-    reference = reference_times(result["env_id"])
+    reference = reference or reference_times(result["env_id"])
     methods = [s["method"] for s in result["summaries"]]
     medians = {name: np.median([r["ratios"] for r in result["records"] if r["method"] == name], axis=0) for name in methods}
     lines = ["| start x0 (at rest) | minimum time | " + " | ".join(f"{name}: median over minimum" for name in methods) + " |",
@@ -210,23 +214,25 @@ def per_start_table(result: dict[str, Any]) -> list[str]:
 
 
 def verdicts(result: dict[str, Any], method: str = "near_optimal") -> list[str]:
-    """Which of GOALS ``method`` meets on ``result``'s env, one phrase each, from its summary."""
+    """Which of GOALS ``method`` meets on ``result``'s env, one phrase each, from its summary: a
+    goal on a median is met only when the far end of its 95% interval is within it, missed when
+    the whole interval is past it, and undecided when the interval crosses it."""
+    from selfrescue_mj.core.stats import goal_verdict
+
     s = next((s for s in result["summaries"] if s["method"] == method), None)
     if s is None:
         return []
-
-    def said(met: bool, text: str) -> str:
-        return f"{'met' if met else 'missed'}: {text}"
-
+    capped = (f"; {s['capped_seeds']} of {s['runs']} seeds fail from some start, their ratio counting the step cap there (a "
+              "lower bound)") if s.get("capped_seeds") else ""
     return [
-        said(s["first_escape"][0] <= GOALS["first_escape"], f"median first escape in trial {s['first_escape'][0]:.0f} "
-             f"({s['first_in_trial_1']} of {s['runs']} seeds in trial 1)"),
-        said(s["bottom_ratio"][0] <= GOALS["bottom_ratio"], f"median escape from the bottom {s['bottom_ratio'][0]:.3f} x minimum "
-             f"(goal {GOALS['bottom_ratio']:.2f})"),
-        said(s["success_at_goal"] == s["runs"], f"{s['success_at_goal']} of {s['runs']} seeds at {GOALS['success']:.0%} or more "
-             f"from the starts (lowest {s['success_min']:.2f})"),
-        said(s["mean_ratio"][0] <= GOALS["mean_ratio"], f"median mean per-start ratio {s['mean_ratio'][0]:.3f} "
-             f"(goal {GOALS['mean_ratio']:.2f})"),
+        f"{goal_verdict(s['first_escape'][1:], GOALS['first_escape'])}: median first escape in trial {s['first_escape'][0]:.0f} "
+        f"[{s['first_escape'][1]:.0f}, {s['first_escape'][2]:.0f}] ({s['first_in_trial_1']} of {s['runs']} seeds in trial 1)",
+        f"{goal_verdict(s['bottom_ratio'][1:], GOALS['bottom_ratio'])}: median escape from the bottom {format_ci(s['bottom_ratio'], 3)} "
+        f"x minimum (goal {GOALS['bottom_ratio']:.2f})",
+        f"{'met' if s['success_at_goal'] == s['runs'] else 'missed'}: {s['success_at_goal']} of {s['runs']} seeds at "
+        f"{GOALS['success']:.0%} or more from the starts (lowest {s['success_min']:.2f})",
+        f"{goal_verdict(s['mean_ratio'][1:], GOALS['mean_ratio'])}: median mean per-start ratio {format_ci(s['mean_ratio'], 3)} "
+        f"(goal {GOALS['mean_ratio']:.2f}){capped}",
     ]
 
 

@@ -40,9 +40,12 @@ def provenance(command: str, env_ids: Sequence[str]) -> dict[str, Any]:
             "python": platform.python_version(), "machine": machine(), "date": time.strftime("%Y-%m-%d", time.gmtime())}
 
 
-def compact_rows(rows: Sequence[dict[str, Any]]) -> tuple[list[str], list[list[Any]]]:
-    """The runs as columns and value lists (ROW_COLUMNS that any run has), in a fixed order: by
-    their options, then seed, so the pages' resampling draws alike whatever order runs finished in."""
+def compact_rows(rows: Sequence[dict[str, Any]], columns: Sequence[str] | None = None) -> tuple[list[str], list[list[Any]]]:
+    """The runs as columns and value lists, in a fixed order. Sweep rows (no ``columns``): the
+    ROW_COLUMNS any run has, ordered by their options, then seed, so the pages' resampling draws
+    alike whatever order runs finished in. Other records: ``columns``, in the order given."""
+    if columns is not None:
+        return list(columns), [[row.get(c) for c in columns] for row in rows]
     columns = [c for c in ROW_COLUMNS if any(row.get(c) not in (None, "") for row in rows)]
 
     def key(row):
@@ -53,10 +56,11 @@ def compact_rows(rows: Sequence[dict[str, Any]]) -> tuple[list[str], list[list[A
 
 
 def study(rows: Sequence[dict[str, Any]], *, command: str, extra: dict[str, Any] | None = None,
-          description: str = "") -> dict[str, Any]:
-    """One study's data: provenance, the runs, and anything else its page draws (curves, times)."""
-    columns, values = compact_rows(rows)
-    envs = {row["env_id"] for row in rows}
+          description: str = "", columns: Sequence[str] | None = None, envs: Sequence[str] = ()) -> dict[str, Any]:
+    """One study's data: provenance, the runs (``compact_rows``), and anything else its page draws
+    (curves, times); ``envs`` where the rows do not name theirs."""
+    columns, values = compact_rows(rows, columns)
+    envs = {row["env_id"] for row in rows if "env_id" in row} | set(envs)
     return {"description": description, "provenance": provenance(command, sorted(envs)), "columns": columns, "rows": values,
             "extra": extra or {}}
 

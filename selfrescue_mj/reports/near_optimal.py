@@ -1,0 +1,119 @@
+"""docs/NEAR_OPTIMAL.md and its figure from docs/data: the learned escapes against minimum time over held-out seeds, each verdict from the data's intervals."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from selfrescue_mj.core.files import write_text_atomic
+from selfrescue_mj.envs import SHORT_NAMES
+from selfrescue_mj.experiments import near_optimal
+from selfrescue_mj.experiments.sweeps.tables import SUMMARY_SEED
+from selfrescue_mj.reports.data import DATA_DIR, rows_of, study, write_study
+from selfrescue_mj.training.config import PRESETS, SELECT_STARTS, TrainConfig
+
+RECORD_COLUMNS = ("method", "seed", "first_escape", "bottom_steps", "bottom_ratio", "mean_ratio", "success_rate", "trials", "steps",
+                  "cpu_seconds", "ratios", "escaped", "reference_starts")
+"""What a held-out run keeps in the data (``near_optimal.figure_of_merit``'s records)."""
+COMMAND = "selfrescue-mj near-optimal --docs docs"
+
+
+def data_of(results: dict[str, dict[str, Any]], *, quick: bool) -> dict[str, dict[str, Any]]:
+    """Each env's figure of merit as a study of docs/data, with the reference starts it was held against."""
+    from selfrescue_mj.training.optimal import reference_times
+
+    out = {}
+    for env, result in results.items():
+        reference = reference_times(result["env_id"])
+        out[f"near_optimal_{env}"] = study(result["records"], command=COMMAND + (" --quick" if quick else ""), columns=RECORD_COLUMNS,
+                                           envs=[result["env_id"]], description="issue 13's figure of merit over held-out seeds",
+                                           extra={"seeds": result["seeds"], "first_seed": result["first_seed"], "quick": quick,
+                                                  "reference": {"starts": list(reference["starts"]), "decisions": list(reference["decisions"])}})
+    return out
+
+
+def write_from_results(docs: Path, results: dict[str, dict[str, Any]], *, quick: bool) -> list[Path]:
+    """Keep ``results`` (``near_optimal.figure_of_merit`` per env) in docs/data, then write the page and figure from the data."""
+    from selfrescue_mj.reports.data import load_data
+
+    for name, values in data_of(results, quick=quick).items():
+        write_study(docs, name, values)
+    return write_near_optimal(docs, load_data(docs))
+
+
+def results_from_data(data: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Each env with data, as ``near_optimal.figure_of_merit`` returns it (summaries recomputed from the records)."""
+    results = {}
+    for env, env_id in SHORT_NAMES.items():
+        store = data.get(f"near_optimal_{env}")
+        if store is None:
+            continue
+        records = rows_of(store)
+        rng = np.random.default_rng(SUMMARY_SEED)
+        summaries = [near_optimal.summarise(name, [r for r in records if r["method"] == name], rng) for name in near_optimal.METHODS]
+        results[env] = {"env": env, "env_id": env_id, "records": records, "summaries": [s for s in summaries if s is not None],
+                        "seeds": store["extra"]["seeds"], "first_seed": store["extra"]["first_seed"], "quick": store["extra"]["quick"],
+                        "reference": store["extra"]["reference"], "provenance": store["provenance"]}
+    return results
+
+
+def _methods() -> list[str]:
+    paper, first, best = (TrainConfig(**near_optimal.METHODS[name]) for name in ("heuristic (paper)", "energy_progress, 3,000 kept",
+                                                                                 "near_optimal"))
+    return [f"- **heuristic (paper)**: `--preset paper`, the paper's learner and equation (4) read strict, {paper.episodes:,} trials;",
+            f"- **energy_progress**: the same learner with the energy-and-progress shaping, {paper.episodes:,} trials;",
+            f"- **energy_progress, 3,000 kept**: the preset's settings but energy_progress over {first.episodes:,} trials;",
+            f"- **near_optimal**: `--preset near_optimal`: {best.reward}, alpha {best.alpha:g}, epsilon {best.epsilon:g}, "
+            f"{best.episodes:,} trials, and every {best.select_every} trials one greedy attempt from the bottom; the run ends with the "
+            "table of the fastest attempt (a departure from the paper, which keeps the last table);",
+            "- **near_optimal, attempts from the sides**: the same with `--select-from sides`: attempts from the bottom and from x = "
+            + " and ".join(f"{x:g}" for x in SELECT_STARTS["sides"][1:]) + " at rest, the table kept the one whose three attempts all "
+            "got out in the fewest decisions."]
+
+
+def page(data: dict[str, dict[str, Any]]) -> str:
+    """docs/NEAR_OPTIMAL.md's text from the data."""
+    results = results_from_data(data)
+    lines = ["# Near-optimal self-rescue: learned escapes against minimum time", "",
+             "Every table and verdict on this page is computed from docs/data by `reproduce_from_data` (no training):", ""]
+    for env in SHORT_NAMES:
+        if env in results:
+            p = results[env]["provenance"]
+            lines.append(f"- [near_optimal_{env}.json]({DATA_DIR}/near_optimal_{env}.json): `{p['command']}`, code {p['code']}, "
+                         f"{p['date']}, {', '.join(p['envs'])}" + (" (**a --quick run: not the figures**)" if results[env]["quick"] else ""))
+    lines += ["", f"Every setting of the `near_optimal` preset ({PRESETS['near_optimal']['reward']}) was chosen on the paper model's seeds "
+              f"0-19 and the rover's 0-3; the runs here use held-out seeds from {near_optimal.FIRST_SEED}, looked at on this page and "
+              "in RESULTS.md's matched budget (which chooses nothing on them). The methods:", "", *_methods(), "",
+              "Each run is evaluated greedily from the bottom at rest, from 100 starts in [-0.6, -0.4] at rest, and from the bottom and "
+              "the 20 reference starts against each start's minimum time found. A run that fails from a start counts its step cap "
+              "there, so a mean ratio with a failure is a lower bound. A goal is met only when the far end of its 95% interval is "
+              "within it; \"undecided\" when the interval crosses it.", ""]
+    for env in SHORT_NAMES:
+        words = "equation (1), the paper's model" if env == "paper" else "the MuJoCo rover"
+        lines += [f"## {words} ({SHORT_NAMES[env]})", ""]
+        if env not in results:
+            lines += [f"*No {SHORT_NAMES[env]} data in docs/data at this commit: `selfrescue-mj near-optimal --env {env}` measures it.*", ""]
+            continue
+        result = results[env]
+        lines += [*near_optimal.table(result), ""]
+        for name in near_optimal.GRADED:
+            lines += [f"{name} against the goals:", "", *(f"- {v}" for v in near_optimal.verdicts(result, name)), ""]
+        lines += ["Where the time goes, start by start (the bottom and the 20 reference starts):", "",
+                  *near_optimal.per_start_table(result, result["reference"]), ""]
+    if results:
+        lines += ["![per-seed ratios](figures/near_optimal.svg)", "",
+                  "Each point is one held-out seed; the bar is the median, the dashed line the goal.", ""]
+    return "\n".join(lines)
+
+
+def write_near_optimal(docs: Path, data: dict[str, dict[str, Any]]) -> list[Path]:
+    """NEAR_OPTIMAL.md and its figure from the data; the paths written (none without near-optimal data)."""
+    results = results_from_data(data)
+    if not results:
+        return []
+    drawn = near_optimal.draw(results, Path(docs) / "figures")
+    path = Path(docs) / "NEAR_OPTIMAL.md"
+    write_text_atomic(path, page(data))
+    return [path, *drawn]
