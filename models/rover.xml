@@ -96,5 +96,17 @@
     <framelinvel name="chassis_linvel" objtype="site" objname="imu"/>
     <frameangvel name="chassis_angvel" objtype="site" objname="imu"/>
     <tendonvel name="wheel_speed" tendon="throttle"/>
+    <!-- Onboard: what the rover itself measures (selfrescue_mj/envs/sensing.py reads these, adds
+         noise, bias, encoder resolution and latency, and estimates the paper's (x, v) from them).
+         An IMU at the "imu" site (chassis origin, body axes): specific force (m/s^2), angular
+         velocity (rad/s) and the orientation its attitude filter reports (quaternion, world frame).
+         Wheel encoders on the axles: angle (rad) and speed (rad/s) relative to the chassis. -->
+    <accelerometer name="imu_accel" site="imu"/>
+    <gyro name="imu_gyro" site="imu"/>
+    <framequat name="imu_orientation" objtype="site" objname="imu"/>
+    <jointpos name="front_axle_encoder" joint="front_axle"/>
+    <jointpos name="rear_axle_encoder" joint="rear_axle"/>
+    <jointvel name="front_axle_speed" joint="front_axle"/>
+    <jointvel name="rear_axle_speed" joint="rear_axle"/>
   </sensor>
 </mujoco>
