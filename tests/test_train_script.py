@@ -201,6 +201,9 @@ def test_evaluate_refuses_a_table_that_does_not_fit(script, tmp_path):
     assert proc.returncode == 2 and "does not fit this env" in proc.stderr and "bins" in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
     proc = script("evaluate.py", tmp_path / "nothing", check=False)
+    assert proc.returncode == 2 and "nothing does not exist" in proc.stderr
+    (tmp_path / "empty").mkdir()
+    proc = script("evaluate.py", tmp_path / "empty", check=False)
     assert proc.returncode == 2 and "holds no run" in proc.stderr
 
 
