@@ -110,6 +110,11 @@ BISECTION_STEPS = 8
 """Bisection halvings per window edge: the edge to 1/256 of a scan step."""
 
 
+def map_of(name: str, quick: bool) -> CapabilityMap:
+    """The map called ``name``, cut to its first two values of each axis under ``quick``."""
+    return _map(name, quick)
+
+
 def _map(name: str, quick: bool) -> CapabilityMap:
     grid = MAPS[name]
     if not quick:

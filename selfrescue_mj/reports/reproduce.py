@@ -25,6 +25,7 @@ from selfrescue_mj.experiments.paper import (
     single_life_spec,
 )
 from selfrescue_mj.experiments.sweeps.engine import RUNS_DIR, read_trials
+from selfrescue_mj.reports.capability import write_capability_from_data
 from selfrescue_mj.reports.data import load_data, study, write_study
 from selfrescue_mj.reports.learners_data import learners_studies
 from selfrescue_mj.reports.near_optimal import write_near_optimal
@@ -130,4 +131,4 @@ def reproduce_from_data(docs: Path) -> list[Path]:
     """Every page and figure, from docs/data alone (no training): the same data, the same bytes."""
 
     data = load_data(docs)
-    return write_results(Path(docs), data) + write_near_optimal(Path(docs), data)
+    return write_results(Path(docs), data) + write_near_optimal(Path(docs), data) + write_capability_from_data(Path(docs), data)
