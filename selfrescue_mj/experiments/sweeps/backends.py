@@ -86,6 +86,12 @@ clusters off (its own switch, the default on macOS and Windows) its node address
 every server binds there. Usage statistics off: nothing leaves the machine."""
 
 
+def _on_loopback(address: str) -> bool:
+    """Whether ``address`` (host:port, or ray://host:port) is this machine's loopback."""
+    host = address.removeprefix("ray://").rpartition(":")[0].strip("[]")
+    return host in ("127.0.0.1", "localhost", "::1")
+
+
 class RayBackend:
     """Ray tasks, one per batch. Without ``address`` a Ray instance is started for the sweep, its
     every server bound to 127.0.0.1 and its dashboard off (``dashboard=True`` turns it on);
@@ -93,7 +99,10 @@ class RayBackend:
     workers need this package installed."""
 
     def __init__(self, address: str | None = None, jobs: int | None = None, dashboard: bool = False):
-        if not address:
+        # A cluster on this machine's loopback is joined as a local instance is run: Ray would
+        # otherwise take 127.0.0.1 for the machine's routable address, where such a cluster does not listen.
+        local = not address or _on_loopback(address)
+        if local:
             os.environ.update(RAY_LOCAL_ONLY)  # before Ray is imported: it reads them then, and its processes inherit them
         try:
             import ray
@@ -103,11 +112,12 @@ class RayBackend:
         self._ray = ray
         self._started = not ray.is_initialized()
         if self._started:
+            if local:
+                ray_constants.ENABLE_RAY_CLUSTER = False  # in case Ray was imported before the environment was set
             kwargs = {"include_dashboard": dashboard, "log_to_driver": False, "configure_logging": False}
             if address:
                 ray.init(address=address, **kwargs)
             else:
-                ray_constants.ENABLE_RAY_CLUSTER = False  # in case Ray was imported before the environment was set
                 ray.init(num_cpus=jobs, **kwargs)
         self.jobs = jobs or int(ray.cluster_resources().get("CPU", 1))
         self._remote = ray.remote(num_cpus=1)(run_batch)
