@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from selfrescue_mj.cli.options import add_experiment_arguments, add_json_argument, experiment_backend
+from selfrescue_mj.cli.options import add_experiment_arguments, add_json_argument, experiment_backend, experiment_out
 
 SUMMARY = "the field's learners side by side (Q-learning, Sarsa(lambda), DQN, PPO): escapes, speed and cost, on either env"
 
@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     from selfrescue_mj.core.files import write_text_atomic
     from selfrescue_mj.experiments.comparison import compare
 
-    out = args.out or Path("logs") / f"learners_{args.env}{'_quick' if args.quick else ''}"
+    out = experiment_out(args, f"learners_{args.env}")
     sweeps = [out / f"{life}{kind}" for life in ("", "single_life_") for kind in ("tabular", "deep")]
     json_path = check_json(args, sources=(out / f"min_time_{args.env}.json",), sweeps=sweeps)
     if not args.tabular_only:  # before any run: one line naming the extra

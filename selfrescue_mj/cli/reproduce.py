@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from selfrescue_mj.cli.options import add_experiment_arguments, experiment_backend
+from selfrescue_mj.cli.options import add_experiment_arguments, experiment_backend, experiment_out
 
 SUMMARY = "every figure and table of docs/RESULTS.md, from nothing (--quick: a small version)"
 
@@ -30,7 +30,7 @@ def run(args: argparse.Namespace) -> int:
     need("figures", "reproduce")  # its figures are its output: known before any run
     from selfrescue_mj.reports.reproduce import reproduce
 
-    out = args.out or Path("logs") / ("reproduce_quick" if args.quick else "reproduce")
+    out = experiment_out(args, "reproduce")
     args.docs.mkdir(parents=True, exist_ok=True)
     with experiment_backend(args) as backend:
         reproduce(out, args.docs, backend, quick=args.quick, progress=not args.quiet, rover_fig4=not args.skip_rover_fig4,
