@@ -342,3 +342,17 @@ def test_results_rows_stay_json_readable(tmp_path):
     out = tmp_path / "sweep"
     rows = engine.run_sweep(tiny_spec(seeds=1), out, LocalBackend(1), progress=False)
     assert all(isinstance(json.loads(row["env_kwargs"]), dict) for row in rows)
+
+
+def test_a_torn_or_damaged_trials_file_is_read_to_its_last_whole_line_or_named_by_line(tmp_path):
+    out = tmp_path / "sweep"
+    engine.run_sweep(tiny_spec(seeds=1, keep_trials=True), out, LocalBackend(1), progress=False)
+    path = out / engine.TRIALS_FILE
+    whole = path.read_bytes()
+    assert len(engine.read_trials(out)) == 4
+    path.write_bytes(whole + whole[:30])  # a crash in the middle of an append
+    assert len(engine.read_trials(out)) == 4
+    first, rest = whole.split(b"\n", 1)
+    path.write_bytes(first[:30] + b"\n" + rest)
+    with pytest.raises(engine.SweepError, match=r"trials\.jsonl line 1 is not a record"):
+        engine.read_trials(out)

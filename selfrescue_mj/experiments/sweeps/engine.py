@@ -376,8 +376,16 @@ def read_trials(out_dir: str | os.PathLike) -> dict[str, dict[str, list]]:
     path = Path(out_dir) / TRIALS_FILE
     if not path.is_file():
         return {}
-    records = (json.loads(line) for line in path.read_text().splitlines())
-    return {record["task"]: record for record in records}
+    data = path.read_bytes()
+    data = data[:data.rfind(b"\n") + 1]  # a torn last line (a crash mid-append, before appends were whole) left out
+    out = {}
+    for number, line in enumerate(data.split(b"\n")[:-1], start=1):
+        try:
+            record = json.loads(line)
+            out[record["task"]] = record  # a run done twice (its row lost after its trials were kept) is the same run
+        except (ValueError, KeyError, TypeError):
+            raise SweepError(f"{path} line {number} is not a record of a run's trials") from None
+    return out
 
 
 def _from_first_columns(row: dict[str, str], tasks: dict[str, Task] | None = None) -> dict[str, str]:
