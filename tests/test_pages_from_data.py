@@ -62,7 +62,9 @@ def test_a_median_on_runs_that_never_escaped_is_written_censored():
 
 def test_gamma_zero_says_the_reward_writes_the_answer_in_only_when_it_does():
     text = page({"credit_paper": credit(), "minimum_paper": minimum()})
-    assert "it writes the answer in" in text and "20 of 20 seeds exactly it" in text
+    assert "The reward writes the answer in" in text and "20 of 20 seeds exactly it" in text
+    geq = text.split("**Gamma 0, \">= 0\"")[1]
+    assert "needs no credit assignment" in geq and "is not rocking itself" in geq  # gets out, but not by rocking
     flipped = page({"credit_paper": credit(strict_escapes=False), "minimum_paper": minimum()})
     strict = flipped.split("**Gamma 0, strict")[1].split("**Gamma 0")[0]
     assert "writes the answer in" not in strict and "needs credit assignment" in strict

@@ -70,14 +70,17 @@ def censored_median_ci(values, censored, rng: np.random.Generator, resamples: in
     return (censored_median(values, censored), *((budget, True) if np.isinf(e) else (e, False) for e in ends))
 
 
-def format_censored(value: tuple[float, bool], digits: int = 0) -> str:
-    """A (value, censored) as text: the number, or "> budget" when it is censored."""
+def format_censored(value: tuple[float, bool], digits: int | None = None) -> str:
+    """A (value, censored) as text: the number, or "> budget" when it is censored. ``digits``
+    None: whole numbers without decimals, a median halfway between two with one (20.5)."""
     number, censored = value
+    if digits is None:
+        digits = 0 if float(number).is_integer() else 1
     text = f"{number:,.{digits}f}"
     return f"> {text}" if censored else text
 
 
-def format_censored_ci(value: tuple[tuple[float, bool], ...], digits: int = 0) -> str:
+def format_censored_ci(value: tuple[tuple[float, bool], ...], digits: int | None = None) -> str:
     """A ``censored_median_ci`` as ``median [low, high]``, censored ends written "> budget"."""
     median, low, high = (format_censored(v, digits) for v in value)
     return f"{median} [{low}, {high}]"

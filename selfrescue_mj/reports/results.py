@@ -59,7 +59,7 @@ def greedy_bottom(runs: Sequence[dict[str, Any]]) -> tuple[np.ndarray, np.ndarra
     return np.array([r["bottom_steps"] for r in runs], dtype=float), censored
 
 
-def _ci(values, censored, digits: int = 0) -> str:
+def _ci(values, censored, digits: int | None = None) -> str:
     if len(values) == 0:
         return "-"
     return format_censored_ci(censored_median_ci(values, censored, np.random.default_rng(SUMMARY_SEED)), digits)
@@ -139,11 +139,11 @@ def _claim_findings(runs: Sequence[dict[str, Any]], tests: Tests) -> list[str]:
         failed = greedy_bottom(mine)[1]
         if tests.significant(name) and m_h < m_s:
             verdict = (f"**Agrees with the paper under the {READING_WORDS[reward]} reading**: the heuristic reward needs a median "
-                       f"{format_censored((m_h, c_h))} trials to its first escape, the standard reward "
+                       f"{format_censored((m_h, c_h))} trial(s) to its first escape, the standard reward "
                        f"{format_censored((m_s, c_s))} ({tests.text(name)}).")
         else:
             verdict = (f"**Not shown under the {READING_WORDS[reward]} reading**: the heuristic reward's median "
-                       f"{format_censored((m_h, c_h))} trials against the standard reward's {format_censored((m_s, c_s))} "
+                       f"{format_censored((m_h, c_h))} trial(s) against the standard reward's {format_censored((m_s, c_s))} "
                        f"({tests.text(name)}) does not make fewer trials significant.")
         verdict += (f" Its greedy policies get out from the bottom in {int((~failed).sum())} of {len(mine)} seeds"
                     + (", every one." if not failed.any() else f"; {int(failed.sum())} {'does' if failed.sum() == 1 else 'do'} not get out "
@@ -223,11 +223,19 @@ def _credit(credit: Sequence[dict[str, Any]], claim: Sequence[dict[str, Any]], r
                 f"is no credit assignment over time. Pushing along the motion has the largest immediate reward of the three "
                 f"actions, alone, in {alone:.0%} of the states of the box" + (f", tied with another in {tied:.0%}" if tied else "") + ".")
         if np.all(trials == 1) and not failed.any():
-            rock = (f" (rocking: {rocking}; {int(np.sum(steps == rocking))} of {len(zero)} seeds exactly it)" if rocking else "")
-            lines.append(head + f" The learner escapes in trial 1 on all {len(zero)} seeds and all {len(zero)} greedy policies get out, "
-                         f"a median {format_censored(median)} decisions{rock}. So under this reading the heuristic reward does not "
-                         "guide a search: it writes the answer in, and the paper's claim that it makes Q-learning learn faster "
-                         "is a claim about the reward's content (a one-step rule that is already the escape), not about learning.")
+            exact = int(np.sum((steps == rocking) & ~failed)) if rocking else 0
+            rock = f" (rocking: {rocking}; {exact} of {len(zero)} seeds exactly it)" if rocking else ""
+            text = (head + f" The learner escapes in trial 1 on all {len(zero)} seeds and all {len(zero)} greedy policies get out, a "
+                    f"median {format_censored(median)} decisions{rock}: the speed-up in trials needs no credit assignment under this "
+                    "reading.")
+            if exact * 2 > len(zero):
+                text += (" The reward writes the answer in: its one-step best action is the rocking rule, which is already the "
+                         "escape, so the paper's claim that the heuristic makes Q-learning learn faster is a claim about the reward's "
+                         "content, not about learning.")
+            else:
+                text += (" What the reward writes in is not rocking itself (its one-step best ties rocking with another action), "
+                         "but a one-step rule that still gets out.")
+            lines.append(text)
         elif np.median(trials) <= 2 and (~failed).sum() * 2 > len(zero):
             lines.append(head + f" It escapes within a median {format_censored(censored_median(trials, never))} trials and "
                          f"{int((~failed).sum())} of {len(zero)} greedy policies get out (median {format_censored(median)} decisions): "
