@@ -129,10 +129,25 @@ class RayBackend:
             while waiting:
                 finished, waiting = ray.wait(waiting, num_returns=1)
                 for ref in finished:
-                    yield ray.get(ref)
+                    yield self._result(ref)
         finally:
             for ref in waiting:
                 ray.cancel(ref, force=True)
+
+    def _result(self, ref):
+        """A task's outcomes; its error as the sweep's own when it is one of ours (a folder that does
+        not fit: one line, not Ray's copy of the remote traceback), or as one line if Ray lost it."""
+        exceptions = self._ray.exceptions
+        try:
+            return self._ray.get(ref)
+        except exceptions.RayTaskError as err:
+            if isinstance(err.cause, (ValueError, OSError)):
+                raise err.cause from None
+            raise
+        except exceptions.RayError as err:
+            first = (str(err).strip().splitlines() or [type(err).__name__])[0]
+            raise SweepError(f"a Ray task of the sweep was lost ({first}); the runs finished before it are kept: "
+                             "the same command again resumes the sweep") from None
 
     def close(self) -> None:
         if self._started:
