@@ -42,6 +42,16 @@ START_RANGE = (-0.6, -0.4)
 """Gymnasium's MountainCar-v0 start range, used for evaluation from spread starts."""
 THRUST_TO_WEIGHT = FORCE / GRAVITY
 """Maximum tractive force over weight: 0.4."""
+ROLLING_RESISTANCE = 0.0
+"""PitEscape's explicit rolling-resistance coefficient C_rr (resistive torque C_rr * r * N on each
+tyre, N its normal force): 0 in v1, whose only losses are the heightfield contacts'
+(docs/VALIDATION.md). Pneumatic rubber rolls at 0.01 to 0.015 on asphalt, 0.02 to 0.1 on soil and
+grass, 0.1 to 0.3 in sand."""
+DC_FREE_SPEED = 200.0
+"""rad/s of wheel speed (relative to the chassis) at which ``motor="dc"`` gives no torque at full
+throttle: 15 m/s at r = 0.075 m, the observation's speed bound, above the 11 m/s the pit's energy
+allows, so the motor still pulls at every speed the rover reaches, with half its stall torque at
+rocking's top speed (7.3 m/s, 97 rad/s)."""
 
 
 # The profile functions take and return plain floats and use only ``math``: the per-step code of

@@ -8,6 +8,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 
 import mujoco
+import numpy as np
 
 from selfrescue_mj.core import terrain
 
@@ -44,6 +45,13 @@ TYRE_FRICTION = 1.5
 """rover.xml's tyre-terrain sliding friction (its default class ``rover``)."""
 
 
+AXLES = ("front_axle", "rear_axle")
+"""rover.xml's driven axles: each a body and its hinge joint of the same name."""
+MOTORS = ("ideal", "dc")
+"""The throttle's motor models: ``ideal`` a torque source (rover.xml's motor, PitEscape-v1), ``dc``
+a DC motor, its torque falling linearly with wheel speed to zero at ``motor_free_speed``."""
+
+
 @dataclass(frozen=True)
 class PitPhysics:
     """The physical options of the rover's pit beyond S, each default the scene's own value.
@@ -57,6 +65,10 @@ class PitPhysics:
     friction: float = TYRE_FRICTION
     mass_scale: float = 1.0
     depth_scale: float = 1.0
+    rolling_resistance: float = terrain.ROLLING_RESISTANCE
+    motor_free_speed: float = terrain.DC_FREE_SPEED
+    column_refine: float = 1.0
+    motor: str = MOTORS[0]
 
     def differs(self) -> set[str]:
         """The options whose value is not the scene's own."""
@@ -71,6 +83,12 @@ PHYSICS_OPTIONS = {
     "mass_scale": ((0.25, 4.0), "chassis mass and inertia over rover.xml's, a payload: the motor is unchanged, so the "
                    "thrust over the loaded weight is thrust_to_weight * 10 / (9.6 * mass_scale + 0.4)"),
     "depth_scale": ((0.25, 2.0), "the pit's depth over the paper's sin(3x)/3 at the same width: every height and slope times it"),
+    "rolling_resistance": ((0.0, 0.3), "rolling-resistance coefficient C_rr: a dry-friction torque C_rr * r * (half the static "
+                           "weight) on each axle; 0.01-0.015 asphalt, 0.02-0.1 soil, 0.1-0.3 sand"),
+    "column_refine": ((1.0, 4.0), "heightfield columns per terrain.PIT_COLUMN_SPACING (a whole number): finer facets of "
+                      "the same profile (2: 2 cm at S = 4); they lose more energy, not less (docs/VALIDATION.md)"),
+    "motor_free_speed": ((10.0, 2000.0), "rad/s of wheel speed (relative to the chassis) where motor='dc' gives no torque "
+                         "at full throttle; the ideal motor ignores it"),
 }
 """Each PitPhysics option's (closed range, help): the PitEscape env checks and lists them."""
 
@@ -162,12 +180,31 @@ def pit_spec(scale: float = terrain.DEFAULT_SCALE, n_substeps: int | None = None
             wall = spec.geom(f"side_wall_{side}")
             wall.pos[1] = sign * (options.trench_half_width + wall.size[1])
         spec.site("goal").size[1] = options.trench_half_width
+    if "column_refine" in changed:
+        refine_columns(spec.hfield("pit"), options.column_refine)
     if scale != terrain.DEFAULT_SCALE:
         spec.option.timestep *= math.sqrt(scale / terrain.DEFAULT_SCALE)
     if n_substeps is not None:
         spec.option.timestep = terrain.decision_period(scale) / n_substeps
     rover_physics(spec, options)
     return spec
+
+
+def refined_columns(refine: float) -> np.ndarray:
+    """The paper x of a heightfield ``refine`` times finer than terrain.pit_columns(), over the same
+    extent (so the layout, the bottom column and the normalisation stay)."""
+    if refine != int(refine):
+        raise ValueError(f"column_refine must be a whole number, got {refine}")
+    columns = terrain.pit_columns()
+    return np.linspace(columns[0], columns[-1], int(refine) * (len(columns) - 1) + 1)
+
+
+def refine_columns(hfield: mujoco.MjsHField, refine: float) -> None:
+    """Resample the pit's heightfield ``refine`` times finer along x (rows unchanged)."""
+    low, high = terrain.pit_elevation_range()
+    elevation = (terrain.along(terrain.pit_height, refined_columns(refine)) - low) / (high - low)
+    hfield.ncol = len(elevation)
+    hfield.userdata = np.tile(elevation, terrain.PIT_NROW).tolist()
 
 
 def rover_physics(spec: mujoco.MjSpec, physics: PitPhysics) -> mujoco.MjSpec:
@@ -185,7 +222,34 @@ def rover_physics(spec: mujoco.MjSpec, physics: PitPhysics) -> mujoco.MjSpec:
         chassis = spec.body("chassis")
         chassis.mass *= physics.mass_scale
         chassis.inertia = [physics.mass_scale * i for i in chassis.inertia]
+    if "rolling_resistance" in changed:
+        rolling_resistance(spec, physics.rolling_resistance)
+    if physics.motor == "dc":
+        dc_motor(spec.actuator("throttle"), physics.motor_free_speed)
     return spec
+
+
+def rolling_resistance(spec: mujoco.MjSpec, coefficient: float) -> None:
+    """Resist each axle's turning with a dry-friction torque of C_rr * r * N, N the axle's share of
+    the rover's static weight (half): on level ground a force of C_rr times the weight, the textbook
+    rolling resistance. MuJoCo's joint ``frictionloss`` is that torque (a constraint, so it holds a
+    wheel at rest rather than reversing it). The load is the nominal one: neither the slope's
+    cos(theta) nor the floor's centripetal load changes it (docs/VALIDATION.md measures what that
+    leaves out). Contact rolling friction (condim 6) was tried and not kept: under the scene's
+    pyramidal cones it gave 0.29 to 0.83 of the coefficient asked, depending on it."""
+    weight = -spec.option.gravity[2] * sum(spec.body(name).mass for name in ("chassis", *AXLES))
+    for name in AXLES:
+        spec.joint(name).frictionloss = coefficient * spec.geom(f"{name.split('_')[0]}_left_wheel").size[0] * weight / len(AXLES)
+
+
+def dc_motor(throttle: mujoco.MjsActuator, free_speed: float) -> None:
+    """Make the throttle a DC motor: torque = stall * (u - omega / free_speed), omega the mean wheel
+    speed relative to the chassis (the tendon's velocity). The bias is affine in the actuator's
+    velocity, which is gear times the tendon's, so its slope is -1 / (gear * free_speed). The
+    env switches the bias off while coasting (the driver opens the circuit, so no back-EMF
+    current flows): PitEscapeEnv.back_emf."""
+    throttle.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+    throttle.biasprm[2] = -1.0 / (throttle.gear[0] * free_speed)
 
 
 def load_pit(scale: float = terrain.DEFAULT_SCALE, n_substeps: int | None = None, **physics) -> mujoco.MjModel:

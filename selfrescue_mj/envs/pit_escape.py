@@ -47,7 +47,7 @@ NUMERIC_OPTIONS = {
                   "paper's 20 x 20 grid", 0.0),
 }
 """Every numeric option after S: (closed range, help, default)."""
-RANDOMIZABLE = (*assets.PHYSICS_OPTIONS, "roughness")
+RANDOMIZABLE = (*(name for name in assets.PHYSICS_OPTIONS if name != "column_refine"), "roughness")
 """The options ``randomize`` may draw."""
 
 
@@ -259,6 +259,8 @@ class PitEscapeEnv(gymnasium.Env):
         "scale": (float, terrain.DEFAULT_SCALE, f"PitEscape: S, metres per paper unit, in [{SCALE_RANGE[0]:g}, {SCALE_RANGE[1]:g}]"),
         **{name: (float, default, f"PitEscape: {text}, in [{low:g}, {high:g}]")
            for name, ((low, high), text, default) in NUMERIC_OPTIONS.items()},
+        "motor": (str, assets.MOTORS[0], f"PitEscape: the throttle's motor, one of {', '.join(assets.MOTORS)} ('ideal' a "
+                  "torque source; 'dc' torque falling linearly with wheel speed to zero at motor_free_speed)"),
         "randomize": (randomize.ranges, None, f"{randomize.RANDOMIZE_HELP}; PitEscape draws {', '.join(RANDOMIZABLE)}"),
     }
     """Keyword options for ``gymnasium.make`` that change the physics: (type, default, help) by name."""
@@ -266,7 +268,12 @@ class PitEscapeEnv(gymnasium.Env):
     @classmethod
     def check_options(cls, options) -> dict:
         """The env's physical options checked and converted (ValueError naming what is wrong)."""
-        checked = randomize.parse("PitEscape", options, [n for n in cls.OPTIONS if n != "randomize"], RANDOMIZABLE)
+        options = dict(options)
+        motor = options.pop("motor", assets.MOTORS[0])
+        if motor not in assets.MOTORS:
+            raise ValueError(f"motor must be one of {', '.join(assets.MOTORS)}, got {motor!r}")
+        known = [n for n in cls.OPTIONS if n not in ("randomize", "motor")]
+        checked = randomize.parse("PitEscape", options, known, RANDOMIZABLE)
         scale = checked.get("scale", terrain.DEFAULT_SCALE)
         if not SCALE_RANGE[0] <= scale <= SCALE_RANGE[1]:  # NaN fails this too
             raise ValueError(f"scale must be in [{SCALE_RANGE[0]:g}, {SCALE_RANGE[1]:g}] metres per paper unit, got {scale}")
@@ -276,6 +283,14 @@ class PitEscapeEnv(gymnasium.Env):
         if widest > scale * terrain.PIT_HALF_WIDTH:
             raise ValueError(f"trench_half_width {widest} m is wider than the heightfield at S = {scale:g} "
                              f"({scale * terrain.PIT_HALF_WIDTH:g} m either side)")
+        refine = checked.get("column_refine", 1.0)
+        if refine != int(refine):
+            raise ValueError(f"column_refine must be a whole number of heightfield columns per {terrain.PIT_COLUMN_SPACING} "
+                             f"paper units, got {refine}")
+        if "column_refine" in checked.get("randomize", {}):
+            raise ValueError("randomize cannot draw 'column_refine' (a whole number)")
+        if motor != assets.MOTORS[0]:
+            checked["motor"] = motor
         return checked
 
     def __init__(
@@ -349,6 +364,14 @@ class PitEscapeEnv(gymnasium.Env):
         self._z_floor = s * (self._depth * low - terrain.PIT_BASE_DEPTH - terrain.OFF_TERRAIN_DROP)
         self._state_kind = mujoco.mjtState.mjSTATE_INTEGRATION
         self._settled: dict[float, np.ndarray] = {}
+        self._axle_q = [int(m.joint(j).qposadr[0]) for j in _AXLE_JOINTS]
+        self._gear = float(m.actuator_gear[0, 0])
+        self._dc = physics.motor == "dc"
+        self._back_emf = float(m.actuator_biasprm[0, 2])  # the dc motor's torque slope; 0 for the ideal motor
+        self._free_speed = physics.motor_free_speed
+        m.actuator_biasprm[0, 2] = 0.0  # coasting until a decision pushes (back_emf)
+        self.motor_work = 0.0
+        self.electrical_energy = 0.0
 
     # --- what the physics is -----------------------------------------------------------------
     @property
@@ -417,14 +440,54 @@ class PitEscapeEnv(gymnasium.Env):
         more than the rest of the decision's Python."""
         u = throttle(action)
         x, v = self.paper_state()
-        self.data.ctrl[0] = u
-        mujoco.mj_step(self.model, self.data, nstep=N_SUBSTEPS)
+        if self._dc:
+            self._dc_decision(u)
+        else:
+            self.data.ctrl[0] = u
+            angle = self._axle_angle()
+            mujoco.mj_step(self.model, self.data, nstep=N_SUBSTEPS)
+            self.motor_work += self._gear * u * (self._axle_angle() - angle)  # constant torque times the turn
         x_next, v_next = self.paper_state()
         reward, terms = self._reward(x, v, u, x_next, v_next)
         failure = self.failure()
         rescued = failure is None and x_next >= terrain.X_GOAL  # an upturned rover past the line is not rescued
-        info = {"paper_x": x_next, "paper_v": v_next, "rescued": rescued, "failure": failure, **terms}
+        info = {"paper_x": x_next, "paper_v": v_next, "rescued": rescued, "failure": failure, **terms, **self._energy_info()}
         return reward, rescued or failure is not None, info
+
+    # --- the motor and its energy account ---------------------------------------------------------
+    def _axle_angle(self) -> float:
+        """The mean axle angle relative to the chassis, rad: the motor's torque does work on it."""
+        q = self._qpos
+        return 0.5 * (q[self._axle_q[0]] + q[self._axle_q[1]])
+
+    def back_emf(self, u: float) -> None:
+        """Set the dc motor's throttle u for the substeps that follow: ctrl, and the back-EMF term
+        (the actuator's velocity bias) on while a voltage is applied, off while coasting (the driver
+        opens the circuit: no current, no torque). Code that steps ``model`` itself calls this."""
+        self.data.ctrl[0] = u
+        self.model.actuator_biasprm[0, 2] = self._back_emf if u else 0.0
+
+    def _dc_decision(self, u: float) -> None:
+        """One decision of the dc motor, substep by substep for its energy account: the mechanical
+        work is the torque MuJoCo applied times the axles' turn in each substep; the electrical
+        energy V I dt, where V = u V_max and I = torque / k_t, is u * free_speed * torque * dt
+        (V_max / k_t is the free speed)."""
+        m, d = self.model, self.data
+        self.back_emf(u)
+        h = m.opt.timestep
+        for _ in range(N_SUBSTEPS):
+            angle = self._axle_angle()
+            mujoco.mj_step(m, d)
+            torque = self._gear * float(d.actuator_force[0])  # the force this substep used
+            self.motor_work += torque * (self._axle_angle() - angle)
+            self.electrical_energy += u * self._free_speed * torque * h
+
+    def _energy_info(self) -> dict[str, float]:
+        """The episode's energy account so far, J: the motor's mechanical work on the wheels, and with
+        the dc motor the electrical energy it drew (mechanical plus copper losses)."""
+        if self._dc:
+            return {"motor_work": float(self.motor_work), "electrical_energy": float(self.electrical_energy)}
+        return {"motor_work": float(self.motor_work)}
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -438,7 +501,10 @@ class PitEscapeEnv(gymnasium.Env):
                 self._build(physics)
         check_grounded_start(x0, v0, self._depth)
         self._roughen(roughness)
+        if self._dc:
+            self.back_emf(0.0)  # settle coasting, whatever the last episode ended with
         self._place(x0, v0)
+        self.motor_work = self.electrical_energy = 0.0
         return self._get_obs(), self._get_reset_info()
 
     def _roughen(self, roughness: float) -> None:
@@ -453,6 +519,8 @@ class PitEscapeEnv(gymnasium.Env):
         if roughness > 0.0:
             self._bumps_seed = int(self.np_random.integers(2**63))
             bumps = terrain.bumps(np.random.default_rng(self._bumps_seed))
+            if self.physics.column_refine != 1.0:  # the same bumps on the finer columns
+                bumps = np.interp(assets.refined_columns(self.physics.column_refine), terrain.pit_columns(), bumps)
             elevation = elevation + np.tile(roughness * bumps / m.hfield_size[self._pit_hfield, 2], terrain.PIT_NROW)
         m.hfield_data[:] = elevation
         if self._renderer is not None:
@@ -480,7 +548,7 @@ class PitEscapeEnv(gymnasium.Env):
 
     def _get_reset_info(self) -> dict:
         x, v = self.paper_state()
-        info = {"paper_x": x, "paper_v": v, "rescued": False, "failure": None}
+        info = {"paper_x": x, "paper_v": v, "rescued": False, "failure": None, **self._energy_info()}
         drawn = self.episode_physics()
         if drawn is not None:
             info["physics"] = drawn
