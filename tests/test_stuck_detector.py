@@ -85,3 +85,11 @@ def test_the_mission_command_records_the_detector_and_refuses_bad_input_in_one_l
     assert_one_line_error(script("mission.py", "--rrd", rrd, check=False), "pass --force")
     assert_one_line_error(script("mission.py", "--sensors", "latency=-1", check=False), "latency must be")
     assert_one_line_error(script("mission.py", tmp_path / "nothing", check=False), "does not exist")
+
+
+def test_the_controller_page_is_what_its_data_writes():
+    from conftest import ROOT
+
+    data = stuck.read_controller_data(ROOT / "docs")
+    assert (ROOT / "docs" / "CONTROLLER.md").read_text() == stuck.controller_page(data)
+    assert data["policies"][0]["table_bytes"] == 552

@@ -29,6 +29,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true", help="let --rrd overwrite an existing file")
     p.add_argument("--page", action="store_true", help="instead of one mission: compute every figure of docs/CONTROLLER.md "
                    "(trains the paper preset's seeds into --work, a few minutes) and write it with docs/data/controller.json")
+    p.add_argument("--from-data", action="store_true", help="with --page: rewrite the page from docs/data/controller.json, computing nothing")
     p.add_argument("--work", type=Path, default=Path("logs/controller"), help="with --page: where the trained runs go (reused when there)")
     p.add_argument("--docs", type=Path, default=Path("docs"), help="with --page: the docs folder")
 
@@ -42,9 +43,10 @@ def run(args: argparse.Namespace) -> int:
     if args.seed < 0:
         raise ValueError("--seed must be at least 0")
     if args.page:
-        from selfrescue_mj.experiments.stuck import controller_data, write_controller_page
+        from selfrescue_mj.experiments.stuck import controller_data, read_controller_data, write_controller_page
 
-        for path in write_controller_page(controller_data(args.work), args.docs):
+        data = read_controller_data(args.docs) if args.from_data else controller_data(args.work)
+        for path in write_controller_page(data, args.docs):
             print(f"wrote {path}")
         return 0
     sensors = SensorOptions.parse(args.sensors)

@@ -467,7 +467,7 @@ def controller_page(data: dict[str, Any]) -> str:
         "(success, mean decisions with a failure counted at the 1000 cap | decisions from the bottom), on the true state,",
         f"on the onboard estimate, and on it one decision late (latency {data['late']['latency']}):",
         "",
-        "| policy | true state | | onboard | | onboard, a decision late | |",
+        "| policy | true state: success, mean | bottom | onboard: success, mean | bottom | a decision late: success, mean | bottom |",
         "|---|---|---|---|---|---|---|",
         *[f"| seed {p['seed']} | {_policy_cell(p['true'])} | {_policy_cell(p['onboard'])} | {_policy_cell(p['late'])} |" for p in policies],
         f"| rocking u = sign(v) | {_policy_cell(data['rocking']['true'])} | {_policy_cell(data['rocking']['onboard'])} | "
@@ -503,8 +503,8 @@ WIRING = """## Wiring the exported function to a motor driver
 - **Call rate**: once per decision period, dt = {dt_ms:.2f} ms ({hz:.1f} Hz) at S = {s:g} (`terrain.decision_period(S) =
   sqrt(S * 0.0025 / g)`); the policy was learned at that period and its v is per decision, so a different rate means a
   different v for the same motion. Hold the command between calls.
-- **Inputs, paper units**: x = the chassis' position along the track (m) / S, with 0 at the pit's half-depth point
-  (x = -pi/6 is the bottom, 0.5 the goal line); v = the along-track ground speed's horizontal part (m/s) * dt / S
+- **Inputs, paper units**: x = the chassis' horizontal position X (m) / S, X = 0 at the pit's half-depth point
+  (x = -pi/6 is the bottom, 0.5 the goal line); v = its horizontal velocity dX/dt (m/s) * dt / S
   (1 paper unit per decision = {vs:.0f} m/s). Feed the estimate (`envs/sensing.py`), not raw encoder speed: driven tyres
   slip on the walls.
 - **Output**: 0 -> throttle -1 (full reverse torque), 1 -> 0 (coast: the driver's outputs open, no braking), 2 -> +1
@@ -515,6 +515,15 @@ WIRING = """## Wiring the exported function to a motor driver
   navigation. A NaN (a failed sensor) returns coast. Cells training never reached coast (the tie rule).
 - **Safety**: the function has no state; a watchdog that cuts the motor when calls stop is the caller's.
 """
+
+
+def read_controller_data(docs: str | os.PathLike = "docs") -> dict[str, Any]:
+    """docs/data/controller.json as ``controller_data`` wrote it (to rewrite the page without recomputing)."""
+    path = Path(docs) / "data" / DATA_FILE.name
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        raise ValueError(f"cannot read {path}: {err}") from None
 
 
 def write_controller_page(data: dict[str, Any], docs: str | os.PathLike = "docs") -> tuple[Path, Path]:
