@@ -146,3 +146,15 @@ def test_a_closed_window_is_written_as_closed():
 
     assert "0.0006 to > 0.005" in "\n".join(window_lines(capability_result()))
     assert "never in [0, 0.005]" in "\n".join(window_lines(capability_result(window_found=False)))
+
+
+def test_the_second_search_says_it_found_something_faster_only_when_it_did():
+    budget = {"switches": [1, 2], "restarts": 1, "iterations": 3, "samples": 8, "elite": 0.2}
+
+    def found(steps):
+        rows = [{"x0": -0.5236, "rocking": 119, "reference": 103, "reference_how": "breadth-first", "cross_entropy": steps, "first": "right",
+                 "switches": [16, 52]}]
+        return {"min_time_check_paper": study(rows, command="test", columns=tuple(rows[0]), envs=[PAPER_ENV_ID], extra={"budget": budget})}
+
+    assert "finds nothing faster than the reference from any of the 1 starts" in page(found(103))
+    assert "finds a faster escape than the reference from 1 of 1 starts (x0 = -0.5236: 101 against 103)" in page(found(101))

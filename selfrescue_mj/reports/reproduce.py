@@ -49,6 +49,23 @@ def _minimum(out: Path, env: str, quick: bool) -> dict[str, Any]:
             "curves": {label: {k: np.asarray(v).tolist() for k, v in c.items()} for label, c in curves.items()}}
 
 
+def _min_time_check(out: Path, env: str, quick: bool) -> dict[str, Any]:
+    """The cross-entropy check of the reference times (experiments.min_time_check), searched once and kept in ``out``."""
+    import json
+
+    from selfrescue_mj.experiments import min_time_check
+
+    path = out / f"min_time_check_{env}{'_quick' if quick else ''}.json"
+    if path.is_file():
+        return json.loads(path.read_text())
+    budget = min_time_check.QUICK if quick else min_time_check.Budget() if env == "paper" else min_time_check.ROVER
+    starts = min_time_check.STARTS[:2] if quick else min_time_check.STARTS
+    found = {"rows": min_time_check.check(SHORT_NAMES[env], budget, starts=starts), "budget": budget.__dict__}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(found, indent=1) + "\n")
+    return found
+
+
 def _fig3_extra(folder: Path, rows: list[dict[str, Any]], env: str) -> dict[str, Any]:
     """Fig. 3's drawing data: each reward's seed-0 greedy path and every seed's steps per trial."""
     scale = decision_period() if env == "rover" else 1.0
@@ -90,6 +107,11 @@ def run_studies(out: Path, backend, *, quick: bool, progress: bool, envs: tuple[
         data[f"minimum_{env}"] = {**study([], command=command, description="the fastest escape found, and rocking's"),
                                   "extra": minimum}
         data[f"minimum_{env}"]["provenance"]["envs"] = [env_id]
+        log(f"a second search for the fastest escapes ({env})")
+        found = _min_time_check(out, env, quick)
+        data[f"min_time_check_{env}"] = study(found["rows"], command=command, columns=tuple(found["rows"][0]), envs=[env_id],
+                                              extra={"budget": found["budget"]},
+                                              description="cross-entropy over switching times, against the reference times")
         rows = section(f"fig3_{env}", fig3_spec(env_id, quick), f"Fig. 3 runs ({env})")
         data[f"fig3_{env}"] = study(rows, command=command, extra=_fig3_extra(out / f"fig3_{env}", rows, env),
                                     description="Fig. 3 and the learning curves")

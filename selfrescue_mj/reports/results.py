@@ -328,6 +328,37 @@ def _minimum_words(data: dict[str, dict[str, Any]]) -> list[str]:
     return [" ".join(words)]
 
 
+def _min_time_check(data: dict[str, dict[str, Any]]) -> list[str]:
+    """The second search's table and what it found, per env with data."""
+    lines = []
+    for env in ENV_WORDS:
+        store = data.get(f"min_time_check_{env}")
+        if store is None:
+            continue
+        rows = rows_of(store)
+        budget = store["extra"]["budget"]
+        lines += [f"A second search on {ENV_WORDS[env]}, independent of the first: cross-entropy over the switching times of "
+                  f"bang-bang controls with {', '.join(map(str, budget['switches']))} reversals, either push first, from random "
+                  f"means ({budget['restarts']} restart(s), {budget['iterations']} iterations of {budget['samples']} samples each); every "
+                  "escape it reports is replayed through the env. Against the reference times "
+                  f"({rows[0]['reference_how']}):", "",
+                  "| start x0 (at rest) | rocking | reference | cross-entropy (first push, reversals at) |", "|---|---|---|---|"]
+        for r in rows:
+            found = "none escaped" if r["cross_entropy"] is None else f"{r['cross_entropy']} ({r['first']}, {r['switches']})"
+            lines.append(f"| {r['x0']:.4f} | {r['rocking']} | {r['reference']} | {found} |")
+        faster = [r for r in rows if r["cross_entropy"] is not None and r["cross_entropy"] < r["reference"]]
+        if faster:
+            lines += ["", f"The second search finds a faster escape than the reference from {len(faster)} of {len(rows)} starts ("
+                      + "; ".join(f"x0 = {r['x0']:.4f}: {r['cross_entropy']} against {r['reference']}" for r in faster)
+                      + "): the reference times are not the minimum there, only upper bounds, and the ratios held against them "
+                      "(NEAR_OPTIMAL.md) are that much too kind."]
+        else:
+            lines += ["", f"It finds nothing faster than the reference from any of the {len(rows)} starts: the reference times stand as "
+                      "the fastest known, still upper bounds (neither search is exhaustive)."]
+        lines.append("")
+    return lines
+
+
 def _fig3_table(study: dict[str, Any], minimum: dict[str, Any] | None) -> list[str]:
     runs = rows_of(study)
     lines = ["| reward | trials to the first escape: median [95% CI] | greedy policies escaping from the bottom | greedy decisions "
@@ -647,7 +678,7 @@ def page(data: dict[str, dict[str, Any]]) -> str:
         L += _matched(rows_of(data["matched_paper"]), minimum_paper["steps"] if minimum_paper else None, tests)
     else:
         L += [*_absent("matched-budget"), ""]
-    L += ["## The minimum time", "", *_minimum_rows(data), "", *_minimum_words(data), ""]
+    L += ["## The minimum time", "", *_minimum_rows(data), "", *_minimum_words(data), "", *_min_time_check(data)]
     L += ["## Fig. 3: the learned escapes, and how fast they are learned", ""]
     for env in ENV_WORDS:
         L += [f"### {ENV_WORDS[env]}", ""]
