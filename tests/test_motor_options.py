@@ -16,13 +16,15 @@ from conftest import flat_ground_rover
 
 from selfrescue_mj.core import terrain
 from selfrescue_mj.envs import ROVER_ENV_ID, assets
-from selfrescue_mj.envs.pit_escape import PitEscapeEnv
+from selfrescue_mj.envs.pit_escape import V2_CANDIDATE, PitEscapeEnv
+from selfrescue_mj.experiments.validation import contact_dissipation
 
 PUSH_LEFT, COAST, PUSH_RIGHT = 0, 1, 2
 G = terrain.STANDARD_GRAVITY
 ROVER_MASS, ROLLING_MASS = 10.0, 0.16
 """rover.xml's mass and its wheels' rolling inertia as mass (4 * 0.4 * 0.1), kg."""
-DEFAULTS = {"motor": "ideal", "motor_free_speed": terrain.DC_FREE_SPEED, "rolling_resistance": 0.0, "column_refine": 1}
+DEFAULTS = {"motor": "ideal", "motor_free_speed": terrain.DC_FREE_SPEED, "rolling_resistance": 0.0, "column_refine": 1,
+            "tyre_damping": assets.TYRE_DAMPING}
 
 
 def make(**physics) -> PitEscapeEnv:
@@ -171,3 +173,10 @@ def test_a_bad_motor_or_contact_option_is_one_clear_error(options, message):
     with pytest.raises(ValueError) as caught:
         PitEscapeEnv.check_options(options)
     assert message in str(caught.value)
+
+
+def test_the_v2_candidates_damped_tyres_stop_full_throttles_slip():
+    v1, v2 = (contact_dissipation(terrain.X_BOTTOM, 1.5, 1.0, **physics) for physics in ({}, V2_CANDIDATE))
+    assert -v1["tangential"] > 0.4 * v1["motor_work"]  # v1: over half the motor's work is slip heat
+    assert -v2["tangential"] < 0.05 * v2["motor_work"]
+    assert make(**V2_CANDIDATE).model.geom("front_left_wheel").solref[1] == -V2_CANDIDATE["tyre_damping"]

@@ -43,6 +43,9 @@ ROVER_HALF_WIDTH = 0.235
 """Metres from the rover's centre line to the outside of its tyres (rover.xml: 0.16 + 0.075)."""
 TYRE_FRICTION = 1.5
 """rover.xml's tyre-terrain sliding friction (its default class ``rover``)."""
+TYRE_DAMPING = 30.0
+"""rover.xml's tyre contact damping, the second of the wheels' ``solref="-30000 -30"`` (direct
+units, 1/s): with the stiffness 30000 a damping ratio of 30 / (2 sqrt(30000)) = 0.09."""
 
 
 AXLES = ("front_axle", "rear_axle")
@@ -68,6 +71,7 @@ class PitPhysics:
     rolling_resistance: float = terrain.ROLLING_RESISTANCE
     motor_free_speed: float = terrain.DC_FREE_SPEED
     column_refine: float = 1.0
+    tyre_damping: float = TYRE_DAMPING
     motor: str = MOTORS[0]
 
     def differs(self) -> set[str]:
@@ -87,6 +91,9 @@ PHYSICS_OPTIONS = {
                            "weight) on each axle; 0.01-0.015 asphalt, 0.02-0.1 soil, 0.1-0.3 sand"),
     "column_refine": ((1.0, 4.0), "heightfield columns per terrain.PIT_COLUMN_SPACING (a whole number): finer facets of "
                       "the same profile (2: 2 cm at S = 4); they lose more energy, not less (docs/VALIDATION.md)"),
+    "tyre_damping": ((10.0, 300.0), "the tyres' contact damping, solref's second term in direct units (rover.xml: 30, a "
+                     "damping ratio of 0.09 at the stiffness 30000; 150 is 0.43 and stops the wheel hop that makes full "
+                     "throttle slip, docs/VALIDATION.md)"),
     "motor_free_speed": ((10.0, 2000.0), "rad/s of wheel speed (relative to the chassis) where motor='dc' gives no torque "
                          "at full throttle; the ideal motor ignores it"),
 }
@@ -224,6 +231,10 @@ def rover_physics(spec: mujoco.MjSpec, physics: PitPhysics) -> mujoco.MjSpec:
         chassis.inertia = [physics.mass_scale * i for i in chassis.inertia]
     if "rolling_resistance" in changed:
         rolling_resistance(spec, physics.rolling_resistance)
+    if "tyre_damping" in changed:
+        for geom in spec.geoms:
+            if geom.name.endswith("_wheel"):  # priority 1: the tyres' solref sets the contact
+                geom.solref[1] = -physics.tyre_damping
     if physics.motor == "dc":
         dc_motor(spec.actuator("throttle"), physics.motor_free_speed)
     return spec

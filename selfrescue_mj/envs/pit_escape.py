@@ -51,6 +51,12 @@ RANDOMIZABLE = (*(name for name in assets.PHYSICS_OPTIONS if name != "column_ref
 """The options ``randomize`` may draw."""
 
 
+V2_CANDIDATE = {"tyre_damping": 150.0}
+"""The options a PitEscape-v2 would take (not registered): tyres damped at 0.43 of critical instead
+of rover.xml's 0.09, which stops the wheel hop that turns half of full throttle's work into slip
+(docs/VALIDATION.md, "A candidate v2")."""
+
+
 SETTLED_STARTS_KEPT = 1024
 """Settled start states kept for reuse: a reset from a start seen before restores its settled
 physics state instead of settling again (0.5 s of physics), to the last bit the same."""
@@ -124,7 +130,9 @@ class PitEscapeEnv(gymnasium.Env):
     The rover is a small-slope model's real counterpart: on a 45-degree slope gravity pulls it
     along the track with g sin(45) = 0.71 g where equation (1) has 1.0 g, so it climbs further
     under full throttle, and MuJoCo's heightfield contacts cost it some energy per swing.
-    scripts/fidelity.py measures both against equation (1).
+    scripts/fidelity.py measures both against equation (1); docs/VALIDATION.md measures the rover
+    against an independent model of a rigid vehicle rolling on the profile
+    (selfrescue_mj.experiments.validation) and says where the energy goes.
 
     ## Action Space
     ``Discrete(3)``, in Gymnasium's MountainCar order:
@@ -209,7 +217,7 @@ class PitEscapeEnv(gymnasium.Env):
       motor's work must exceed the potential gained at every point of the way; measured
       0.572-0.573), though holding still on the steepest slope, 45 degrees at x = 0, takes
       sin(45 deg) = 0.707: the rover's momentum carries it over. The motor is an ideal torque
-      source (no speed limit): a strong motor brings the rover to 2.8 m/s by the steepest part,
+      source (no speed limit; ``motor="dc"`` gives it one): a strong motor brings the rover to 2.8 m/s by the steepest part,
       where it bounces onto its rear wheels and the wheels' torque pitches it over backwards
       (``"flipped"``). From 0.83 to 0.94 it flips at some values and not at others 0.005 apart
       (chaotically: the bounce decides); at 0.95, 0.97 and 1.0 it flipped.
@@ -236,8 +244,36 @@ class PitEscapeEnv(gymnasium.Env):
       cells of the paper's 20 x 20 grid (0.085 in x and 0.007 in v per cell), from the env's
       generator; rewards, the episode's end and ``paper_state()`` stay true. The 7-number
       observation has no noise.
+    * ``motor="ideal"``: the throttle's motor. ``"ideal"`` is a torque source, u * 2.943 N m (scaled
+      by thrust_to_weight) at any speed, PitEscape-v1's. ``"dc"`` is a DC motor under a voltage
+      u * V: torque ``stall * (u - omega / motor_free_speed)``, omega the mean wheel speed relative
+      to the chassis (tendon ``throttle``), so full throttle's torque falls linearly to zero at
+      the free speed; coasting (u = 0) opens the circuit (no current, no torque, no back-EMF
+      braking). Pushing against the motion draws more than the stall torque, as a real motor does.
+      With either, ``info["motor_work"]`` is the episode's mechanical work of the motor on the
+      wheels so far, J (torque times the axles' turn, summed over substeps); with ``"dc"``
+      ``info["electrical_energy"]`` is the electrical energy drawn, J: V I dt = u * free speed *
+      torque * dt, the work plus the copper loss torque^2 * free speed / stall torque. The
+      ideal motor's work includes spinning an unloaded axle up without bound (over the crest,
+      1300 rad/s at the goal line), which the dc motor caps at its free speed.
+    * ``motor_free_speed=200``: rad/s (``terrain.DC_FREE_SPEED``: 15 m/s at the rim, above the
+      11 m/s the pit allows); the ideal motor ignores it. Rocking out takes 145 decisions at 400,
+      163 at 200, 296 at 100.
+    * ``rolling_resistance=0``: a rolling-resistance coefficient C_rr, applied as a dry-friction
+      torque of C_rr * r * (half the rover's static weight) on each axle (MuJoCo's
+      ``frictionloss``): on level ground a drag of C_rr times the weight, measured to 1 %. The
+      load is the nominal one, not the contact's (the slope's cos(theta) and the floor's
+      centripetal load are left out). v1's own loss is the heightfield contacts': 2 % to 11 % of
+      the swing's energy per half swing, growing with speed, not a constant C_rr
+      (docs/VALIDATION.md).
+    * ``column_refine=1``: heightfield columns per 0.01 paper units, a whole number: a finer
+      sampling of the same profile. It loses more energy per swing, not less (more edges).
+    * ``tyre_damping=30``: the tyres' contact damping (solref's second term, direct units): a
+      damping ratio of 0.09 at the tyres' stiffness 30000. ``V2_CANDIDATE`` (150, 0.43) stops the
+      wheel hop that turns over half of full throttle's work into slip; not registered.
     * ``randomize=None``: ranges of any of trench_half_width, thrust_to_weight, friction,
-      mass_scale, depth_scale and roughness, as a mapping ``{name: (low, high)}`` or text
+      mass_scale, depth_scale, rolling_resistance, tyre_damping, motor_free_speed and
+      roughness, as a mapping ``{name: (low, high)}`` or text
       ``"name=low:high,..."`` (each range a pair of finite numbers, each name once), drawn
       uniformly at every reset from the env's generator; the model is compiled again when they
       change, so ``model`` and ``data`` are new objects then.

@@ -42,7 +42,7 @@ import numpy as np
 
 from selfrescue_mj.core import terrain
 from selfrescue_mj.envs import assets
-from selfrescue_mj.envs.pit_escape import N_SUBSTEPS, PitEscapeEnv
+from selfrescue_mj.envs.pit_escape import N_SUBSTEPS, V2_CANDIDATE, PitEscapeEnv
 
 GRID_STEP = 0.001
 """Metres between the independent model's tabulated values of q (the rear contact's X)."""
@@ -653,6 +653,43 @@ def equivalent_rolling_resistance(model: RollingModel, x0: float, lost: float) -
     return lost * model.rover.mass / rolling
 
 
+# --- a candidate v2 ----------------------------------------------------------------------------------
+CANDIDATE_FLIP_SCAN = tuple(round(0.60 + 0.02 * i, 2) for i in range(21))
+"""Thrust-to-weight values at which the nominal and the candidate rover are checked for a flip."""
+
+
+def rocking_escape(**physics) -> int | None:
+    """Decisions "push along the motion" takes to escape from the bottom at rest (None: failed or 1000 passed)."""
+    env = PitEscapeEnv(**physics)
+    env.reset()
+    for decision in range(1, 1001):
+        x, v = env.paper_state()
+        _, terminated, info = env.advance(2 if rocking(x, v) > 0 else 0)
+        if terminated:
+            env.close()
+            return decision if info["rescued"] else None
+    env.close()
+    return None
+
+
+def rover_summary(**physics) -> dict:
+    """The measures that tell one MuJoCo rover from another: rocking escape, stall, threshold, slip
+    share of full throttle's work, the first half swing's loss from x = 0, the thrusts that flip it."""
+    run = mujoco_run(terrain.X_BOTTOM, STALL_SECONDS, 1.0, **physics)
+    throttle = contact_dissipation(terrain.X_BOTTOM, 1.5, 1.0, **physics)
+    coast = mujoco_run(COAST_RELEASES[-1], COAST_SECONDS / 2, 0.0, **physics)
+    first = turning_points(coast["t"], coast["x"])[0][0]
+    return {
+        "physics": physics,
+        "rocking_escape": rocking_escape(**physics),
+        "stall": turning_points(run["t"], run["x"])[0][1],
+        "threshold": bisect(lambda f: mujoco_drives_out(f, **physics)[0], 0.5, 0.65),
+        "slip_share": -throttle["tangential"] / throttle["motor_work"],
+        "coasting_loss": (coast["energy"][0] - float(np.interp(first, coast["t"], coast["energy"]))) / coast["mass"],
+        "flips": [f for f in CANDIDATE_FLIP_SCAN if mujoco_drives_out(f, **physics)[1] == "flipped"],
+    }
+
+
 # --- the fidelity table ---------------------------------------------------------------------------------
 VALIDATION_JSON = Path("data") / "validation.json"
 """Where run_validation saves its numbers, under the docs folder."""
@@ -678,6 +715,7 @@ def validate() -> dict:
         "lift": independent_lift_thrust(model),
         "flip_scan": mujoco_flip_scan(),
         "facet_losses": facet_losses(),
+        "candidates": [rover_summary(), rover_summary(**V2_CANDIDATE)],
         "dissipation": {
             "coasting": contact_dissipation(0.0, 1.0, 0.0),
             "full_throttle": contact_dissipation(terrain.X_BOTTOM, 1.5, 1.0),
@@ -803,6 +841,29 @@ def render(data: dict) -> str:
         "* **Rocking out**, past the steepest point the front axle leaves the ground and the ideal motor"
         " spins it up without bound (1300 rad/s at the goal line): most of its work there goes into the"
         " wheels' spin. `motor=\"dc\"` bounds the wheel speed at `motor_free_speed`.",
+        "",
+        "## A candidate v2",
+        "",
+        "The slip under throttle starts with wheel hop, which the tyres' light damping (0.09 of critical)"
+        " lets ring. The same measures for PitEscape-v1 and for v1 with "
+        + ", ".join(f"`{k}={v:g}`" for k, v in data["candidates"][1]["physics"].items())
+        + " (`pit_escape.V2_CANDIDATE`, not registered):",
+        "",
+        "| rover | rocking escape, decisions | stall x | escape threshold | slip share of full throttle's work |"
+        " loss from x = 0 to the first turning point, J/kg | flips at full throttle (scanned "
+        f"{CANDIDATE_FLIP_SCAN[0]:.2f} to {CANDIDATE_FLIP_SCAN[-1]:.2f}) |",
+        "|---|---|---|---|---|---|---|",
+        *[f"| {'v1' if not c['physics'] else ', '.join(f'{k}={v:g}' for k, v in c['physics'].items())} |"
+          f" {c['rocking_escape']} | {_f(c['stall'], 4)} | {_f(c['threshold'])} | {c['slip_share']:.0%} |"
+          f" {_f(c['coasting_loss'], 2)} | {', '.join(f'{t:.2f}' for t in c['flips']) or 'none'} |"
+          for c in data["candidates"]],
+        "",
+        f"Beside the independent model (stall {_f(st['independent'], 4)}, threshold {_f(th['independent'])},"
+        f" a wheel pair lifting from {_f(lift['thrust'])}), the better-damped tyres slip little, stall nearer the"
+        " rigid rover and flip in one band from a lower thrust instead of at scattered ones; coasting loses"
+        f" {data['candidates'][1]['coasting_loss'] / data['candidates'][0]['coasting_loss']:.2f} times v1's"
+        " (the facets' loss is not the damping's to remove). Registering it is a maintainer's decision: it"
+        " changes every rover run's physics.",
         "",
         "## Reading the table",
         "",
