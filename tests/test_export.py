@@ -155,3 +155,56 @@ def test_export_refuses_to_overwrite_and_never_writes_a_run_file(script, exporte
     assert (run_dir / runs.CONFIG_FILE).read_bytes() == before
     assert_one_line_error(script("export.py", tmp_path / "nothing", "--out", tmp_path / "q.c", check=False), "does not exist")
     assert_one_line_error(script("export.py", run_dir, "--format", "json", "--out", tmp_path, check=False), "is a folder")
+
+
+class Reading(ctypes.Structure):
+    _fields_ = [("pitch", ctypes.c_double), ("pitch_rate", ctypes.c_double), ("accel", ctypes.c_double),
+                ("axle_angle", ctypes.c_double * 2)]
+
+
+class Estimator(ctypes.Structure):
+    _fields_ = [("contact", ctypes.c_double), ("arc", ctypes.c_double), ("speed", ctypes.c_double), ("wall_arc", ctypes.c_double),
+                ("last", Reading), ("slipped", ctypes.c_int), ("slipping", ctypes.c_int)]
+
+
+def c_reading(r):
+    return Reading(r.pitch, r.pitch_rate, r.accel, (ctypes.c_double * 2)(*r.axle_angles))
+
+
+def test_the_onboard_c_controller_turns_readings_into_the_python_estimators_state_and_action(exported, rover_env):
+    from selfrescue_mj.envs import sensing
+
+    if runs.load_config(exported["run_dir"]).env_id != PAPER:
+        pytest.skip("the estimator does not depend on the table: once is enough")
+    table = exported["table"]
+    onboard = sensing.Onboard(rover_env, sensing.SensorOptions(), np.random.default_rng(0))
+    onboard.reset(options={"x": -0.6, "v": 0.0})
+    source = export.onboard_c_source(table, onboard.estimator)
+    folder = exported["folder"]
+    (folder / "onboard.c").write_text(source)
+    subprocess.run([*GCC, "-o", str(folder / "onboard.so"), str(folder / "onboard.c"), "-lm"], check=True, capture_output=True)
+    lib = ctypes.CDLL(str(folder / "onboard.so"))
+    lib.selfrescue_onboard_action.argtypes = (ctypes.POINTER(Estimator), ctypes.POINTER(Reading), ctypes.c_int)
+    lib.selfrescue_onboard_action.restype = ctypes.c_int
+    lib.selfrescue_estimator_reset.argtypes = (ctypes.POINTER(Estimator), ctypes.c_double, ctypes.c_double, ctypes.POINTER(Reading))
+    lib.selfrescue_estimator_state.argtypes = (ctypes.POINTER(Estimator), ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_double))
+    policy, rng = export.ExportedPolicy(table), np.random.default_rng(1)
+    worst = 0.0
+    for start in (-0.6, X_BOTTOM, -0.9):
+        onboard.reset(options={"x": start, "v": 0.0})
+        state = Estimator()
+        lib.selfrescue_estimator_reset(ctypes.byref(state), *onboard.paper_state(), ctypes.byref(c_reading(onboard.last_reading)))
+        action = 1
+        for _ in range(300):
+            wanted = policy.greedy(onboard.sensed_state())
+            action = wanted if rng.random() < 0.8 else int(rng.integers(3))  # some random throttle: states off the policy's path
+            onboard.advance(action)
+            c_action = lib.selfrescue_onboard_action(ctypes.byref(state), ctypes.byref(c_reading(onboard.last_reading)), action)
+            x, v = ctypes.c_double(), ctypes.c_double()
+            lib.selfrescue_estimator_state(ctypes.byref(state), ctypes.byref(x), ctypes.byref(v))
+            python = onboard.sensed_state()
+            worst = max(worst, abs(x.value - python[0]), abs(v.value - python[1]))
+            assert c_action == policy.greedy(python)
+            if onboard.failure() or onboard.paper_state()[0] >= 0.5:
+                break
+    assert worst < 1e-12, worst

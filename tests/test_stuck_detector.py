@@ -93,3 +93,40 @@ def test_the_controller_page_is_what_its_data_writes():
     data = stuck.read_controller_data(ROOT / "docs")
     assert (ROOT / "docs" / "CONTROLLER.md").read_text() == stuck.controller_page(data)
     assert data["policies"][0]["table_bytes"] == 552
+
+
+def test_the_c_detector_gives_the_python_detectors_verdicts(tmp_path):
+    import ctypes
+    import shutil
+    import subprocess
+
+    import numpy as np
+
+    from selfrescue_mj.training.export import DETECTOR_CAPACITY, detector_c_source
+
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc is not installed")
+    settings = stuck.DetectorSettings()
+    source = tmp_path / "detector.c"
+    source.write_text("#include <math.h>\n" + detector_c_source(settings, DT))
+    subprocess.run(["gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-shared", "-fPIC", "-o", str(tmp_path / "d.so"),
+                    str(source), "-lm"], check=True, capture_output=True)
+    lib = ctypes.CDLL(str(tmp_path / "d.so"))
+    lib.selfrescue_detector_update.argtypes = (ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_double, ctypes.c_int)
+    state = ctypes.create_string_buffer(16 * (4 * DETECTOR_CAPACITY + 16))  # room for the struct, whatever its padding
+    rng = np.random.default_rng(0)
+    seen = set()
+    for trial in range(20):
+        lib.selfrescue_detector_reset(state)
+        python = stuck.StuckDetector(settings, 4.0)
+        x, spread = -0.4, float(rng.choice([0.02, 0.1, 0.4]))
+        for i in range(1, 600):
+            t = i * DT
+            x += float(rng.normal(0.0, 0.01))
+            rate = float(0.6 * math.sin(2 * math.pi * t / 2.3) + rng.normal(0.0, 0.1))
+            throttled = bool(rng.random() < 0.995)
+            here = x + spread * math.sin(2 * math.pi * t / 2.3)
+            verdict = python.update(t, here, rate, throttled)
+            assert lib.selfrescue_detector_update(state, t, here, rate, int(throttled)) == verdict, (trial, i)
+            seen.add(verdict)
+    assert seen == {stuck.NOT_STUCK, stuck.NO_PROGRESS, stuck.OSCILLATING}  # every verdict was compared

@@ -83,8 +83,10 @@ FIX_MIN_SENSITIVITY = 0.5
 (|d grade / dx|: 3 at the bottom, 0 at the 45-degree point and on the plateau)."""
 FIX_GATE = 0.15
 """Paper units: a fix further than this from the estimate is dropped (a bump, a hop)."""
-TRACK_SPACING = 1e-4
-"""Paper units between the samples of the offset terrain's arc length."""
+TRACK_SPACING = 1e-3
+"""Paper units between the samples of the offset terrain's arc length (4 mm at S = 4): 2,301
+samples, which the C controller carries as tables; interpolation between them is off by under a
+micrometre."""
 CELLS = tuple(float(w) for w in (PAPER_HIGH - PAPER_LOW) / 20)
 """One cell of the paper's 20 x 20 grid in (x, v): the unit the estimate's errors are reported in."""
 
@@ -219,6 +221,10 @@ class Track:
         self._xc, self._arc = xc, np.concatenate([[0.0], np.cumsum(step)])
         self._chassis_x = centre_x / scale
 
+    def tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The samples: contact x, arc length (m) and chassis x, for the C controller."""
+        return self._xc.copy(), self._arc.copy(), self._chassis_x.copy()
+
     def grade(self, xc: float) -> float:
         return self.depth * terrain.pit_slope(xc)
 
@@ -292,13 +298,11 @@ class Estimator:
         ends = [t.radius * ((a - b) - turned) / dt + along * dt / 2.0 for a, b in zip(r.axle_angles, last.axle_angles, strict=True)]
         # Driven tyres slip forward of the ground (and an axle lifted off a heightfield edge spins up
         # under the ideal motor): pushing right the slower axle reads nearer the truth, pushing
-        # left the faster; coasting, their mean.
+        # left the faster; coasting, their mean. Spin only ever runs a wheel ahead of the ground in
+        # the driven direction: wheels behind the model (at the end wall, or losses the model lacks)
+        # are believed, and so are coasting ones. Axles that agree take the wider gate (both
+        # spinning takes a far larger jump off the model).
         measured = min(ends) if u > 0 else max(ends) if u < 0 else sum(ends) / len(ends)
-        # Axles that agree are both gripping (or both spinning, which takes a far larger jump off
-        # the model): the wider gate. One axle off the other is spin: the narrow one.
-        # Spin only ever runs a wheel ahead of the ground in the direction it is driven: wheels
-        # behind the model (at the end wall, or losses the model lacks) are believed, and so are
-        # coasting wheels, which no torque spins up.
         agree = max(ends) - min(ends) <= AXLES_AGREE
         ahead = (measured - predicted) * (1.0 if u > 0 else -1.0 if u < 0 else 0.0)
         self.slipping = ahead > (SPIN_GATE if agree else self.slip_gate)

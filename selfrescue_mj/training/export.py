@@ -281,13 +281,21 @@ def check_out(out: str | os.PathLike, run_dir: str | os.PathLike | None = None, 
     return check_writable(out)
 
 
-def export_run(run_dir: str | os.PathLike, out: str | os.PathLike, fmt: str, *, force: bool = False) -> GreedyTable:
-    """Write the run's greedy table to ``out`` as C (``fmt="c"``) or JSON; the table."""
+def export_run(run_dir: str | os.PathLike, out: str | os.PathLike, fmt: str, *, force: bool = False, onboard: bool = False,
+               detector=None) -> GreedyTable:
+    """Write the run's greedy table to ``out`` as C (``fmt="c"``; with ``onboard`` the rover's
+    estimator too, ``onboard_c_source``) or JSON; the table."""
     if fmt not in FORMATS:
         raise ExportError(f"unknown format {fmt!r}; choose one of: {', '.join(FORMATS)}")
+    if onboard and fmt != "c":
+        raise ExportError("--onboard adds the estimator to the C file: give --format c")
     path = check_out(out, run_dir, force=force)
     table = from_run(run_dir)
-    write_text_atomic(path, table.c_source() if fmt == "c" else table.to_json())
+    if onboard:
+        text = onboard_c_source(table, rover_estimator(TrainConfig.from_json(table.config)), detector)
+    else:
+        text = table.c_source() if fmt == "c" else table.to_json()
+    write_text_atomic(path, text)
     return table
 
 
@@ -300,3 +308,286 @@ def evaluate_exported(path: str | os.PathLike, starts: int = 100, seed: int = 0)
     config = TrainConfig.from_json(table.config)
     report = evaluate_policy(config, ExportedPolicy(table), starts=starts, seed=seed, reference=True)
     return {"run_dir": str(path), "episodes_trained": int(table.source.get("episodes_done", 0)), **report}
+
+
+# --- the onboard controller in C: sensor readings to throttle ---------------------------------
+def _c_doubles(values) -> str:
+    """Doubles as exact C99 hexadecimal literals, four a line."""
+    return _c_rows([float(v).hex() for v in values], 4)
+
+
+def onboard_c_source(table: GreedyTable, estimator, detector=None) -> str:
+    """The C99 file of ``c_source`` plus the onboard estimator of ``envs.sensing`` (its Track's
+    samples as tables, its gains and gates, its motion model), the same arithmetic in double:
+    ``selfrescue_onboard_action`` takes a decision's readings and returns the action, as
+    ``sensing.Onboard`` with an ExportedPolicy does; with ``detector`` (DetectorSettings) the stuck
+    detector too (``detector_c_source``). Needs <math.h> (sin, cos, tan, sqrt, fabs)."""
+    from selfrescue_mj.core import terrain
+    from selfrescue_mj.envs import sensing
+
+    track, drive = estimator.track, estimator.drive
+    xc, arc, chassis = track.tables()
+    p = C_PREFIX
+    constants = {
+        "SCALE": track.scale, "DEPTH": track.depth, "RADIUS": track.radius, "DT": estimator.dt, "THRUST": drive.thrust,
+        "GRAVITY": drive.gravity, "WALL_STOP": drive.wall_stop, "X_CREST": terrain.X_CREST, "POSITION_GAIN": estimator.position_gain,
+        "SPEED_GAIN": estimator.speed_gain, "FIX_GATE": estimator.fix_gate, "SLIP_GATE": estimator.slip_gate,
+        "AXLES_AGREE": sensing.AXLES_AGREE, "SPIN_GATE": sensing.SPIN_GATE, "VELOCITY_FIX_GAIN": sensing.VELOCITY_FIX_GAIN,
+        "FIX_MIN_SENSITIVITY": sensing.FIX_MIN_SENSITIVITY,
+    }
+    defines = "\n".join(f"#define SR_{name} ({float(value).hex()}) /* {value!r} */" for name, value in constants.items())
+    head = c_source(table).replace(" * Compile without -ffast-math", " * With the onboard estimator (below): link with -lm.\n * Compile without -ffast-math")
+    return head.replace("#define SELFRESCUE_NX", "#include <math.h>\n\n#define SELFRESCUE_NX", 1) + f"""
+/* ---- The onboard estimator (selfrescue_mj/envs/sensing.py, complementary filter): readings to (x, v). ----
+ * S = {track.scale:g} m per paper unit, depth_scale {track.depth:g}, dt = {estimator.dt * 1000:.3f} ms. Every number is the
+ * Python estimator's own, so the two agree to rounding. Tables: {len(xc)} samples of the terrain offset by the wheel
+ * radius: contact x (paper units), rolled arc length (m) and chassis x (paper units), {3 * 8 * len(xc)} bytes. */
+
+{defines}
+#define SR_SLIP_PATIENCE {sensing.SLIP_PATIENCE}
+#define SR_TRACK_N {len(xc)}
+
+typedef struct {{
+    double pitch;          /* rad, nose up (the IMU's attitude) */
+    double pitch_rate;     /* rad/s, nose up (gyro; the estimate does not use it) */
+    double accel;          /* m/s^2 along the chassis (accelerometer; not used either) */
+    double axle_angle[2];  /* rad, front and rear encoders, relative to the chassis */
+}} {p}_reading;
+
+typedef struct {{
+    double contact, arc, speed, wall_arc;
+    {p}_reading last;
+    int slipped, slipping;
+}} {p}_estimator;  /* all the estimator's state: the caller owns it */
+
+void {p}_estimator_reset({p}_estimator *e, double x0, double v0, const {p}_reading *r);
+void {p}_estimator_update({p}_estimator *e, const {p}_reading *r, int throttle);
+void {p}_estimator_state(const {p}_estimator *e, double *x, double *v);
+int {p}_onboard_action({p}_estimator *e, const {p}_reading *r, int previous_action);
+
+static const double sr_track_xc[SR_TRACK_N] = {{
+{_c_doubles(xc)}
+}};
+static const double sr_track_arc[SR_TRACK_N] = {{
+{_c_doubles(arc)}
+}};
+static const double sr_track_chassis[SR_TRACK_N] = {{
+{_c_doubles(chassis)}
+}};
+
+/* numpy.interp on ascending samples: the end values outside them. */
+static double sr_interp(double x, const double *xp, const double *fp)
+{{
+    int lo = 0, hi = SR_TRACK_N - 1;
+    if (x <= xp[0]) {{
+        return fp[0];
+    }}
+    if (x >= xp[SR_TRACK_N - 1]) {{
+        return fp[SR_TRACK_N - 1];
+    }}
+    while (hi - lo > 1) {{
+        int mid = (lo + hi) / 2;
+        if (xp[mid] <= x) {{
+            lo = mid;
+        }} else {{
+            hi = mid;
+        }}
+    }}
+    return (fp[lo + 1] - fp[lo]) / (xp[lo + 1] - xp[lo]) * (x - xp[lo]) + fp[lo];
+}}
+
+static double sr_grade(double xc) {{ return xc < SR_X_CREST ? SR_DEPTH * cos(3.0 * xc) : 0.0; }}
+static double sr_grade_change(double xc) {{ return xc < SR_X_CREST ? SR_DEPTH * (-3.0 * sin(3.0 * xc)) : 0.0; }}
+
+void {p}_estimator_reset({p}_estimator *e, double x0, double v0, const {p}_reading *r)
+{{
+    double g;
+    e->contact = sr_interp(x0, sr_track_chassis, sr_track_xc);
+    e->arc = sr_interp(e->contact, sr_track_xc, sr_track_arc);
+    g = sr_grade(e->contact);
+    e->speed = v0 * SR_SCALE / SR_DT * sqrt(1.0 + g * g);
+    e->last = *r;
+    e->wall_arc = sr_interp(sr_interp(SR_WALL_STOP, sr_track_chassis, sr_track_xc), sr_track_xc, sr_track_arc);
+    e->slipping = 0;
+    e->slipped = 0;
+}}
+
+void {p}_estimator_update({p}_estimator *e, const {p}_reading *r, int throttle)
+{{
+    double u = (double)throttle, pitch = (r->pitch + e->last.pitch) / 2.0;
+    double along = u * SR_THRUST - SR_GRAVITY * sin(pitch);
+    double predicted = e->speed + along * SR_DT, turned = r->pitch - e->last.pitch;
+    double front = SR_RADIUS * ((r->axle_angle[0] - e->last.axle_angle[0]) - turned) / SR_DT + along * SR_DT / 2.0;
+    double rear = SR_RADIUS * ((r->axle_angle[1] - e->last.axle_angle[1]) - turned) / SR_DT + along * SR_DT / 2.0;
+    double low = front < rear ? front : rear, high = front < rear ? rear : front;
+    double measured = throttle > 0 ? low : throttle < 0 ? high : (front + rear) / 2.0;
+    double ahead = (measured - predicted) * (throttle > 0 ? 1.0 : throttle < 0 ? -1.0 : 0.0);
+    double speed, contact, sensitivity;
+    e->slipping = ahead > (high - low <= SR_AXLES_AGREE ? SR_SPIN_GATE : SR_SLIP_GATE);
+    e->slipped = e->slipping ? e->slipped + 1 : 0;
+    if (e->slipped > SR_SLIP_PATIENCE) {{ /* the model has lost the rover: believe the encoders */
+        e->slipping = 0;
+        e->slipped = 0;
+        predicted = measured;
+    }}
+    speed = e->slipping ? predicted : predicted + SR_SPEED_GAIN * (measured - predicted);
+    e->arc += (e->speed + speed) / 2.0 * SR_DT;
+    e->speed = speed;
+    e->last = *r;
+    if (e->arc <= e->wall_arc) {{ /* the end wall stops the rover */
+        e->arc = e->wall_arc;
+        e->speed = e->speed > 0.0 ? e->speed : 0.0;
+    }}
+    contact = sr_interp(e->arc, sr_track_arc, sr_track_xc);
+    sensitivity = sr_grade_change(contact);
+    if (fabs(sensitivity) >= SR_FIX_MIN_SENSITIVITY && !e->slipping) {{ /* the pitch against the profile */
+        double innovation = (tan(r->pitch) - sr_grade(contact)) / sensitivity;
+        if (fabs(innovation) <= SR_FIX_GATE) {{
+            double g = sr_grade(contact);
+            innovation *= SR_SCALE * sqrt(1.0 + g * g);
+            e->arc += SR_POSITION_GAIN * innovation;
+            e->speed += SR_VELOCITY_FIX_GAIN * innovation / SR_DT;
+            contact = sr_interp(e->arc, sr_track_arc, sr_track_xc);
+        }}
+    }}
+    e->contact = contact;
+}}
+
+void {p}_estimator_state(const {p}_estimator *e, double *x, double *v)
+{{
+    double g = sr_grade(e->contact);
+    *x = sr_interp(e->contact, sr_track_xc, sr_track_chassis);
+    *v = e->speed * (1.0 / sqrt(1.0 + g * g)) * SR_DT / SR_SCALE;
+}}
+
+/* One decision: update with this decision's readings (taken after the previous action ran), then the
+ * table's action for the estimate. Call {p}_estimator_reset first, at the known start, at rest. */
+int {p}_onboard_action({p}_estimator *e, const {p}_reading *r, int previous_action)
+{{
+    double x, v;
+    {p}_estimator_update(e, r, previous_action - 1);
+    {p}_estimator_state(e, &x, &v);
+    return {p}_action((float)x, (float)v);
+}}
+""" + ("" if detector is None else detector_c_source(detector, estimator.dt))
+
+
+DETECTOR_CAPACITY = 128
+"""Samples the C detector keeps of each signal: its swing window at the decision rate is about 80."""
+
+
+def detector_c_source(settings, dt: float) -> str:
+    """The stuck detector of ``experiments.stuck.StuckDetector`` in C (``settings`` its
+    DetectorSettings: radius, allowance, swing_window, reversals, min_rate), ring buffers of
+    DETECTOR_CAPACITY in place of its deques: the same verdicts when called once a decision."""
+    p = C_PREFIX
+    window = settings.swing_window
+    if window / dt + 2 > DETECTOR_CAPACITY:
+        raise ExportError(f"a swing window of {window} s holds more decisions than the C detector's {DETECTOR_CAPACITY}")
+    numbers = {"RADIUS": settings.radius, "ALLOWANCE": settings.allowance, "WINDOW": window, "MIN_RATE": settings.min_rate}
+    defines = "\n".join(f"#define SR_DET_{name} ({float(value).hex()}) /* {value!r} */" for name, value in numbers.items())
+    return f"""
+/* ---- The stuck detector (selfrescue_mj/experiments/stuck.py, StuckDetector): no progress under throttle
+ * (not SR_DET_RADIUS paper units from where it was SR_DET_ALLOWANCE s ago) -> 1, or the pitch oscillating in
+ * place (SR_DET_REVERSALS reversals of a pitch rate beyond SR_DET_MIN_RATE rad/s within SR_DET_WINDOW s,
+ * within twice the radius) -> 2; else 0. Call once a decision; coasting resets it. ---- */
+
+{defines}
+#define SR_DET_REVERSALS {int(settings.reversals)}
+#define SR_DET_CAPACITY {DETECTOR_CAPACITY}
+
+typedef struct {{
+    double time[SR_DET_CAPACITY], value[SR_DET_CAPACITY];
+    int head, count;
+}} {p}_window;  /* the samples of the last SR_DET_WINDOW s, oldest at head */
+
+typedef struct {{
+    double base_time, base_x, since;
+    int has_base, has_since;
+    {p}_window rates, xs;
+}} {p}_detector;  /* all the detector's state: the caller owns it */
+
+void {p}_detector_reset({p}_detector *d);
+int {p}_detector_update({p}_detector *d, double time, double x, double pitch_rate, int throttled);
+
+void {p}_detector_reset({p}_detector *d)
+{{
+    d->has_base = 0;
+    d->has_since = 0;
+    d->rates.head = d->rates.count = 0;
+    d->xs.head = d->xs.count = 0;
+}}
+
+static void sr_push({p}_window *w, double time, double value)
+{{
+    if (w->count == SR_DET_CAPACITY) {{ /* called faster than once a decision: the oldest goes */
+        w->head = (w->head + 1) % SR_DET_CAPACITY;
+        --w->count;
+    }}
+    w->time[(w->head + w->count) % SR_DET_CAPACITY] = time;
+    w->value[(w->head + w->count) % SR_DET_CAPACITY] = value;
+    ++w->count;
+}}
+
+static void sr_expire({p}_window *w, double since)
+{{
+    while (w->count > 0 && w->time[w->head] < since) {{
+        w->head = (w->head + 1) % SR_DET_CAPACITY;
+        --w->count;
+    }}
+}}
+
+int {p}_detector_update({p}_detector *d, double time, double x, double pitch_rate, int throttled)
+{{
+    int i, reversals = 0;
+    double low, high;
+    if (!throttled) {{
+        {p}_detector_reset(d);
+        return 0;
+    }}
+    if (!d->has_base || fabs(x - d->base_x) > SR_DET_RADIUS) {{
+        d->base_time = time;
+        d->base_x = x;
+        d->has_base = 1;
+    }}
+    sr_push(&d->xs, time, x);
+    if (fabs(pitch_rate) >= SR_DET_MIN_RATE) {{
+        sr_push(&d->rates, time, pitch_rate);
+    }}
+    sr_expire(&d->rates, time - SR_DET_WINDOW);
+    sr_expire(&d->xs, time - SR_DET_WINDOW);
+    for (i = 1; i < d->rates.count; ++i) {{
+        double a = d->rates.value[(d->rates.head + i - 1) % SR_DET_CAPACITY];
+        double b = d->rates.value[(d->rates.head + i) % SR_DET_CAPACITY];
+        reversals += (a < 0.0) != (b < 0.0);
+    }}
+    low = high = d->xs.value[d->xs.head];
+    for (i = 1; i < d->xs.count; ++i) {{
+        double value = d->xs.value[(d->xs.head + i) % SR_DET_CAPACITY];
+        low = value < low ? value : low;
+        high = value > high ? value : high;
+    }}
+    if (!d->has_since) {{
+        d->since = time;
+        d->has_since = 1;
+    }}
+    if (reversals >= SR_DET_REVERSALS && high - low <= 2.0 * SR_DET_RADIUS && time - d->since >= SR_DET_WINDOW) {{
+        return 2;
+    }}
+    return time - d->base_time > SR_DET_ALLOWANCE ? 1 : 0;
+}}
+"""
+
+
+def rover_estimator(config: TrainConfig):
+    """The onboard Estimator the rover of ``config`` would run (its S and pit depth)."""
+    from selfrescue_mj.envs.sensing import Onboard
+
+    if "PitEscape" not in config.env_id:
+        raise ExportError(f"--onboard is the rover's estimator; {config.env_id} has no sensors")
+    onboard = Onboard(config.make_env())
+    try:
+        onboard.reset()
+        return onboard.estimator
+    finally:
+        onboard.close()
