@@ -1,10 +1,12 @@
 """Running a sweep: its runs as tasks on a backend, each finished run a row of DIR/results.csv, resumable after any crash.
 
 A sweep folder holds ``sweep.json`` (the spec it was started with: a folder is one sweep),
-``results.csv`` (a row per finished run, appended whole and fsynced, so a crash never leaves a
-torn row and a re-run skips what is done), and with the spec's options ``trials.jsonl`` (every
-trial of every run) and ``runs/<task>/`` (run folders that ``evaluate`` and ``replay`` read). A
-lock file keeps a second process out while one runs.
+``results.csv`` (a row per finished run, appended whole or not at all and fsynced, so a crash or
+a full disk never leaves a torn row and a re-run skips what is done; a line that cannot be
+counted is named and moved to ``results.rejected.txt``), and with the spec's options
+``trials.jsonl`` (every trial of every run) and ``runs/<task>/`` (run folders that ``evaluate``
+and ``replay`` read, each a real folder locked as ``train`` locks one). A lock of the folder
+itself keeps a second process out while one runs (``.lock`` names its pid).
 """
 
 from __future__ import annotations
