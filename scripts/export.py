@@ -3,7 +3,7 @@
 The same command as ``selfrescue-mj export``; ``--help`` lists every flag and its default.
 """
 
-from selfrescue_mj.cli import export, script_main
+from selfrescue_mj.cli import script_main
 
 if __name__ == "__main__":
-    script_main(export, "export.py")
+    script_main("export", "export.py")

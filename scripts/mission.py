@@ -3,7 +3,7 @@
 The same command as ``selfrescue-mj mission``; ``--help`` lists every flag and its default.
 """
 
-from selfrescue_mj.cli import mission, script_main
+from selfrescue_mj.cli import script_main
 
 if __name__ == "__main__":
-    script_main(mission, "mission.py")
+    script_main("mission", "mission.py")

@@ -34,6 +34,8 @@ COMMANDS = {
     "fidelity": "selfrescue_mj.cli.fidelity",
     "soak": "selfrescue_mj.cli.soak",
     "view": "selfrescue_mj.cli.view",
+    "export": "selfrescue_mj.cli.export",
+    "mission": "selfrescue_mj.cli.mission",
 }
 """Subcommand name -> the module that implements it."""
 INTERRUPTED = 130
