@@ -1,4 +1,4 @@
-"""The field's capability side by side on either env: Q-learning under three rewards, Sarsa(lambda), DQN and PPO, trained and measured alike.
+"""Where self-rescue works: heat maps of the rover's escapes (motor x tyre friction, pit depth x payload, ...) for rules and learned policies.
 
 The same command as ``selfrescue-mj capability``; ``--help`` lists every flag and its default.
 """

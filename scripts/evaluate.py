@@ -1,4 +1,4 @@
-"""Evaluate a trained run's greedy policy from the valley bottom and from spread starts; prints JSON (--json writes it with every start).
+"""Evaluate a trained run's greedy policy from the valley bottom and from spread starts; prints a summary (--json writes the whole report).
 
 The same command as ``selfrescue-mj evaluate``; ``--help`` lists every flag and its default.
 """
