@@ -208,3 +208,18 @@ def test_the_onboard_c_controller_turns_readings_into_the_python_estimators_stat
             if onboard.failure() or onboard.paper_state()[0] >= 0.5:
                 break
     assert worst < 1e-12, worst
+
+
+def test_an_exported_json_evaluates_as_the_robot_would_run_it(exported):
+    config = runs.load_config(exported["run_dir"])
+    if config.env_id != PAPER:
+        pytest.skip("once is enough")
+    report = export.evaluate_exported(exported["folder"] / "policy.json", starts=5)
+    env, grid = config.make_env(), config.grid()
+    try:
+        bottom = run_episode(env, grid, export.ExportedPolicy(exported["table"]), max_steps=config.max_steps, learn=False,
+                             options={"x": X_BOTTOM, "v": 0.0})
+    finally:
+        env.close()
+    assert (report["bottom_steps"], report["bottom_escaped"]) == (bottom.steps, bottom.escaped)
+    assert report["episodes_trained"] == TRIALS[PAPER] and len(report["episodes"]) == 5

@@ -112,3 +112,14 @@ def test_bad_options_are_one_clear_line():
     with pytest.raises(ValueError, match="needs the MuJoCo rover"):
         sensing.Onboard(gymnasium.make(PAPER))
     assert sensing.SensorOptions.parse("pitch_std=0.02, latency=1") == sensing.SensorOptions(pitch_std=0.02, latency=1)
+
+
+def test_a_seeded_reset_seeds_the_noise_so_a_trial_follows_from_its_seed(rover_env):
+    def trial(onboard):
+        onboard.reset(seed=5)
+        for _ in range(30):
+            onboard.advance(2)
+        return onboard.sensed_state()
+
+    assert trial(sensing.Onboard(rover_env, sensing.SensorOptions(), np.random.default_rng(1))) == trial(
+        sensing.Onboard(rover_env, sensing.SensorOptions(), np.random.default_rng(2)))

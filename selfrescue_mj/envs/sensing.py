@@ -87,6 +87,9 @@ TRACK_SPACING = 1e-3
 """Paper units between the samples of the offset terrain's arc length (4 mm at S = 4): 2,301
 samples, which the C controller carries as tables; interpolation between them is off by under a
 micrometre."""
+NOISE_STREAM = 7
+"""The second word of the sensor noise's seed after a seeded reset, [seed, NOISE_STREAM]: a stream
+apart from the env's own generator, which the same seed starts."""
 CELLS = tuple(float(w) for w in (PAPER_HIGH - PAPER_LOW) / 20)
 """One cell of the paper's 20 x 20 grid in (x, v): the unit the estimate's errors are reported in."""
 
@@ -364,6 +367,8 @@ class Onboard:
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         out = self.base.reset(seed=seed, options=options)
+        if seed is not None:  # a seeded reset seeds the noise too: a trial's readings follow from its seed (resume gives the same run)
+            self.sensors.rng = np.random.default_rng([seed, NOISE_STREAM])
         base = self.base
         if base.model is not self._model:  # a randomised reset may have built a new model
             self._model = base.model
