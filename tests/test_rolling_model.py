@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from selfrescue_mj.core import terrain
+from selfrescue_mj.envs.pit_escape import V2_CANDIDATE
 from selfrescue_mj.experiments import validation
 from selfrescue_mj.experiments.validation import AGREEMENT, Drive
 
@@ -80,6 +81,14 @@ def test_the_stall_point_agrees_with_mujoco(model):
     assert stall["mujoco"] == pytest.approx(stall["independent"], abs=AGREEMENT["stall"])
     assert stall["mujoco"] < stall["independent"]  # MuJoCo loses energy on the way; the rigid rover does not
     assert stall["equation_1"] == pytest.approx(-0.240, abs=1e-3)
+
+
+def test_the_dc_motors_stall_point_agrees_with_mujoco_where_the_tyres_do_not_slip(model):
+    stall = validation.stall(model, "dc")
+    assert stall["mujoco"] == pytest.approx(stall["independent"], abs=AGREEMENT["dc_stall"])
+    assert stall["mujoco"] < stall["independent"]  # v1's slipping axle takes the dc motor's torque
+    candidate = validation.mujoco_stall(motor="dc", **V2_CANDIDATE)
+    assert candidate == pytest.approx(stall["independent"], abs=AGREEMENT["stall"])
 
 
 def test_the_full_throttle_escape_threshold_agrees_with_mujoco_and_with_work_and_energy(model):

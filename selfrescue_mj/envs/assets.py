@@ -258,7 +258,7 @@ def dc_motor(throttle: mujoco.MjsActuator, free_speed: float) -> None:
     speed relative to the chassis (the tendon's velocity). The bias is affine in the actuator's
     velocity, which is gear times the tendon's, so its slope is -1 / (gear * free_speed). The
     env switches the bias off while coasting (the driver opens the circuit, so no back-EMF
-    current flows): PitEscapeEnv.back_emf."""
+    current flows): PitEscapeEnv.set_throttle."""
     throttle.biastype = mujoco.mjtBias.mjBIAS_AFFINE
     throttle.biasprm[2] = -1.0 / (throttle.gear[0] * free_speed)
 

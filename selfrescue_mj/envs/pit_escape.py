@@ -405,7 +405,7 @@ class PitEscapeEnv(gymnasium.Env):
         self._dc = physics.motor == "dc"
         self._back_emf = float(m.actuator_biasprm[0, 2])  # the dc motor's torque slope; 0 for the ideal motor
         self._free_speed = physics.motor_free_speed
-        m.actuator_biasprm[0, 2] = 0.0  # coasting until a decision pushes (back_emf)
+        m.actuator_biasprm[0, 2] = 0.0  # coasting until a decision pushes (set_throttle)
         self.motor_work = 0.0
         self.electrical_energy = 0.0
 
@@ -496,12 +496,14 @@ class PitEscapeEnv(gymnasium.Env):
         q = self._qpos
         return 0.5 * (q[self._axle_q[0]] + q[self._axle_q[1]])
 
-    def back_emf(self, u: float) -> None:
-        """Set the dc motor's throttle u for the substeps that follow: ctrl, and the back-EMF term
-        (the actuator's velocity bias) on while a voltage is applied, off while coasting (the driver
-        opens the circuit: no current, no torque). Code that steps ``model`` itself calls this."""
+    def set_throttle(self, u: float) -> None:
+        """Set the throttle u for the substeps that follow: ctrl, and with the dc motor its back-EMF
+        term (the actuator's velocity bias) on while a voltage is applied, off while coasting (the
+        driver opens the circuit: no current, no torque). Code that steps ``model`` itself calls
+        this rather than writing ctrl, or a dc motor runs without its back-EMF."""
         self.data.ctrl[0] = u
-        self.model.actuator_biasprm[0, 2] = self._back_emf if u else 0.0
+        if self._dc:
+            self.model.actuator_biasprm[0, 2] = self._back_emf if u else 0.0
 
     def _dc_decision(self, u: float) -> None:
         """One decision of the dc motor, substep by substep for its energy account: the mechanical
@@ -509,7 +511,7 @@ class PitEscapeEnv(gymnasium.Env):
         energy V I dt, where V = u V_max and I = torque / k_t, is u * free_speed * torque * dt
         (V_max / k_t is the free speed)."""
         m, d = self.model, self.data
-        self.back_emf(u)
+        self.set_throttle(u)
         h = m.opt.timestep
         for _ in range(N_SUBSTEPS):
             angle = self._axle_angle()
@@ -538,7 +540,7 @@ class PitEscapeEnv(gymnasium.Env):
         check_grounded_start(x0, v0, self._depth)
         self._roughen(roughness)
         if self._dc:
-            self.back_emf(0.0)  # settle coasting, whatever the last episode ended with
+            self.set_throttle(0.0)  # settle coasting, whatever the last episode ended with
         self._place(x0, v0)
         self.motor_work = self.electrical_energy = 0.0
         return self._get_obs(), self._get_reset_info()

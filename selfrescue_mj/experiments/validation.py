@@ -71,6 +71,7 @@ AGREEMENT = {
     "period": 0.02,
     "turning_point": 0.002,
     "stall": 0.01,
+    "dc_stall": 0.04,
     "threshold": 0.01,
 }
 """The agreement each quantity is held to (relative for the period, paper units of x or of
@@ -400,7 +401,7 @@ def mujoco_run(x0: float, seconds: float, throttle: float, v0: float = 0.0, **ph
     env.reset(options={"x": x0, "v": v0})
     m, d = env.model, env.data
     m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY  # only computes data.energy: the dynamics are untouched
-    d.ctrl[0] = throttle
+    env.set_throttle(throttle)
     n = round(seconds / m.opt.timestep)
     t, x, e, up = (np.empty(n) for _ in range(4))
     for i in range(n):
@@ -480,14 +481,20 @@ def period(model: RollingModel, x0: float = COAST_RELEASES[0]) -> dict:
     }
 
 
-def stall(model: RollingModel) -> dict:
-    sim = model.simulate(terrain.X_BOTTOM, STALL_SECONDS, Drive(throttle=1.0))
-    run = mujoco_run(terrain.X_BOTTOM, STALL_SECONDS, 1.0)
+def stall(model: RollingModel, motor: str = "ideal") -> dict:
+    """The first turning point of full throttle from rest at the bottom, in both models (and equation (1))."""
+    free_speed = terrain.DC_FREE_SPEED if motor == "dc" else math.inf
+    sim = model.simulate(terrain.X_BOTTOM, STALL_SECONDS, Drive(throttle=1.0, motor=motor, free_speed=free_speed))
     return {
         "independent": turning_points(sim.t, model.paper_x(sim.y[0]))[0][1],
-        "mujoco": turning_points(run["t"], run["x"])[0][1],
+        "mujoco": mujoco_stall(motor=motor),
         "equation_1": equation_1_stall(),
     }
+
+
+def mujoco_stall(**physics) -> float:
+    run = mujoco_run(terrain.X_BOTTOM, STALL_SECONDS, 1.0, **physics)
+    return turning_points(run["t"], run["x"])[0][1]
 
 
 def equation_1_stall() -> float:
@@ -597,7 +604,8 @@ def contact_dissipation(x0: float, seconds: float, throttle, **physics) -> dict[
     m.opt.enableflags |= mujoco.mjtEnableBit.mjENBL_ENERGY
     tyres = {m.geom(f"{axle}_{side}_wheel").id for axle in ("front", "rear") for side in ("left", "right")}
     force, jacobian = np.zeros(6), np.zeros((3, m.nv))
-    normal = tangential = elsewhere = work = 0.0
+    normal = tangential = elsewhere = work = fastest = 0.0
+    axles = [m.joint(name).dofadr[0] for name in assets.AXLES]
     two_contacts = 0
     steps = round(seconds / m.opt.timestep)
     energy0 = _mechanical_energy(m, d)
@@ -607,7 +615,7 @@ def contact_dissipation(x0: float, seconds: float, throttle, **physics) -> dict[
             x, v = env.paper_state()
             if x >= terrain.X_GOAL:
                 break
-            d.ctrl[0] = policy(x, v)
+            env.set_throttle(policy(x, v))
         angle = env._axle_angle()
         mujoco.mj_step(m, d)
         work += m.actuator_gear[0, 0] * float(d.actuator_force[0]) * (env._axle_angle() - angle)
@@ -626,10 +634,12 @@ def contact_dissipation(x0: float, seconds: float, throttle, **physics) -> dict[
             normal += float(power[0])
             tangential += float(power[1] + power[2])
         two_contacts += sum(1 for n in per_tyre.values() if n > 1)
+        fastest = max(fastest, float(np.max(np.abs(d.qvel[axles]))))
     steps = step + 1
     mass = float(m.body_subtreemass[m.body("chassis").id])
     result = {"normal": normal / mass, "tangential": tangential / mass, "elsewhere": elsewhere / mass, "motor_work": work / mass,
-              "energy_change": (_mechanical_energy(m, d) - energy0) / mass, "two_contact_share": two_contacts / (4 * steps)}
+              "energy_change": (_mechanical_energy(m, d) - energy0) / mass, "two_contact_share": two_contacts / (4 * steps),
+              "fastest_axle": fastest}
     env.close()
     return result
 
@@ -675,14 +685,14 @@ def rocking_escape(**physics) -> int | None:
 def rover_summary(**physics) -> dict:
     """The measures that tell one MuJoCo rover from another: rocking escape, stall, threshold, slip
     share of full throttle's work, the first half swing's loss from x = 0, the thrusts that flip it."""
-    run = mujoco_run(terrain.X_BOTTOM, STALL_SECONDS, 1.0, **physics)
     throttle = contact_dissipation(terrain.X_BOTTOM, 1.5, 1.0, **physics)
     coast = mujoco_run(COAST_RELEASES[-1], COAST_SECONDS / 2, 0.0, **physics)
     first = turning_points(coast["t"], coast["x"])[0][0]
     return {
         "physics": physics,
         "rocking_escape": rocking_escape(**physics),
-        "stall": turning_points(run["t"], run["x"])[0][1],
+        "stall": mujoco_stall(**physics),
+        "dc_stall": mujoco_stall(motor="dc", **physics),
         "threshold": bisect(lambda f: mujoco_drives_out(f, **physics)[0], 0.5, 0.65),
         "slip_share": -throttle["tangential"] / throttle["motor_work"],
         "coasting_loss": (coast["energy"][0] - float(np.interp(first, coast["t"], coast["energy"]))) / coast["mass"],
@@ -706,11 +716,13 @@ def validate() -> dict:
             model, coast["release"], coast["mujoco_energy_lost_per_swing"][0])
     return {
         "mujoco": mujoco.__version__,
+        "tyre_solref": [float(v) for v in assets.load_pit().geom("front_left_wheel").solref],
         "rover": asdict(model.rover),
         "agreement": AGREEMENT,
         "period": period(model),
         "coasting": coasts,
         "stall": stall(model),
+        "dc_stall": stall(model, "dc"),
         "threshold": threshold(model),
         "lift": independent_lift_thrust(model),
         "flip_scan": mujoco_flip_scan(),
@@ -743,6 +755,7 @@ def _f(value: float, digits: int = 3) -> str:
 def render(data: dict) -> str:
     """docs/VALIDATION.md from validation.json's ``data``: every number on the page is one of its."""
     p, st, th, lift, agree = data["period"], data["stall"], data["threshold"], data["lift"], data["agreement"]
+    dc = data["dc_stall"]
     coasts = data["coasting"]
     flips = [float(t) for t, outcome in data["flip_scan"].items() if outcome == "flipped"]
     kept = [float(t) for t, outcome in data["flip_scan"].items() if outcome == "rescued" and flips and float(t) > min(flips)]
@@ -769,6 +782,11 @@ def render(data: dict) -> str:
         ("stall point, full throttle from the bottom, paper x", _f(st["equation_1"]), _f(st["independent"]),
          _f(st["mujoco"]), f"within {agree['stall']} (is {abs(st['mujoco'] - st['independent']):.4f})",
          "equation (1) pulls back with g tan(theta), a body on a slope with g sin(theta); MuJoCo loses energy to slip"),
+        (f"stall point, motor=\"dc\" (free speed {terrain.DC_FREE_SPEED:g} rad/s), paper x", "(no motor model)",
+         _f(dc["independent"]), _f(dc["mujoco"]), f"within {agree['dc_stall']} (is {abs(dc['mujoco'] - dc['independent']):.4f})",
+         "the hopping front axle spins fast, and the dc motor's torque falls with the axles' mean speed: slip costs"
+         " traction here (the candidate v2 below agrees within "
+         f"{abs(data['candidates'][1]['dc_stall'] - dc['independent']):.3f})"),
         ("full-throttle escape threshold, thrust / weight", f"work-energy {_f(th['work_energy'])}", _f(th["independent"]),
          _f(th["mujoco"]), f"within {agree['threshold']} (is {abs(th['mujoco'] - th['independent']):.4f})",
          "work-energy moves a point along the profile; the rover's motor also works on its pitch and its wheels ride the offset curve"),
@@ -832,33 +850,35 @@ def render(data: dict) -> str:
         + ", ".join(f"{v:.2f} J/kg at {terrain.PIT_COLUMN_SPACING * terrain.DEFAULT_SCALE * 100 / int(k):g} cm columns"
                     for k, v in data["facet_losses"].items())
         + ": more edges, more snags, so no finer heightfield removes the loss.",
-        "* **Under throttle** the tyres' loss is slip: the stiff, lightly damped tyres (solref -30000 -30,"
-        " damping ratio 0.09) hop off the prism edges, the unloaded axle spins up under the motor's torque"
+        "* **Under throttle** the tyres' loss is slip: the stiff, lightly damped tyres (solref"
+        f" {data['tyre_solref'][0]:g} {data['tyre_solref'][1]:g}, damping ratio"
+        f" {-data['tyre_solref'][1] / (2 * math.sqrt(-data['tyre_solref'][0])):.2f}) hop off the prism edges, the unloaded axle spins up under the motor's torque"
         " (the tendon splits the torque equally, whatever each axle's grip), and lands sliding. At full"
         f" throttle {-diss['full_throttle']['tangential'] / diss['full_throttle']['motor_work']:.0%} of the"
         " motor's work becomes slip heat, though traction, capped by friction times load, still carries"
         " the rover near the rigid model's stall point.",
         "* **Rocking out**, past the steepest point the front axle leaves the ground and the ideal motor"
-        " spins it up without bound (1300 rad/s at the goal line): most of its work there goes into the"
+        f" spins it up without bound ({diss['rocking']['fastest_axle']:.0f} rad/s by the goal line): most of its work there goes into the"
         " wheels' spin. `motor=\"dc\"` bounds the wheel speed at `motor_free_speed`.",
         "",
         "## A candidate v2",
         "",
-        "The slip under throttle starts with wheel hop, which the tyres' light damping (0.09 of critical)"
-        " lets ring. The same measures for PitEscape-v1 and for v1 with "
+        "The slip under throttle starts with wheel hop, which the tyres' light damping lets ring."
+        " The same measures for PitEscape-v1 and for v1 with "
         + ", ".join(f"`{k}={v:g}`" for k, v in data["candidates"][1]["physics"].items())
         + " (`pit_escape.V2_CANDIDATE`, not registered):",
         "",
-        "| rover | rocking escape, decisions | stall x | escape threshold | slip share of full throttle's work |"
+        "| rover | rocking escape, decisions | stall x | dc stall x | escape threshold | slip share of full throttle's work |"
         " loss from x = 0 to the first turning point, J/kg | flips at full throttle (scanned "
         f"{CANDIDATE_FLIP_SCAN[0]:.2f} to {CANDIDATE_FLIP_SCAN[-1]:.2f}) |",
-        "|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|",
         *[f"| {'v1' if not c['physics'] else ', '.join(f'{k}={v:g}' for k, v in c['physics'].items())} |"
-          f" {c['rocking_escape']} | {_f(c['stall'], 4)} | {_f(c['threshold'])} | {c['slip_share']:.0%} |"
+          f" {c['rocking_escape']} | {_f(c['stall'], 4)} | {_f(c['dc_stall'], 4)} | {_f(c['threshold'])} | {c['slip_share']:.0%} |"
           f" {_f(c['coasting_loss'], 2)} | {', '.join(f'{t:.2f}' for t in c['flips']) or 'none'} |"
           for c in data["candidates"]],
         "",
-        f"Beside the independent model (stall {_f(st['independent'], 4)}, threshold {_f(th['independent'])},"
+        f"Beside the independent model (stall {_f(st['independent'], 4)}, dc stall {_f(dc['independent'], 4)},"
+        f" threshold {_f(th['independent'])},"
         f" a wheel pair lifting from {_f(lift['thrust'])}), the better-damped tyres slip little, stall nearer the"
         " rigid rover and flip in one band from a lower thrust instead of at scattered ones; coasting loses"
         f" {data['candidates'][1]['coasting_loss'] / data['candidates'][0]['coasting_loss']:.2f} times v1's"
