@@ -44,7 +44,7 @@ def _minimum(out: Path, env: str, quick: bool) -> dict[str, Any]:
     actions, how = cached_minimum_time(out / f"min_time_{env}.json", env_id, quick)
     rock = rocking_actions(env_id)
     scale = decision_period() if env == "rover" else 1.0
-    curves = {"minimum time": actions_curve(env_id, actions, scale), "rocking u = sign(v)": actions_curve(env_id, rock, scale)}
+    curves = {"fastest escape found": actions_curve(env_id, actions, scale), "rocking u = sign(v)": actions_curve(env_id, rock, scale)}
     return {"steps": len(actions), "how": how, "rocking": len(rock), "dt": decision_period() if env == "rover" else None,
             "curves": {label: {k: np.asarray(v).tolist() for k, v in c.items()} for label, c in curves.items()}}
 

@@ -584,7 +584,7 @@ def draw(data: dict[str, dict[str, Any]], figdir: Path) -> dict[str, list[Path]]
             cap = runs[0]["max_steps"]
             life = {_reward_name(r): np.array([cap if x["first_escape"] is None else x["steps"] for x in _by(runs, reward=r)])
                     for r in ("standard", *READINGS) if _by(runs, reward=r)}
-            references = {"minimum time": minimum["steps"]} if minimum else {}
+            references = {"fastest escape found": minimum["steps"]} if minimum else {}
             drawn[f"single_life_{env}"] = figures.save(figures.single_life(life, references, f"Single life on the {words}: learning "
                                                                            "from scratch in one unbroken attempt", "decisions", cap),
                                                        figdir, f"single_life_{env}")
@@ -728,3 +728,26 @@ def write_results(docs: Path, data: dict[str, dict[str, Any]]) -> list[Path]:
     path = Path(docs) / "RESULTS.md"
     write_text_atomic(path, page(data))
     return [path, *(p for paths in drawn.values() for p in paths)]
+
+
+def readme_block(data: dict[str, dict[str, Any]]) -> list[str]:
+    """The lines README.md keeps between its results markers: the claim under both readings, from the data (empty without claim data)."""
+    if "claim_paper" not in data:
+        return []
+    claim = rows_of(data["claim_paper"])
+    tests = _tests(data)
+    lines = [f"The paper's claim on its own model (PaperMountainCar-v0): each reward trained for {claim[0]['episodes']} trials on each of "
+             f"{len({r['seed'] for r in claim})} seeds, as [docs/RESULTS.md](docs/RESULTS.md) reports it (equation (4) under both "
+             "readings of its lost signs).", "", "| reward | median trials to the first escape [95% CI] | greedy policies escaping |",
+             "|---|---|---|"]
+    for reward in (*READINGS, "standard"):
+        mine = _by(claim, reward=reward)
+        if mine:
+            lines.append(f"| {_reward_name(reward)} | {_ci(*first_escapes(mine))} | {int((~greedy_bottom(mine)[1]).sum())} of {len(mine)} |")
+    for reward in READINGS:
+        name = f"claim: {reward} fewer trials than standard"
+        if name in tests.results:
+            lines.append("")
+            lines.append(f"{READING_WORDS[reward]}: {tests.text(name)} that the heuristic reward needs fewer trials (one-sided "
+                         "permutation test on the Mann-Whitney U).")
+    return lines

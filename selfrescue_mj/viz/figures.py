@@ -30,7 +30,7 @@ STYLE = {
 }
 """One look for every figure: small type, light grid, no top or right frame."""
 REWARD_COLORS = {"standard": "#1f77b4", "heuristic": "#d62728", "energy": "#9467bd", "energy_progress": "#2ca02c", "heuristic_geq": "#ff7f0e"}
-REFERENCE_STYLES = {"minimum time": dict(color="black", linestyle="--", linewidth=1.0),
+REFERENCE_STYLES = {"fastest escape found": dict(color="black", linestyle="--", linewidth=1.0),
                     "rocking u = sign(v)": dict(color="0.45", linestyle=":", linewidth=1.2)}
 """The two references every trajectory figure draws: the fastest escape found, and pushing along the motion."""
 FORMATS = ("png", "svg")
@@ -324,7 +324,7 @@ def survival(panels: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]], budget
                 style = "--" if color == REWARD_COLORS["heuristic_geq"] else "-"
                 ax.step(np.append(t, budget), np.append(s, s[-1]), where="post", color=color, linestyle=style, label=label)
             ax.set(xlabel="trial", xscale="symlog", xlim=(0, budget), ylim=(-0.03, 1.03), title=name)
-            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.22), frameon=False)
+            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, -0.32), frameon=False)  # below the axis label
         axes[0][0].set_ylabel("fraction of seeds not yet escaped")
         fig.suptitle(title)
         fig.tight_layout()
