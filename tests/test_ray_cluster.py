@@ -117,7 +117,7 @@ def cluster():
 
 
 def without_timing(rows):
-    return {r["task"]: {k: v for k, v in r.items() if k not in ("wall_seconds", "cpu_seconds")} for r in rows}
+    return {r["task"]: {k: v for k, v in r.items() if k not in ("wall_seconds", "cpu_seconds", "version")} for r in rows}
 
 
 def test_a_sweep_on_a_two_node_cluster_prints_the_local_backends_table(cluster, tmp_path):

@@ -21,7 +21,7 @@ from selfrescue_mj.training import run_folder as runs
 from selfrescue_mj.training.config import ConfigError
 from selfrescue_mj.training.run import train
 
-TIMING = ("wall_seconds", "cpu_seconds")
+TIMING = ("wall_seconds", "cpu_seconds", "version")  # the version names the commit, and others commit meanwhile
 
 
 def without_timing(rows):
@@ -98,7 +98,8 @@ def test_a_disk_full_mid_sweep_loses_nothing_and_the_resume_ends_as_an_undisturb
     with pytest.raises(OSError, match="No space left"):
         engine.run_sweep(tiny_spec(), out, LocalBackend(1), progress=False)
     monkeypatch.setattr(os, "write", real_write)  # space freed
-    assert all(len(line.split(b",")) >= len(engine.COLUMNS) for line in lines(out))
+    data = (out / engine.RESULTS_FILE).read_bytes()
+    assert data.endswith(b"\n"), "a part row was left for the next append to glue onto"
     before = len(engine.read_results(out))
     rows = engine.run_sweep(tiny_spec(), out, LocalBackend(1), progress=False)
     assert 0 < before < len(rows) and without_timing(rows) == without_timing(reference)
