@@ -19,9 +19,14 @@ from selfrescue_mj.envs.pit_escape import N_SUBSTEPS, PitEscapeEnv
 PUSH_LEFT, COAST, PUSH_RIGHT = 0, 1, 2
 WHEELS = ("front_left_wheel", "front_right_wheel", "rear_left_wheel", "rear_right_wheel")
 
-STALL_X = -0.198
-"""Highest paper x full throttle reaches from the bottom (equation 1: -0.240). Higher than the
-paper's because a real slope pulls back with g sin(theta), not g tan(theta)."""
+STALL_X = -0.203
+"""Highest paper x full throttle reaches from the bottom (equation 1: -0.240), after 48 decisions.
+Higher than the paper's because a real slope pulls back with g sin(theta), not g tan(theta); lower
+than the rigid rolling model's -0.194 (docs/VALIDATION.md) by the energy the tyres lose to slip.
+(Pinned at -0.198 until the validation measured the model again; that was within the old tolerance,
+0.005, of this.)"""
+STALL_X_AT_S_2_5 = -0.188
+"""The same at S = 2.5: the same rover is larger in a smaller pit."""
 ROCKING_ESCAPE = 138
 """Decisions for "push along the motion" to escape from the bottom at rest (equation 1: 119; PitEscape-v0: 139)."""
 
@@ -83,7 +88,7 @@ def test_full_throttle_from_the_bottom_stalls_well_below_the_rim(env):
         _, _, terminated, _, info = env.step(PUSH_RIGHT)
         assert not terminated
         xs.append(info["paper_x"])
-    assert max(xs) == pytest.approx(STALL_X, abs=0.005)
+    assert max(xs) == pytest.approx(STALL_X, abs=0.002)
     assert float(terrain.pit_height(max(xs))) < float(terrain.pit_height(terrain.X_CREST)) - 0.5  # rim at +1/3
 
 
@@ -193,5 +198,6 @@ def test_another_scale_keeps_the_paper_dynamics_close(env):
     other.reset()
     highest = max(other.step(PUSH_RIGHT)[4]["paper_x"] for _ in range(200))
     other.close()
-    assert highest == pytest.approx(STALL_X, abs=0.015)  # -0.188: the same rover is larger in a smaller pit
+    assert highest == pytest.approx(STALL_X_AT_S_2_5, abs=0.005)
+    assert highest == pytest.approx(STALL_X, abs=0.02)  # close to S = 4's
     assert np.isfinite(highest)
