@@ -97,6 +97,9 @@ def controller_data(work_dir: str | os.PathLike, sensing: SensorOptions = DEFAUL
     env = PitEscapeEnv()
     try:
         data["dt"], data["scale"] = env.dt, env.scale
+        onboard = Onboard(env)
+        onboard.reset()
+        data["track_samples"] = len(onboard.estimator.track.tables()[0])
         data["soak"] = [estimate_errors(env, options, policy, seed, SOAK_DECISIONS) | {"sensors": name}
                         for name, options in (("exact", EXACT), ("default", sensing)) for policy in ("random", "rocking")
                         for seed in SOAK_SEEDS]
@@ -445,6 +448,11 @@ def controller_page(data: dict[str, Any]) -> str:
         "Ties between equal Q values go to coast, else the lowest index (cells training never reached coast);",
         "`--format json` writes the same table, rule and run config, which `training.export.load` reads back as a policy.",
         f"A 20 x 20 table is {policies[0]['table_bytes']} bytes of constant data (400 uint8 actions, 2 x 19 float32 edges).",
+        "`--onboard` (the rover's runs) adds the estimator below and the stuck detector, in double, the same arithmetic as",
+        "the Python (tests hold them to 1e-12 and to the same verdicts): `selfrescue_onboard_action(&estimator, &reading,",
+        "previous_action)` turns one decision's IMU and encoder readings into the action, `selfrescue_detector_update`",
+        f"gives the detector's verdict; the terrain's {data['track_samples']} samples are {3 * 8 * data['track_samples']:,} bytes of tables, and the",
+        "file then needs <math.h> (`-lm`).",
         "",
         "## Sensors and the estimate",
         "",
