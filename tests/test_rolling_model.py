@@ -43,6 +43,13 @@ def test_coasting_keeps_its_energy_and_swings_back_to_its_mirror_point(model):
     assert first == pytest.approx(2 * terrain.X_BOTTOM, abs=1e-4)  # the valley is symmetric about its floor
 
 
+def test_a_start_velocity_is_the_papers(model):
+    dt = terrain.decision_period()
+    sim = model.simulate(-0.6, dt, v0=0.03, samples=dt / 1000)
+    x = model.paper_x(sim.y[0])
+    assert (x[1] - x[0]) * 1000 == pytest.approx(0.03, rel=1e-3)
+
+
 def test_at_rest_on_the_floor_the_axles_share_the_weight(model):
     q = model.q_of_x(terrain.X_BOTTOM)
     rear, front = model.normal_forces(model.at(q), 0.0, 0.0, 0.0)

@@ -339,13 +339,9 @@ class RollingModel:
 
         q0 = self.q_of_x(x0)
         qdot0 = 0.0
-        if v0:
-            dt = terrain.decision_period(self.rover.scale)
-            k = self.at(q0)
-            dxdq = np.interp(q0 + 1e-4, self.tables.q, self.tables.columns["origin_x"]) - np.interp(
-                q0 - 1e-4, self.tables.q, self.tables.columns["origin_x"])
-            qdot0 = v0 * self.rover.scale / dt / (dxdq / 2e-4)
-            del k
+        if v0:  # dX/dt = v0 S / dt, and dX/dq from the chassis origin's table
+            dxdq = float(self._spline(q0, 1)[self._index["origin_x"]])
+            qdot0 = v0 * self.rover.scale / terrain.decision_period(self.rover.scale) / dxdq
         times = np.arange(0.0, seconds, samples)
         return solve_ivp(self.rhs(drive), (0.0, seconds), [q0, qdot0], t_eval=times, rtol=RTOL, atol=ATOL,
                          method="DOP853", events=events, max_step=0.01)
