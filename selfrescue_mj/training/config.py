@@ -15,6 +15,7 @@ from selfrescue_mj.core.grid import PAPER_HIGH, PAPER_LOW, PaperGrid
 from selfrescue_mj.core.rewards import get_reward
 from selfrescue_mj.core.terrain import X_BOTTOM
 from selfrescue_mj.envs import ENV_IDS, PAPER_ENV_ID
+from selfrescue_mj.envs.sensing import SensorOptions, onboard_env
 from selfrescue_mj.learners.deep import DEEP_LEARNERS
 from selfrescue_mj.learners.q_learning import QLearningConfig
 from selfrescue_mj.learners.sarsa_lambda import SarsaLambdaConfig
@@ -30,7 +31,7 @@ HYPERPARAMETERS = ("alpha", "gamma", "epsilon", "q_init", "lam")
 TABULAR_OPTIONS = ("bins", "alpha", "gamma", "epsilon", "q_init", "lam", "select_every", "select_from")
 """The options of the tabular learners alone, which a deep learner's config leaves at their defaults."""
 ADDED_FIELDS = {"learner": "q_learning", "lam": SarsaLambdaConfig.lam, "observation": "paper_state", "timesteps": 0, "select_every": 0,
-                "select_from": "bottom"}
+                "select_from": "bottom", "sensing": "true", "sensors": ""}
 """Fields added after the first runs, with their defaults: a config writes them only when it sets
 them otherwise, so the config.json of an earlier run, and the key of an earlier sweep's task,
 stay what they were."""
@@ -57,6 +58,8 @@ every trial starts; or the bottom and one start either side of it in Gymnasium's
 where the fastest escapes differ from the bottom's (on equation (1) the starts right of -0.47 back
 down to the left first, on the rover those left of -0.54 push right first). Neither side start is
 one of the reference starts evaluations are held against (optimal.REFERENCE_STARTS)."""
+SENSING = ("true", "onboard")
+"""What a tabular learner may read: the simulator's true (x, v), or the rover's onboard estimate."""
 MAX_EPISODES = 10_000_000
 """The most trials a run may ask for: far beyond any experiment here, short of a typo's 1e12."""
 MAX_STEPS_PER_EPISODE = 1_000_000
@@ -142,6 +145,11 @@ class TrainConfig:
     select_from: str = "bottom"
     """Where select_every's attempts start, at rest: bottom, or sides (the bottom and one start either side of it, SELECT_STARTS in selfrescue_mj/training/config.py; the table kept is the one whose three attempts all got out in the fewest decisions in all)."""
 
+    sensing: str = "true"
+    """What the learner reads: true, the simulator's (x, v); or onboard, the rover's own estimate from its IMU and axle encoders (selfrescue_mj/envs/sensing.py). Rewards and the episode's end stay on the true state."""
+    sensors: str = ""
+    """With --sensing onboard: the sensors' errors as name=value,... (SensorOptions in selfrescue_mj/envs/sensing.py; empty: its defaults)."""
+
     def __post_init__(self):
         if self.learner not in LEARNERS:
             raise ConfigError(f"unknown learner {self.learner!r}; choose one of: {', '.join(LEARNERS)}")
@@ -194,10 +202,29 @@ class TrainConfig:
                 raise ConfigError("lam is Sarsa(lambda)'s trace decay: q_learning has no traces")
             if self.learner == "sarsa_lambda" and self.bins != PaperGrid(TrainConfig.bins).shape:
                 raise ConfigError("sarsa_lambda learns on its tile coding (8 tilings of 8 x 8), not on a grid: bins does not apply")
+        self._check_sensing()
         if not isinstance(self.select_from, str) or self.select_from not in SELECT_STARTS:
             raise ConfigError(f"unknown select_from {self.select_from!r}; choose one of: {', '.join(SELECT_STARTS)}")
         if self.select_from != ADDED_FIELDS["select_from"] and not self.select_every:
             raise ConfigError("select_from says where select_every's attempts start: give select_every too")
+
+    def _check_sensing(self) -> None:
+        if not isinstance(self.sensing, str) or self.sensing not in SENSING:
+            raise ConfigError(f"unknown sensing {self.sensing!r}; choose one of: {', '.join(SENSING)}")
+        if not isinstance(self.sensors, str):
+            raise ConfigError(f"sensors must be text (name=value,...), got {self.sensors!r}")
+        if self.sensing == "true":
+            if self.sensors:
+                raise ConfigError("sensors sets the onboard sensors' errors: give sensing onboard too")
+            return
+        if self.env_id == PAPER_ENV_ID:
+            raise ConfigError("sensing onboard reads the rover's IMU and encoders; the paper's car has no sensors")
+        if self.learner in DEEP_LEARNERS:
+            raise ConfigError(f"sensing onboard is for the tabular learners, not {self.learner}")
+        try:
+            SensorOptions.parse(self.sensors)
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
 
     def learning(self):
         """The learner's hyperparameters: a QLearningConfig, or a SarsaLambdaConfig."""
@@ -211,7 +238,8 @@ class TrainConfig:
 
     def make_env(self, **render) -> gymnasium.Env:
         """The env as ``gymnasium.make`` builds it: this reward, these options, this step cap."""
-        return gymnasium.make(self.env_id, reward=self.reward, max_episode_steps=self.max_steps, **self.env_kwargs, **render)
+        env = gymnasium.make(self.env_id, reward=self.reward, max_episode_steps=self.max_steps, **self.env_kwargs, **render)
+        return onboard_env(env, self.sensors, self.seed) if self.sensing == "onboard" else env
 
     def table_metadata(self) -> dict[str, Any]:
         """What a saved table must match to be used on an env: JSON-normalised for comparison."""
