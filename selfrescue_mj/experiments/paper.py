@@ -46,9 +46,11 @@ FIG3_REWARDS = ("standard", *READINGS)
 CREDIT_GAMMAS = (0.0, 0.5)
 """The discounts of the credit-assignment ablation, beside the paper's 0.95 of the claim: with
 gamma 0 the learner is one-step greedy on the reward, so whatever it learns the reward wrote in."""
-MATCHED_REWARDS = (*READINGS, "energy")
-"""The matched budget: both readings of equation (4) with the near_optimal preset's budget and
-selection, beside the preset itself (energy), on the preset's held-out seeds."""
+MATCHED_REWARDS = ("heuristic", "energy")
+"""The matched budget: equation (4) (strict, the project's heuristic) with the near_optimal
+preset's budget and selection, beside the preset itself (energy), on the preset's held-out seeds.
+The ">= 0" reading is left out: its greedy attempts and many of its trials run to the step cap,
+so a run of this budget costs about eight times the strict reading's (80 CPU-seconds)."""
 
 
 @dataclass
@@ -74,7 +76,7 @@ def credit_spec(quick: bool) -> SweepSpec:
 
 
 def matched_spec(quick: bool) -> SweepSpec:
-    """Both readings with the near_optimal preset's budget and selection, and the preset, on its held-out seeds."""
+    """Equation (4) with the near_optimal preset's budget and selection, and the preset, on its held-out seeds (MATCHED_REWARDS)."""
     from selfrescue_mj.experiments import near_optimal
     from selfrescue_mj.training.config import PRESETS
 
