@@ -137,3 +137,14 @@ def test_the_validation_page_is_rendered_from_its_data():
     p = data["period"]
     assert abs(p["mujoco"] - p["independent"]) / p["independent"] < AGREEMENT["period"]
     assert math.isfinite(data["lift"]["thrust"])
+
+
+def test_validate_from_data_rewrites_the_page_alone_and_a_missing_file_is_one_line(tmp_path):
+    from conftest import ROOT, assert_one_line_error, run_script
+
+    docs = tmp_path / "docs"
+    (docs / "data").mkdir(parents=True)
+    (docs / "data" / "validation.json").write_text((ROOT / "docs" / "data" / "validation.json").read_text())
+    run_script("validate.py", "--from-data", "--docs", docs)
+    assert (docs / "VALIDATION.md").read_text() == (ROOT / "docs" / "VALIDATION.md").read_text()
+    assert_one_line_error(run_script("validate.py", "--from-data", "--docs", tmp_path / "none", check=False), "does not exist")

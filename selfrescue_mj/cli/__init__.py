@@ -36,6 +36,7 @@ COMMANDS = {
     "view": "selfrescue_mj.cli.view",
     "export": "selfrescue_mj.cli.export",
     "mission": "selfrescue_mj.cli.mission",
+    "validate": "selfrescue_mj.cli.validate",
 }
 """Subcommand name -> the module that implements it."""
 INTERRUPTED = 130

@@ -11,6 +11,7 @@ EXTRAS = {
     "baselines": ("torch", "stable_baselines3"),
     "ray": ("ray",),
     "fast": ("numba",),
+    "validation": ("scipy",),
 }
 """Each extra of pyproject.toml and the top-level modules it installs."""
 

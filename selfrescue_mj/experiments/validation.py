@@ -41,6 +41,7 @@ import mujoco
 import numpy as np
 
 from selfrescue_mj.core import terrain
+from selfrescue_mj.core.files import write_text_atomic
 from selfrescue_mj.envs import assets
 from selfrescue_mj.envs.pit_escape import N_SUBSTEPS, V2_CANDIDATE, PitEscapeEnv
 
@@ -736,11 +737,21 @@ def run_validation(docs: Path) -> Path:
     """Compute the comparisons, save them as docs/data/validation.json and write docs/VALIDATION.md
     from that file; the page's path."""
     data = validate()
-    path = docs / VALIDATION_JSON
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(data, indent=1, default=float) + "\n")
+    write_text_atomic(docs / VALIDATION_JSON, json.dumps(data, indent=1, default=float) + "\n")
+    return page_from_data(docs)
+
+
+def page_from_data(docs: Path) -> Path:
+    """docs/VALIDATION.md written from docs/data/validation.json alone, without simulating."""
+    source = docs / VALIDATION_JSON
+    try:
+        data = json.loads(source.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{source} does not exist: run selfrescue-mj validate without --from-data first") from None
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{source} is not valid JSON ({err})") from None
     page = docs / VALIDATION_MD
-    page.write_text(render(json.loads(path.read_text())))
+    write_text_atomic(page, render(data))
     return page
 
 
