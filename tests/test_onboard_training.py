@@ -40,3 +40,22 @@ def test_the_true_state_stays_the_default_and_old_configs_load_unchanged():
 def test_what_cannot_be_sensed_is_refused_in_one_line(options, words):
     with pytest.raises(ConfigError, match=words):
         TrainConfig(**options)
+
+
+def test_evaluate_runs_a_true_state_run_and_its_exported_table_on_the_onboard_estimate(tmp_path):
+    import json
+
+    from conftest import assert_one_line_error, run_script
+
+    run = tmp_path / "run"
+    run_script("train.py", "--episodes", 3, "--max-steps", 300, "--out", run, "--quiet")
+    true = json.loads(run_script("evaluate.py", run, "--starts", 2, "--json", "-").stdout)
+    onboard = json.loads(run_script("evaluate.py", run, "--starts", 2, "--sensing", "onboard", "--sensors", "latency=1",
+                                    "--json", "-").stdout)
+    assert (true["sensing"], onboard["sensing"]) == ("true", "onboard")
+    assert [e["x0"] for e in true["episodes"]] == [e["x0"] for e in onboard["episodes"]]  # the same starts, read otherwise
+    exported = tmp_path / "policy.json"
+    run_script("export.py", run, "--format", "json", "--out", exported)
+    report = json.loads(run_script("evaluate.py", exported, "--starts", 2, "--sensing", "onboard", "--json", "-").stdout)
+    assert report["sensing"] == "onboard" and len(report["episodes"]) == 2
+    assert_one_line_error(run_script("evaluate.py", run, "--sensors", "latency=1", check=False), "give --sensing onboard")

@@ -25,9 +25,12 @@ STARTS = 100
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("run_dir", type=Path, help="a folder written by train, or an open-loop policy file (.json, from min-time)")
+    p.add_argument("run_dir", type=Path, help="a folder written by train, a table exported as JSON (export --format json), or an open-loop policy file (.json, from min-time)")
     p.add_argument("--starts", type=int, default=STARTS, help=f"starts drawn uniformly in [{START_RANGE[0]}, {START_RANGE[1]}) at rest")
     p.add_argument("--seed", type=int, default=0, help="seeds the starts and tie-breaking")
+    p.add_argument("--sensing", choices=("run", "onboard"), default="run",
+                   help="act on what the run learned on (run), or on the rover's onboard estimate from its IMU and encoders (onboard)")
+    p.add_argument("--sensors", default="", help="with --sensing onboard: the sensors' errors as name=value,... (SensorOptions in selfrescue_mj/envs/sensing.py)")
     add_json_argument(p, "write the whole report here as JSON (- prints it instead of the summary)")
 
 
@@ -40,7 +43,8 @@ def summary(report: dict) -> list[str]:
     low, high = report["start_range"]
     rocking = report["rocking"]
     return [
-        f"{report['run_dir']}: {report['env_id']}, {report['episodes_trained']} episodes trained",
+        f"{report['run_dir']}: {report['env_id']}, {report['episodes_trained']} episodes trained, acting on "
+        f"{'the onboard estimate' if report.get('sensing') == 'onboard' else 'the true state'}",
         f"greedy policy from the bottom at rest: {bottom(report)}",
         f"from {starts} starts x in [{low}, {high}) at rest (seed {report['seed']}): {report['success_rate']:.0%} escaped, "
         f"mean {report['mean_steps']:.1f} steps, median {report['median_steps']:g} (a start that fails counts its step cap)",
@@ -63,13 +67,23 @@ def run(args: argparse.Namespace) -> int:
     from selfrescue_mj.cli.outputs import check_json
     from selfrescue_mj.core.files import write_text_atomic
     from selfrescue_mj.training.evaluation import check_starts, evaluate_open_loop, evaluate_run
+    from selfrescue_mj.training.export import evaluate_exported, is_exported_file
     from selfrescue_mj.training.policies import is_policy_file
 
     check_starts(args.starts)
+    if args.sensors and args.sensing != "onboard":
+        raise ValueError("--sensors sets the onboard sensors' errors: give --sensing onboard too")
+    sensors = args.sensors if args.sensing == "onboard" else None
     to_stdout = args.json is not None and str(args.json) == "-"
     json_path = check_json(args, sources=(args.run_dir,))
-    open_loop = is_policy_file(args.run_dir)
-    report = evaluate_open_loop(args.run_dir) if open_loop else evaluate_run(args.run_dir, starts=args.starts, seed=args.seed)
+    exported = is_exported_file(args.run_dir)  # before is_policy_file, which takes any .json
+    open_loop = not exported and is_policy_file(args.run_dir)
+    if open_loop and sensors is not None:
+        raise ValueError("an open-loop policy reads no state: --sensing onboard is for a run or an exported table")
+    if exported:
+        report = evaluate_exported(args.run_dir, starts=args.starts, seed=args.seed, sensors=sensors)
+    else:
+        report = evaluate_open_loop(args.run_dir) if open_loop else evaluate_run(args.run_dir, starts=args.starts, seed=args.seed, sensors=sensors)
     text = json.dumps(report, indent=2) + "\n"
     if to_stdout:  # --json -: the report alone, for a pipe
         print(text, end="")

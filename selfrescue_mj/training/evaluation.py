@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -89,18 +90,26 @@ def evaluate_policy(config: TrainConfig, policy, *, starts: int = 100, seed: int
     return report
 
 
-def evaluate_run(run_dir: str | os.PathLike, starts: int = 100, seed: int = 0, start_range=START_RANGE) -> dict[str, Any]:
-    """``evaluate_policy`` of a run folder's table, with the rocking reference. Ties between
-    actions of equal value (cells training never reached) are broken with ``seed``, not with the
-    generator training left."""
+def sensed(config: TrainConfig, sensors: str | None) -> TrainConfig:
+    """``config`` acting on the rover's onboard estimate with these sensor options (``name=value,...``,
+    empty for the defaults); unchanged when ``sensors`` is None (the run's own sensing)."""
+    return config if sensors is None else replace(config, sensing="onboard", sensors=sensors)
+
+
+def evaluate_run(run_dir: str | os.PathLike, starts: int = 100, seed: int = 0, start_range=START_RANGE,
+                 sensors: str | None = None) -> dict[str, Any]:
+    """``evaluate_policy`` of a run folder's table, with the rocking reference, on the state the run
+    reads (or, with ``sensors``, on the onboard estimate: ``sensed``). Ties between actions of equal
+    value (cells training never reached) are broken with ``seed``, not with the generator training
+    left."""
     check_starts(starts)
     if not os.path.lexists(run_dir):  # before load_config, which would call it a folder without a run
         raise FileNotFoundError(f"{run_dir} does not exist")
     config = runs.load_config(run_dir)
     learner, meta = runs.load_table(run_dir, config)
     learner.rng = np.random.default_rng(seed)
-    report = evaluate_policy(config, learner, starts=starts, seed=seed, start_range=start_range, reference=True)
-    return {"run_dir": str(run_dir), "episodes_trained": int(meta["episodes_done"]), **report}
+    report = evaluate_policy(sensed(config, sensors), learner, starts=starts, seed=seed, start_range=start_range, reference=True)
+    return {"run_dir": str(run_dir), "episodes_trained": int(meta["episodes_done"]), "sensing": sensed(config, sensors).sensing, **report}
 
 
 def evaluate_open_loop(path: str | os.PathLike) -> dict[str, Any]:

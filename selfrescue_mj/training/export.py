@@ -299,17 +299,16 @@ def export_run(run_dir: str | os.PathLike, out: str | os.PathLike, fmt: str, *, 
     return table
 
 
-def evaluate_exported(path: str | os.PathLike, starts: int = 100, seed: int = 0, sensing: str | None = None) -> dict[str, Any]:
+def evaluate_exported(path: str | os.PathLike, starts: int = 100, seed: int = 0, sensors: str | None = None) -> dict[str, Any]:
     """``evaluation.evaluate_policy`` of an exported JSON, on the env and step cap of its run's
     config (for ``evaluate FILE``): the exported rule, ties and all, as the robot would run it;
-    ``sensing`` (sensor options' text) passed on once evaluate_policy takes it."""
-    from selfrescue_mj.training.evaluation import evaluate_policy
+    with ``sensors``, on the onboard estimate (``evaluation.sensed``)."""
+    from selfrescue_mj.training.evaluation import evaluate_policy, sensed
 
     table = load(path)
-    config = TrainConfig.from_json(table.config)
-    onboard = {} if sensing is None else {"sensing": sensing}
-    report = evaluate_policy(config, ExportedPolicy(table), starts=starts, seed=seed, reference=True, **onboard)
-    return {"run_dir": str(path), "episodes_trained": int(table.source.get("episodes_done", 0)), **report}
+    config = sensed(TrainConfig.from_json(table.config), sensors)
+    report = evaluate_policy(config, ExportedPolicy(table), starts=starts, seed=seed, reference=True)
+    return {"run_dir": str(path), "episodes_trained": int(table.source.get("episodes_done", 0)), "sensing": config.sensing, **report}
 
 
 # --- the onboard controller in C: sensor readings to throttle ---------------------------------
