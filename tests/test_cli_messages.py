@@ -173,3 +173,8 @@ def test_soak_counts_every_episode_in_exactly_one_outcome():
     outcomes = report.rescues + report.truncations + sum(report.failures.values()) + report.cut_short
     assert report.cut_short == 1 and outcomes == report.episodes
     assert f"cut short by the decision budget {report.cut_short}" in report.lines()[1]
+
+
+@pytest.mark.parametrize("command", ["evaluate.py", "replay.py", "animate.py"])
+def test_a_run_folder_that_does_not_exist_is_named_as_such(tmp_path, command):
+    assert_one_line_error(run_script(command, tmp_path / "missing", check=False), "does not exist")

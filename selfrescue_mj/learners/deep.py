@@ -53,7 +53,7 @@ PROBE_EVERY = 1000
 """Least environment steps between two greedy probes from the bottom during training: the
 resolution of "steps until the greedy policy escapes", and a bound on what probing costs."""
 FORMAT_VERSION = 1
-INSTALL_HINT = 'the deep learners need the baselines extra: pip install -e ".[baselines]"'
+INSTALL_HINT = "the deep learners need the baselines extra: pip install 'selfrescue_mj[baselines]'"
 
 
 def _sb3():

@@ -103,8 +103,6 @@ def evaluate_run(run_dir: str | os.PathLike, starts: int = 100, seed: int = 0, s
     value (cells training never reached) are broken with ``seed``, not with the generator training
     left."""
     check_starts(starts)
-    if not os.path.lexists(run_dir):  # before load_config, which would call it a folder without a run
-        raise FileNotFoundError(f"{run_dir} does not exist")
     config = runs.load_config(run_dir)
     learner, meta = runs.load_table(run_dir, config)
     learner.rng = np.random.default_rng(seed)

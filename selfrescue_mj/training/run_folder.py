@@ -114,6 +114,8 @@ def write_config(out: Path, config: TrainConfig) -> None:
 
 def load_config(run_dir: str | os.PathLike) -> TrainConfig:
     """The TrainConfig a run folder was made with."""
+    if not os.path.lexists(run_dir):
+        raise RunError(f"{run_dir} does not exist")
     path = _checked(Path(run_dir) / CONFIG_FILE)
     if not path.is_file():
         raise RunError(f"{run_dir} holds no run ({CONFIG_FILE} is missing)")

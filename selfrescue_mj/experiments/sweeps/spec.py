@@ -12,15 +12,13 @@ from pathlib import Path
 from typing import Any
 
 from selfrescue_mj.training.config import ConfigError, TrainConfig, env_options
+from selfrescue_mj.training.evaluation import MAX_STARTS
 
 MAX_TASKS = 1_000_000
 """The most runs one sweep may hold: beyond it a typo, not an experiment."""
 SPEC_KEYS = ("description", "base", "grid", "seeds", "first_seed", "stop_at_first_escape", "starts", "save_runs", "keep_trials", "probe",
              "view")
 """The keys a spec file may hold."""
-MAX_STARTS = 100_000
-"""The most evaluation starts per run: each is an episode of up to max_steps, and past this a typo
-(1e11 of them would ask numpy for 745 GiB before the first)."""
 FLAGS = ("stop_at_first_escape", "save_runs", "keep_trials", "probe")
 """The spec's true-or-false keys: a string such as "no" is true to Python, so only a bool will do."""
 VIEW_KEYS = ("rows", "columns")
