@@ -60,3 +60,16 @@ def test_the_sarsa_preset_is_the_learner_and_its_reward_alone():
 def test_an_option_the_learner_cannot_use_is_refused(options, words):
     with pytest.raises(ConfigError, match=words):
         TrainConfig(**options)
+
+
+def test_train_help_shows_each_learners_defaults():
+    import argparse
+
+    from selfrescue_mj.cli.options import add_config_arguments
+
+    parser = argparse.ArgumentParser()
+    add_config_arguments(parser)
+    text = " ".join(parser.format_help().split())
+    assert "(default: q_learning 0.5, sarsa_lambda 1.5)" in text
+    assert "(default: q_learning 0.1, sarsa_lambda 0.0)" in text
+    assert "(default: sarsa_lambda 0.9)" in text

@@ -18,7 +18,7 @@ from typing import Any
 from selfrescue_mj.core.errors import SetupError
 from selfrescue_mj.core.rewards import REWARDS
 from selfrescue_mj.envs import ENV_IDS
-from selfrescue_mj.training.config import LEARNERS, TrainConfig, env_options
+from selfrescue_mj.training.config import HYPERPARAMETERS, LEARNER_CONFIGS, LEARNERS, TrainConfig, env_options, learner_defaults
 
 FLAG_NAMES = {"env_id": "env", "force": "motor_force"}
 """Fields whose flag is not their own name: ``--env`` reads better than ``--env-id``, and the
@@ -87,6 +87,9 @@ def add_config_arguments(parser: argparse.ArgumentParser, *, many: bool = False,
         if name in skip:
             continue
         shown = "x".join(map(str, default)) if isinstance(default, tuple) else default
+        if name in HYPERPARAMETERS:  # unset, each learner takes its own
+            shown = ", ".join(f"{learner} {learner_defaults(learner)[name]}" for learner, cls in LEARNER_CONFIGS.items()
+                              if name in {f.name for f in dataclasses.fields(cls)})
         kwargs: dict[str, Any] = {"default": argparse.SUPPRESS, "help": f"{text} (default: {shown})", "dest": name}
         if name == "bins" and not many:
             kwargs["help"] = f"{text} Give n, or nx nv. (default: {shown})"
