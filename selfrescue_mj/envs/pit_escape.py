@@ -161,11 +161,22 @@ class PitEscapeEnv(gymnasium.Env):
     ``chassis_linvel``, ``chassis_angvel`` and ``wheel_speed``; the env reads the joints, which
     are current after ``mj_step`` where sensors lag one substep.
 
+    rover.xml also carries the sensors the rover itself would have: an IMU at the site ``imu``
+    (``imu_accel``, specific force in m/s^2; ``imu_gyro``, angular velocity in rad/s;
+    ``imu_orientation``, the attitude filter's quaternion) and an encoder and a speed sensor on
+    each axle (``front_axle_encoder``, ``rear_axle_encoder``, rad; ``front_axle_speed``,
+    ``rear_axle_speed``, rad/s, relative to the chassis). The env never reads them:
+    ``selfrescue_mj.envs.sensing.Onboard`` does, adds noise, bias, encoder resolution and latency
+    (``SensorOptions``) and estimates the paper's (x, v) from them (training's ``sensing="onboard"``).
+    Adding them changed no physics: a test deletes every sensor and gets the same trajectories
+    to the bit.
+
     ## Rewards
     ``reward=`` names one of ``selfrescue_mj.core.rewards.REWARDS``, computed from the paper-unit
     state before and after the decision, ``get_reward(name)(x, v, u, x_next, v_next)``:
     ``"standard"`` (equation 3: -1 per step, 0 on reaching the goal), ``"heuristic"``
-    (equation 4), and beyond the paper ``"energy"`` (the standard reward plus the gain in the
+    (equation 4, its lost signs read as strict ``> 0``), ``"heuristic_geq"`` (the same read as
+    ``>= 0``: coasting and a push that does not move count as along the motion), and beyond the paper ``"energy"`` (the standard reward plus the gain in the
     paper-unit mechanical energy) and ``"energy_progress"`` (that plus progress in x toward the
     goal). ``info`` carries its terms (``reward_<term>``), which sum to the reward.
 
@@ -255,7 +266,10 @@ class PitEscapeEnv(gymnasium.Env):
       ``info["electrical_energy"]`` is the electrical energy drawn, J: V I dt = u * free speed *
       torque * dt, the work plus the copper loss torque^2 * free speed / stall torque. The
       ideal motor's work includes spinning an unloaded axle up without bound (over the crest,
-      1300 rad/s at the goal line), which the dc motor caps at its free speed.
+      1300 rad/s at the goal line), which the dc motor caps at its free speed. Code that steps
+      ``model`` itself, rather than through ``step``, sets the throttle with
+      ``env.set_throttle(u)``, not by writing ``data.ctrl``: it also switches the dc motor's
+      back-EMF on while a voltage is applied and off while coasting.
     * ``motor_free_speed=200``: rad/s (``terrain.DC_FREE_SPEED``: 15 m/s at the rim, above the
       11 m/s the pit allows); the ideal motor ignores it. Rocking out takes 145 decisions at 400,
       163 at 200, 296 at 100.
