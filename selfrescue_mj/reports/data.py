@@ -61,8 +61,11 @@ def study(rows: Sequence[dict[str, Any]], *, command: str, extra: dict[str, Any]
     (curves, times); ``envs`` where the rows do not name theirs."""
     columns, values = compact_rows(rows, columns)
     envs = {row["env_id"] for row in rows if "env_id" in row} | set(envs)
-    return {"description": description, "provenance": provenance(command, sorted(envs)), "columns": columns, "rows": values,
-            "extra": extra or {}}
+    made = provenance(command, sorted(envs))
+    ran = sorted({row["version"] for row in rows if row.get("version")})
+    if ran:  # the code each run was trained with (a resumed study may span commits), beside the code that kept the data
+        made["runs_code"] = ran
+    return {"description": description, "provenance": made, "columns": columns, "rows": values, "extra": extra or {}}
 
 
 def rows_of(data: dict[str, Any]) -> list[dict[str, Any]]:
@@ -98,7 +101,16 @@ def write_study(docs: Path, name: str, data: dict[str, Any]) -> Path:
     return path
 
 
+STUDY_KEYS = ("provenance", "columns", "rows", "extra")
+"""What makes a file of docs/data one of these studies (other pages keep data of their own there)."""
+
+
 def load_data(docs: Path) -> dict[str, dict[str, Any]]:
-    """Every study in docs/data, by name (none: an empty dict)."""
+    """Every study in docs/data, by name (none: an empty dict); files of another shape are other pages' and left out."""
     folder = Path(docs) / DATA_DIR
-    return {path.stem: json.loads(path.read_text()) for path in sorted(folder.glob("*.json"))} if folder.is_dir() else {}
+    found = {}
+    for path in sorted(folder.glob("*.json")) if folder.is_dir() else ():
+        data = json.loads(path.read_text())
+        if isinstance(data, dict) and all(key in data for key in STUDY_KEYS):
+            found[path.stem] = data
+    return found

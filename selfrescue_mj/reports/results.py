@@ -100,10 +100,11 @@ class Tests:
 
 # --- sections ------------------------------------------------------------------------------------------
 def _provenance(data: dict[str, dict[str, Any]]) -> list[str]:
-    lines = ["| data file | what | command | code | date | envs |", "|---|---|---|---|---|---|"]
+    lines = ["| data file | what | command | code of the runs (of the data file) | date | envs |", "|---|---|---|---|---|---|"]
     for name, study in data.items():
         p = study["provenance"]
-        lines.append(f"| [{name}.json]({DATA_DIR}/{name}.json) | {study.get('description', '')} | `{p['command']}` | {p['code']} | "
+        code = f"{', '.join(p['runs_code'])} ({p['code']})" if p.get("runs_code") else p["code"]
+        lines.append(f"| [{name}.json]({DATA_DIR}/{name}.json) | {study.get('description', '')} | `{p['command']}` | {code} | "
                      f"{p['date']} | {', '.join(p['envs'])} |")
     return lines
 
@@ -245,6 +246,13 @@ def _credit(credit: Sequence[dict[str, Any]], claim: Sequence[dict[str, Any]], r
                          f"{format_censored(censored_median(trials, never))} trials: under this reading the heuristic needs credit "
                          "assignment over time, so its speed-up is learning and not the reward alone.")
         lines.append("")
+    for reward in READINGS:
+        zero, paper = _by(credit, reward=reward, gamma=0.0), _by(claim, reward=reward)
+        if zero and paper:
+            at_zero, at_paper = int((~greedy_bottom(zero)[1]).sum()), int((~greedy_bottom(paper)[1]).sum())
+            if at_zero > at_paper:
+                lines += [f"Under the {READING_WORDS[reward]} reading credit assignment costs greedy escapes: {at_zero} of {len(zero)} "
+                          f"greedy policies get out at gamma 0, {at_paper} of {len(paper)} at the paper's {paper[0]['gamma']:g}.", ""]
     return lines
 
 
