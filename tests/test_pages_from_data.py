@@ -158,3 +158,9 @@ def test_the_second_search_says_it_found_something_faster_only_when_it_did():
 
     assert "finds nothing faster than the reference from any of the 1 starts" in page(found(103))
     assert "finds a faster escape than the reference from 1 of 1 starts (x0 = -0.5236: 101 against 103)" in page(found(101))
+
+
+def test_load_data_leaves_out_other_pages_files(tmp_path):
+    write_study(tmp_path, "claim_paper", claim())
+    (tmp_path / "data" / "controller.json").write_text('{"soak": [1, 2]}')
+    assert set(load_data(tmp_path)) == {"claim_paper"}
