@@ -164,3 +164,17 @@ def test_load_data_leaves_out_other_pages_files(tmp_path):
     write_study(tmp_path, "claim_paper", claim())
     (tmp_path / "data" / "controller.json").write_text('{"soak": [1, 2]}')
     assert set(load_data(tmp_path)) == {"claim_paper"}
+
+
+def test_near_optimal_calls_a_goal_met_only_when_its_interval_is_within_it():
+    from selfrescue_mj.experiments import near_optimal
+
+    def result(bottom):
+        summary = {"method": "near_optimal", "runs": 10, "first_escape": (1.0, 1.0, 1.0), "first_in_trial_1": 10, "bottom_ratio": bottom,
+                   "success_at_goal": 10, "success_min": 1.0, "mean_ratio": (1.2, 1.1, 1.3), "capped_seeds": 0}
+        return {"summaries": [summary]}
+
+    crossing = near_optimal.verdicts(result((1.048, 1.019, 1.058)))  # the rover's v1 figure the referee quoted
+    assert crossing[1].startswith("undecided: median escape from the bottom 1.048")
+    assert near_optimal.verdicts(result((1.02, 1.015, 1.029)))[1].startswith("met:")
+    assert near_optimal.verdicts(result((1.2, 1.1, 1.3)))[1].startswith("missed:")
