@@ -165,6 +165,6 @@ def test_without_the_extra_a_deep_run_says_in_one_line_what_to_install(monkeypat
     from selfrescue_mj.training.run import train
 
     monkeypatch.setitem(sys.modules, "stable_baselines3", None)  # an import of it now fails, as on a machine without it
-    with pytest.raises(SetupError, match=r'pip install -e "\.\[baselines\]"'):
+    with pytest.raises(SetupError, match=r"pip install 'selfrescue_mj\[baselines\]'"):
         train(TrainConfig(env_id=PAPER, learner="dqn", reward="standard"), tmp_path / "run", progress=False)
     assert not (tmp_path / "run").exists() or not any((tmp_path / "run").iterdir())  # nothing written

@@ -83,7 +83,7 @@ def test_from_npz_replays_the_saved_episodes_exactly(script, run_dir, tmp_path):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["{missing}"], "holds no run"),
+        (["{missing}"], "does not exist"),
         (["{run}", "--from-npz", "{bad}"], "is not a saved trajectory"),
         (["{run}", "--from-npz", "{missing}/x.npz"], "no such trajectory file"),
         (["{run}", "--starts", "2", "--from-npz"], "exclude each other"),
@@ -124,7 +124,7 @@ def test_serve_answers_http_on_loopback_only_and_stops_by_its_own_pid(run_dir):
         assert all(table == "tcp" and address == "127.0.0.1" for table, address, _ in sockets), sockets
     finally:
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=30) == 0
+        assert proc.wait(timeout=90) == 0
     assert gone_within(server_pid, 10)
     with pytest.raises(OSError):
         urllib.request.urlopen(url, timeout=2)

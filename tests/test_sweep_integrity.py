@@ -8,6 +8,7 @@ import os
 import random
 import signal
 import subprocess
+import threading
 import time
 
 import pytest
@@ -290,16 +291,25 @@ def test_a_sweep_json_holding_infinity_is_one_line(tmp_path):
 def test_a_worker_killed_mid_sweep_is_one_error_and_the_resume_ends_as_an_undisturbed_sweep(tmp_path, reference):
     out = tmp_path / "sweep"
 
-    class KillingOneWorker(LocalBackend):
-        def run(self, batches, out_dir, version):
-            for n, outcomes in enumerate(super().run(batches, out_dir, version)):
-                if n == 0:
-                    workers = [p for p in child_pids(os.getpid()) if "resource_tracker" not in open(f"/proc/{p}/cmdline").read()]
-                    os.kill(workers[0], signal.SIGKILL)
-                yield outcomes
+    def kill_the_first_worker():
+        # As soon as a worker exists, before it can have run every task (killing it after the first
+        # result raced the pool: under load the other tasks were all done by then).
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            # A pool worker by its command line: other children (git, forked but not yet exec'd) are not.
+            workers = [p for p in child_pids(os.getpid()) if "spawn_main" in _cmdline(p)]
+            if workers:
+                os.kill(workers[0], signal.SIGKILL)
+                return
+            time.sleep(0.005)
 
-    with pytest.raises(engine.SweepError, match="a worker process of the sweep died"):
-        engine.run_sweep(tiny_spec(), out, KillingOneWorker(2), progress=False)
+    killer = threading.Thread(target=kill_the_first_worker)
+    killer.start()
+    try:
+        with pytest.raises(engine.SweepError, match="a worker process of the sweep died"):
+            engine.run_sweep(tiny_spec(), out, LocalBackend(2), progress=False)
+    finally:
+        killer.join()
     assert len(engine.read_results(out)) < len(reference)
     rows = engine.run_sweep(tiny_spec(), out, LocalBackend(1), progress=False)
     assert without_timing(rows) == without_timing(reference)
