@@ -1,4 +1,4 @@
-"""Every figure and table of docs/RESULTS.md, made from nothing through the sweep engine: the paper's claim, Fig. 3, Fig. 4, the minimum times and the single-life measure, on both envs.
+"""The experiments of docs/RESULTS.md through the sweep engine: the paper's claim under both readings of equation (4), its gamma ablation and matched budget, Fig. 3, Fig. 4, the minimum times and the single life, on both envs.
 
 Each experiment is a sweep in a folder of its own under the output folder, so a second run only
 redraws (finished runs are skipped); ``quick`` makes every experiment small (a few seeds, two
