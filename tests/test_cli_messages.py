@@ -178,3 +178,14 @@ def test_soak_counts_every_episode_in_exactly_one_outcome():
 @pytest.mark.parametrize("command", ["evaluate.py", "replay.py", "animate.py"])
 def test_a_run_folder_that_does_not_exist_is_named_as_such(tmp_path, command):
     assert_one_line_error(run_script(command, tmp_path / "missing", check=False), "does not exist")
+
+
+def test_export_and_mission_never_overwrite_another_runs_own_files(tmp_path):
+    run, other = tmp_path / "run", tmp_path / "other"
+    for folder in (run, other):
+        run_script("train.py", "--env", PAPER, "--episodes", 5, "--out", folder, "--quiet")
+    before = (other / "config.json").read_bytes()
+    assert_one_line_error(run_script("export.py", run, "--format", "json", "--out", other / "config.json", "--force", check=False),
+                          "own files")
+    assert_one_line_error(run_script("mission.py", "--rrd", other / "metrics.csv", "--force", check=False), "own files")
+    assert (other / "config.json").read_bytes() == before

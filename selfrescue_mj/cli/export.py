@@ -27,8 +27,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from selfrescue_mj.cli.outputs import refuse_own_file
     from selfrescue_mj.experiments.stuck import DetectorSettings
     from selfrescue_mj.training.export import export_run
+
+    refuse_own_file(args.out, "--out", sources=[args.run_dir])  # any run's or sweep's own file, even with --force
 
     detector = DetectorSettings() if args.onboard else None
     table = export_run(args.run_dir, args.out, args.format, force=args.force, onboard=args.onboard, detector=detector)

@@ -51,6 +51,9 @@ def run(args: argparse.Namespace) -> int:
         return 0
     sensors = SensorOptions.parse(args.sensors)
     if args.rrd is not None:
+        from selfrescue_mj.cli.outputs import refuse_own_file
+
+        refuse_own_file(args.rrd, "--rrd", sources=[args.policy] if args.policy is not None else [])  # even with --force
         check_out(args.rrd, force=args.force)
     rescue = rescue_policy(args.policy) if args.policy is not None else None
     physics = {k: v for k, v in (("depth_scale", args.depth_scale), ("thrust_to_weight", args.thrust_to_weight)) if v is not None}
