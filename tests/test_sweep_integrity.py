@@ -387,3 +387,13 @@ def test_a_refused_run_folder_on_ray_is_the_same_one_line_error_as_on_local_proc
         backend.close()
     assert "is a symbolic link; refusing to follow it" in str(err.value) and len(str(err.value).splitlines()) == 1
     assert snapshot(victim) == before
+
+
+def test_a_sweep_over_an_option_results_csv_has_no_column_for_prints_its_table(tmp_path):
+    spec = SweepSpec(base={"env_id": PAPER, "learner": "sarsa_lambda", "reward": "standard", "episodes": 5},
+                     grid=({"lam": (0.5, 0.9)},), seeds=2)
+    rows = typed(engine.run_sweep(spec, tmp_path / "sweep", LocalBackend(1), progress=False))
+    assert "lam" not in rows[0]  # results.csv keeps no lam: the table takes it from each task's config
+    text = sweep_tables(spec, rows)
+    assert any(line.startswith("lam=0.5:") for line in text) and any(line.startswith("lam=0.9:") for line in text)
+    assert sorted(cell["lam"] for cell in cell_summaries(spec, rows)) == [0.5, 0.9]

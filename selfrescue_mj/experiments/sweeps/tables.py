@@ -86,6 +86,22 @@ def cell_text(summary: dict[str, Any]) -> str:
     return text + (f" ({summary['never_escaped']} never)" if summary["never_escaped"] else "")
 
 
+def with_grid_options(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The rows with each of the spec's grid options that results.csv has no column for (lam,
+    select_every, select_from, sensing, an env option, ...) taken from their task's config, so that
+    a table can be drawn along any axis the sweep varied."""
+    names = {name for options in spec.grid for name in options}
+    missing = sorted(name for name in names if rows and name not in rows[0])
+    if not missing:
+        return list(rows)
+    configs = {task.key: task.config for task in spec.tasks()}
+
+    def value(config, name):
+        return getattr(config, name) if hasattr(config, name) else config.env_kwargs.get(name)
+
+    return [{**row, **{name: value(configs[row["task"]], name) for name in missing}} for row in rows]
+
+
 def _in_grid(row: dict[str, Any], options: dict[str, tuple]) -> bool:
     return all(row[name] in values for name, values in options.items() if name in row)
 
@@ -95,6 +111,7 @@ def sweep_tables(spec: SweepSpec, rows: Sequence[dict[str, Any]], rows_axis: str
     [95% CI], one row per value of ``rows_axis`` and one column per value of ``columns_axis``,
     a table for each combination of the other swept options. Without axes, one line per cell."""
     rng = np.random.default_rng(SUMMARY_SEED)
+    rows = with_grid_options(spec, rows)
     budget = sorted({r["episodes"] for r in rows})
     lines = [f"median trials to the first escape [95% bootstrap CI] over {spec.seeds} seeds; a run that never escaped "
              f"counts as its budget + 1 (budget: {', '.join(map(str, budget))} trials)"]
@@ -130,6 +147,7 @@ def sweep_tables(spec: SweepSpec, rows: Sequence[dict[str, Any]], rows_axis: str
 def cell_summaries(spec: SweepSpec, rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """Every grid point's summary with its option values, for JSON."""
     rng = np.random.default_rng(SUMMARY_SEED)
+    rows = with_grid_options(spec, rows)
     out = []
     for options in spec.grid:
         varying = list(options)
