@@ -91,6 +91,7 @@ def test_a_trained_run_animates_into_a_readme_sized_gif_beside_it(rover_run):
     assert trail_pixels(scene_last) > trail_pixels(scene_first) + 500  # the chassis trail, in the 3D view
 
 
+@pytest.mark.slow
 @pytest.mark.subprocess
 def test_an_open_loop_policy_file_animates_beside_it(push_right):
     needs_gl()
@@ -123,6 +124,7 @@ def test_nothing_is_overwritten_without_force(push_right):
     assert not list(push_right.parent.glob(".*tmp*"))  # no temporary file left behind
 
 
+@pytest.mark.slow
 @pytest.mark.subprocess
 def test_the_paper_env_is_refused_in_one_line(tmp_path):
     run = tmp_path / "paper"
@@ -137,12 +139,14 @@ def test_the_paper_env_is_refused_in_one_line(tmp_path):
 @pytest.mark.parametrize(("flag", "value", "message"), [("--fps", 0, "--fps must be"), ("--fps", 80, "--fps must be"),
                                                       ("--width", 8, "at least 64"), ("--width", 4000, "offscreen buffer"),
                                                       ("--out", "rescue.avi", "written as .gif")])
+@pytest.mark.slow
 def test_bad_frames_or_formats_are_refused_in_one_line(push_right, flag, value, message):
     value = push_right.parent / value if flag == "--out" else value
     assert_one_line_error(run_script("animate.py", push_right, flag, value, check=False), message)
     assert not list(push_right.parent.glob("*.gif")) and not list(push_right.parent.glob("*.avi"))
 
 
+@pytest.mark.slow
 @pytest.mark.subprocess
 def test_missing_opengl_is_one_line_naming_mujoco_gl_egl(push_right):
     """GLFW, chosen explicitly (the command keeps a MUJOCO_GL it is given), with no display."""

@@ -37,6 +37,7 @@ def run_dir(tmp_path_factory):
 
 
 # --- 3: --json and --save never replace the project's own files ------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["q_table.npz", "config.json", "metrics.csv"])
 def test_evaluate_json_refuses_a_runs_own_file_even_with_force(run_dir, name):
     before = snapshot(run_dir)
@@ -46,6 +47,7 @@ def test_evaluate_json_refuses_a_runs_own_file_even_with_force(run_dir, name):
     assert snapshot(run_dir) == before
 
 
+@pytest.mark.slow
 def test_evaluate_json_refuses_an_existing_file_unless_forced(run_dir, tmp_path):
     target = tmp_path / "report.json"
     target.write_text("mine")
@@ -56,6 +58,7 @@ def test_evaluate_json_refuses_an_existing_file_unless_forced(run_dir, tmp_path)
     assert len(json.loads(target.read_text())["episodes"]) == 2
 
 
+@pytest.mark.slow
 def test_sweep_json_refuses_the_sweeps_own_files(tmp_path):
     sweep = tmp_path / "sweep"
     tiny_sweep(sweep)
@@ -68,6 +71,7 @@ def test_sweep_json_refuses_the_sweeps_own_files(tmp_path):
     assert not fresh.exists()
 
 
+@pytest.mark.slow
 def test_replay_save_refuses_a_runs_own_file_even_with_force(run_dir):
     before = snapshot(run_dir)
     proc = run_script("replay.py", run_dir, "--save", run_dir / "q_table.npz", "--force", check=False)
@@ -76,11 +80,13 @@ def test_replay_save_refuses_a_runs_own_file_even_with_force(run_dir):
 
 
 # --- 10: bounds and Ray's dashboard ------------------------------------------------------------------
+@pytest.mark.slow
 def test_evaluate_bounds_its_starts_in_one_line(run_dir):
     proc = run_script("evaluate.py", run_dir, "--starts", 100_000_000_000, check=False)
     assert_one_line_error(proc, "--starts must be a whole number in [1, 100,000]")
 
 
+@pytest.mark.slow
 def test_ray_dashboard_without_its_packages_is_one_line(tmp_path):
     pytest.importorskip("ray")
     try:
@@ -95,6 +101,7 @@ def test_ray_dashboard_without_its_packages_is_one_line(tmp_path):
 
 
 # --- 12: the next: commands and train --out ------------------------------------------------------
+@pytest.mark.slow
 def test_the_printed_next_commands_quote_their_paths(tmp_path):
     out = tmp_path / "a run; rm -rf x" / "run"
     proc = paper_run(out)
@@ -104,6 +111,7 @@ def test_the_printed_next_commands_quote_their_paths(tmp_path):
     assert shlex.split(lines[0].split("#")[0])[-1] == str(out)  # pasted into a shell, the path is one word
 
 
+@pytest.mark.slow
 def test_train_refuses_a_folder_that_holds_other_files_or_a_sweep(tmp_path):
     other = tmp_path / "photos"
     other.mkdir()
@@ -131,6 +139,7 @@ def without(module: str, *argv) -> subprocess.CompletedProcess:
     ("ray", "ray", ("sweep", "--env", PAPER, "--episodes", 2, "--seeds", 1, "--backend", "ray", "--out", "{tmp}/out")),
     ("matplotlib", "figures", ("capability", "--quick", "--figures", "{tmp}/figures", "--out", "{tmp}/out")),
 ])
+@pytest.mark.slow
 def test_a_missing_extra_is_one_line_naming_it(tmp_path, module, extra, argv):
     proc = without(module, *(str(a).format(tmp=tmp_path) for a in argv))
     assert_one_line_error(proc, f"pip install 'selfrescue_mj[{extra}]'")
@@ -149,6 +158,7 @@ def test_a_missing_extras_module_met_inside_a_command_is_one_line(capsys):
 
 
 # --- 18: compare's table -----------------------------------------------------------------------------
+@pytest.mark.slow
 def test_compare_prints_the_rewards_table_and_json_only_when_asked(tmp_path):
     proc = run_script("compare_rewards.py", "--env", PAPER, "--seeds", 2, "--episodes", 3, "--starts", 3, "--jobs", 1,
                       "--out", tmp_path / "c", "--quiet")
@@ -162,6 +172,7 @@ def test_compare_prints_the_rewards_table_and_json_only_when_asked(tmp_path):
 
 
 # --- 19: small messages --------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_evaluate_says_a_folder_does_not_exist(tmp_path):
     assert_one_line_error(run_script("evaluate.py", tmp_path / "nothing", check=False), "does not exist")
 
@@ -175,11 +186,13 @@ def test_soak_counts_every_episode_in_exactly_one_outcome():
     assert f"cut short by the decision budget {report.cut_short}" in report.lines()[1]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", ["evaluate.py", "replay.py", "animate.py"])
 def test_a_run_folder_that_does_not_exist_is_named_as_such(tmp_path, command):
     assert_one_line_error(run_script(command, tmp_path / "missing", check=False), "does not exist")
 
 
+@pytest.mark.slow
 def test_export_and_mission_never_overwrite_another_runs_own_files(tmp_path):
     run, other = tmp_path / "run", tmp_path / "other"
     for folder in (run, other):

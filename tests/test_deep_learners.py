@@ -99,6 +99,7 @@ def test_a_deep_learner_trains_on_the_paper_model_and_its_saved_network_acts_the
     assert report["episodes_trained"] == len(result.rows) and 0.0 <= report["success_rate"] <= 1.0
 
 
+@pytest.mark.slow
 @needs_sb3
 def test_ppos_trials_that_end_together_past_the_budget_are_dropped():
     config = TrainConfig(env_id=PAPER, learner="ppo", reward="standard", episodes=3, max_steps=40, timesteps=2000, seed=0)

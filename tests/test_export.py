@@ -58,6 +58,7 @@ def hard_states(grid: PaperGrid, rng: np.random.Generator) -> list[tuple[float, 
     return [*states, (np.nan, 0.0), (0.0, np.nan), (np.nan, np.nan)]
 
 
+@pytest.mark.slow
 def test_the_c_file_returns_the_json_exports_action_and_the_grids_cell_on_random_and_edge_states(exported):
     lib, table = exported["lib"], exported["table"]
     grid = PaperGrid(table.bins)
@@ -100,6 +101,7 @@ class RulePolicy:
         return self.learner.greedy(state) if len(best) == 1 else (1 if 1 in best else best[0])
 
 
+@pytest.mark.slow
 def test_the_c_function_drives_each_env_out_in_the_decisions_of_the_runs_greedy_policy(exported):
     config = runs.load_config(exported["run_dir"])
     learner, _ = runs.load_table(exported["run_dir"], config)
@@ -141,6 +143,7 @@ def test_the_json_export_says_its_rule_its_grid_and_its_run(exported):
         export.GreedyTable.from_json(json.dumps({**data, "edges_x": [0.0] * 19}))
 
 
+@pytest.mark.slow
 def test_export_refuses_to_overwrite_and_never_writes_a_run_file(script, exported, tmp_path):
     run_dir = exported["run_dir"]
     if runs.load_config(run_dir).env_id != PAPER:
@@ -171,6 +174,7 @@ def c_reading(r):
     return Reading(r.pitch, r.pitch_rate, r.accel, (ctypes.c_double * 2)(*r.axle_angles))
 
 
+@pytest.mark.slow
 def test_the_onboard_c_controller_turns_readings_into_the_python_estimators_state_and_action(exported, rover_env):
     from selfrescue_mj.envs import sensing
 

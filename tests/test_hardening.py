@@ -55,6 +55,7 @@ def test_two_trainings_on_one_folder_one_runs_and_the_other_is_refused_ten_times
         assert meta["seed"] == config.seed and meta["episodes_done"] == config.episodes == len(runs.read_metrics(out))
 
 
+@pytest.mark.slow
 def test_a_folder_held_by_one_process_is_refused_to_another_naming_the_holder(tmp_path):
     out = tmp_path / "run"
     paper_run(out)
@@ -81,6 +82,7 @@ def test_two_resumes_of_one_run_one_goes_on_the_other_is_refused(tmp_path):
     np.testing.assert_array_equal(tables(out / runs.TABLE_FILE)["q"], tables(whole / runs.TABLE_FILE)["q"])
 
 
+@pytest.mark.slow
 def test_a_symlink_where_a_run_file_belongs_is_refused_and_its_target_untouched(tmp_path):
     out = tmp_path / "run"
     paper_run(out)
@@ -108,6 +110,7 @@ def _damage(path, how):
         path.write_bytes(bytes(data))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", ["truncated", "bit flipped"])
 def test_a_damaged_table_is_one_line_for_evaluate_and_replay_and_resume_falls_back_to_the_last_good(tmp_path, how):
     out = tmp_path / "run"
@@ -131,6 +134,7 @@ def test_a_damaged_table_is_one_line_for_evaluate_and_replay_and_resume_falls_ba
     ("env_kwargs", [], "env_kwargs must be a mapping"),
     ("alpha", "fast", "alpha must be"),
 ])
+@pytest.mark.slow
 def test_a_hand_edited_config_is_one_line_naming_the_field(tmp_path, field, value, message):
     out = tmp_path / "run"
     paper_run(out)
@@ -155,6 +159,7 @@ def test_a_hand_edited_config_is_one_line_naming_the_field(tmp_path, field, valu
     (["--max-steps", "0"], "max_steps must be a whole number"),
     (["--q-init", "inf"], "q_init must be a finite number, got inf"),
 ])
+@pytest.mark.slow
 def test_values_past_what_the_model_or_memory_allows_are_refused_before_anything_is_written(tmp_path, args, message):
     proc = run_script("train.py", "--env", PAPER, "--out", tmp_path / "run", *args, check=False)
     assert_one_line_error(proc, message)
@@ -162,6 +167,7 @@ def test_values_past_what_the_model_or_memory_allows_are_refused_before_anything
 
 
 # --- paths that cannot be written ------------------------------------------------------------------
+@pytest.mark.slow
 def test_paths_that_are_files_folders_or_under_files_are_one_line(tmp_path):
     out = tmp_path / "run"
     paper_run(out)
@@ -197,6 +203,7 @@ def read_only(tmp_path):
     subprocess.run(["umount", "-l", str(folder)], capture_output=True)
 
 
+@pytest.mark.slow
 def test_a_read_only_run_is_one_line_for_every_command_that_writes(tmp_path, read_only):
     out = read_only / "run"
     paper_run(out)
@@ -215,6 +222,7 @@ def test_a_read_only_run_is_one_line_for_every_command_that_writes(tmp_path, rea
 
 
 # --- replays -------------------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_replay_never_overwrites_and_refuses_an_episode_of_another_env(tmp_path):
     out = tmp_path / "run"
     paper_run(out, "--rerun")
@@ -231,6 +239,7 @@ def test_replay_never_overwrites_and_refuses_an_episode_of_another_env(tmp_path)
     assert_one_line_error(run_script("replay.py", out, "--from-npz", episode, check=False), "is an episode of selfrescue_mj/PitEscape-v1")
 
 
+@pytest.mark.slow
 def test_episodes_saved_across_a_rerun_resume_keep_their_place_and_one_first_escape(tmp_path):
     from selfrescue_mj.core.trajectory import load_trajectory
 
@@ -254,6 +263,7 @@ def test_episodes_saved_across_a_rerun_resume_keep_their_place_and_one_first_esc
     (["--reward", "standard", "bogus"], "unknown reward 'bogus'"),
     (["--spec", "fig5"], "no packaged sweep spec 'fig5'"),
 ])
+@pytest.mark.slow
 def test_a_sweep_checks_every_run_before_the_first(tmp_path, args, message):
     options = () if args[0] == "--spec" else ("--env", PAPER, "--episodes", 2)
     proc = run_script("sweep.py", *options, "--jobs", 1, "--out", tmp_path / "s", *args, check=False)
@@ -272,6 +282,7 @@ def test_a_start_too_fast_for_the_ground_is_refused(rover_env):
     rover_env.reset(options={"x": -0.5, "v": V_MAX})  # the concave valley holds any speed
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=None)
 @given(x0=st.floats(X_MIN, X_GOAL, exclude_max=True), v0=st.floats(-V_MAX, V_MAX), seed=st.integers(0, 2**16))
 def test_from_any_accepted_start_random_throttle_gives_no_nan_no_warning_and_no_failure(rover_env, x0, v0, seed):
@@ -290,6 +301,7 @@ def test_from_any_accepted_start_random_throttle_gives_no_nan_no_warning_and_no_
     assert [w.number for w in rover_env.data.warning] == warnings
 
 
+@pytest.mark.slow
 def test_a_soak_of_ten_thousand_decisions_sees_no_warning_nan_failure_or_turn():
     from selfrescue_mj.envs.soak import soak
 
@@ -330,6 +342,7 @@ def test_a_table_save_that_fails_part_way_leaves_the_last_table_loadable(tmp_pat
     assert QLearner.load(path)[1] == {"episodes_done": 1}
 
 
+@pytest.mark.slow
 def test_metrics_and_config_writes_that_fail_part_way_leave_the_run_as_it_was(tmp_path, monkeypatch):
     out = tmp_path / "run"
     paper_run(out)
@@ -348,6 +361,7 @@ def test_metrics_and_config_writes_that_fail_part_way_leave_the_run_as_it_was(tm
     assert snapshot(out) == before
 
 
+@pytest.mark.slow
 def test_success_rate_is_the_mean_of_the_starts_outcomes(tmp_path):
     out = tmp_path / "run"
     # A table that escapes from some starts and not others (found by trying: 17 of 20 here).

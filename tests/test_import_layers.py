@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "selfrescue_mj"
@@ -12,6 +13,7 @@ ROOT_MODULES_AT_MOST = 4
 """Modules beside ``__init__.py`` at the package root: only what every layer shares."""
 
 
+@functools.cache
 def modules() -> dict[str, Path]:
     found = {}
     for path in PACKAGE.rglob("*.py"):
@@ -97,12 +99,17 @@ def upward_imports(graph: dict[str, set[str]]) -> list[str]:
                   if layer(m) is not None and layer(t) is not None and layer(t) > layer(m))
 
 
+@functools.cache
+def package_graph() -> dict[str, set[str]]:
+    return import_graph(modules())
+
+
 def test_the_package_has_no_import_circle():
-    assert circles(import_graph(modules())) == []
+    assert circles(package_graph()) == []
 
 
 def test_imports_only_go_down_the_layers():
-    assert upward_imports(import_graph(modules())) == []
+    assert upward_imports(package_graph()) == []
 
 
 def test_every_module_sits_in_a_layer_or_is_one_of_a_few_shared_at_the_root():

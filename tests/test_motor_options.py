@@ -119,6 +119,7 @@ def test_the_energy_account_is_the_motors_work_and_the_dc_motors_electrical_ener
         assert info["motor_work"] == 0.0
 
 
+@pytest.mark.slow
 def test_the_dc_motors_rocking_escape_is_slower_the_lower_its_free_speed():
     def rocking_escape(**physics) -> int:
         env = make(**physics)

@@ -42,6 +42,7 @@ def test_what_cannot_be_sensed_is_refused_in_one_line(options, words):
         TrainConfig(**options)
 
 
+@pytest.mark.slow
 def test_evaluate_runs_a_true_state_run_and_its_exported_table_on_the_onboard_estimate(tmp_path):
     import json
 

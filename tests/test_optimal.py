@@ -51,6 +51,7 @@ def test_the_heuristic_reward_ranks_rocking_above_the_minimum_time_escape():
     assert rock_total > total and rock_discounted > discounted
 
 
+@pytest.mark.slow
 def test_the_switching_search_from_rocking_finds_the_breadth_first_minimum_on_the_papers_model():
     from selfrescue_mj.training.optimal import PUSH_RIGHT, fastest_bang_bang, rocking
 
@@ -72,6 +73,7 @@ def test_the_rovers_fastest_escape_found_pushes_left_first_and_beats_rocking():
     assert escape_decisions(env, control.actions(steps), (X_BOTTOM, 0.0)) == steps  # replayed: the same escape
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id", ["selfrescue_mj/PaperMountainCar-v0", "selfrescue_mj/PitEscape-v1"])
 def test_the_per_start_reference_is_searched_and_no_slower_than_rocking_from_any_start(env_id):
     from selfrescue_mj.training.optimal import REFERENCE_STARTS, reference_times, rocking
@@ -86,6 +88,7 @@ def test_the_per_start_reference_is_searched_and_no_slower_than_rocking_from_any
     env.close()
 
 
+@pytest.mark.slow
 def test_the_papers_reference_is_the_breadth_first_search_at_three_starts():
     from selfrescue_mj.training.optimal import REFERENCE_STARTS, reference_times
 

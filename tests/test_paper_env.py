@@ -30,6 +30,7 @@ def test_spaces_are_the_papers():
     np.testing.assert_array_equal(env.observation_space.high, np.float32([X_GOAL, V_MAX]))
 
 
+@pytest.mark.slow
 def test_transitions_equal_gymnasium_mountain_car_where_semantics_agree():
     ours, theirs = make().unwrapped, gym.make("MountainCar-v0").unwrapped
     rng = np.random.default_rng(0)

@@ -175,6 +175,7 @@ def random_throttle(env: PitEscapeEnv, seed: int, steps: int = 200) -> np.ndarra
     return np.array(states)
 
 
+@pytest.mark.slow
 def test_roughness_lays_bumps_of_that_height_the_same_for_the_same_seed():
     env = make(roughness=0.01)
     smooth = make().model.hfield_data.copy()

@@ -165,6 +165,7 @@ def test_another_scale_keeps_the_paper_units():
     env.close()
 
 
+@pytest.mark.slow
 def test_render_rgb_array_offscreen():
     """In a subprocess, because MuJoCo picks its GL backend (MUJOCO_GL) when it is first imported.
     Skipped only where no GL platform loads at all (``offscreen_gl``), never for a failing render."""

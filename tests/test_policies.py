@@ -14,6 +14,7 @@ from selfrescue_mj.viz.rerun_log import names as rn
 pytestmark = pytest.mark.subprocess
 
 
+@pytest.mark.slow
 def test_min_time_writes_the_papers_103_steps_and_evaluate_and_replay_take_it(script, tmp_path):
     policy = tmp_path / "fastest.json"
     proc = script("min_time.py", "--env", PAPER, "--out", policy)
@@ -29,6 +30,7 @@ def test_min_time_writes_the_papers_103_steps_and_evaluate_and_replay_take_it(sc
     assert_one_line_error(script("min_time.py", "--env", PAPER, "--out", policy, check=False), "exists")
 
 
+@pytest.mark.slow
 def test_a_file_that_is_not_a_policy_is_one_line(script, tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"format": "something else"}))

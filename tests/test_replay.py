@@ -48,6 +48,7 @@ def greedy_x(run_dir, x0):
     return recorder.arrays()["x"]
 
 
+@pytest.mark.slow
 def test_default_replay_is_the_greedy_policy_from_the_bottom_into_run_dir(script, run_dir):
     proc = script("replay.py", run_dir)
     assert "escaped" in proc.stdout and (run_dir / "replay.rrd").is_file()
@@ -57,6 +58,7 @@ def test_default_replay_is_the_greedy_policy_from_the_bottom_into_run_dir(script
     assert ("3D", rn.WORLD) in blueprint_views(run_dir / "replay.rrd")
 
 
+@pytest.mark.slow
 def test_starts_are_drawn_in_the_start_range_with_the_seed(script, run_dir, tmp_path):
     script("replay.py", run_dir, "--starts", 3, "--seed", 5, "--save", tmp_path / "a.rrd")
     script("replay.py", run_dir, "--starts", 3, "--seed", 5, "--save", tmp_path / "b.rrd")
@@ -66,6 +68,7 @@ def test_starts_are_drawn_in_the_start_range_with_the_seed(script, run_dir, tmp_
     assert all(START_RANGE[0] <= x0 <= START_RANGE[1] for x0 in firsts) and len(set(firsts)) == 3
 
 
+@pytest.mark.slow
 def test_from_npz_replays_the_saved_episodes_exactly(script, run_dir, tmp_path):
     script("replay.py", run_dir, "--from-npz", "--save", tmp_path / "npz.rrd")
     x = scalars(tmp_path / "npz.rrd", rn.SERIES_X)
@@ -91,6 +94,7 @@ def test_from_npz_replays_the_saved_episodes_exactly(script, run_dir, tmp_path):
         (["{run}", "--spawn"], "--spawn needs a display"),
     ],
 )
+@pytest.mark.slow
 def test_bad_input_gives_one_clear_line_and_exit_2(script, run_dir, tmp_path, args, message, monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
@@ -113,6 +117,7 @@ def _serve(run_dir):
     raise AssertionError(f"replay.py --serve printed no URL: {proc.stderr.read()}")
 
 
+@pytest.mark.slow
 def test_serve_answers_http_on_loopback_only_and_stops_by_its_own_pid(run_dir):
     proc, url, web_port, server_pid = _serve(run_dir)
     try:
@@ -130,6 +135,7 @@ def test_serve_answers_http_on_loopback_only_and_stops_by_its_own_pid(run_dir):
         urllib.request.urlopen(url, timeout=2)
 
 
+@pytest.mark.slow
 def test_a_sigkilled_replay_takes_its_server_down(run_dir):
     proc, _url, _, server_pid = _serve(run_dir)
     proc.kill()

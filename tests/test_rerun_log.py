@@ -73,6 +73,7 @@ def logged_episodes(run_dir) -> list[int]:
     return sorted(int(p.stem.split("_")[1]) for p in (run_dir / rn.EPISODES_DIR).glob("*.npz"))
 
 
+@pytest.mark.slow
 def test_logged_episodes_are_the_first_every_kth_the_first_escape_and_the_last(paper_run):
     rows = metrics(paper_run)
     first_escape = min(e for e, r in rows.items() if r["escaped"] == "1")
@@ -80,6 +81,7 @@ def test_logged_episodes_are_the_first_every_kth_the_first_escape_and_the_last(p
     assert logged_episodes(paper_run) == sorted({0, 10, 20, 24, first_escape})
 
 
+@pytest.mark.slow
 def test_rrd_has_every_entity_path(paper_run):
     rows = entity_rows(paper_run / "train.rrd")
     expected = {rn.TERRAIN, rn.GOAL, rn.CAR, rn.TRAIL, rn.PHASE_POLICY, rn.PHASE_VALUE, rn.PHASE_PATH, rn.PHASE_STATE, rn.PHASE_FRAME,
@@ -233,6 +235,7 @@ print('RERUN_MODULES', bad)
 """
 
 
+@pytest.mark.slow
 @pytest.mark.subprocess
 @pytest.mark.parametrize("how", ["script", "console command"])
 def test_without_rerun_flag_no_rerun_module_is_imported(tmp_path, how):
@@ -302,6 +305,7 @@ def test_outbox_keeps_what_the_pipe_cannot_take_and_sends_it_all_on_close():
     assert all((a["x"] == h["episode"]).all() for h, a in received)
 
 
+@pytest.mark.slow
 def test_the_writer_saves_a_waiting_episode_when_due_without_waiting_for_the_next(tmp_path):
     config = TrainConfig(env_id=PAPER, episodes=100, max_steps=50)
     env, grid = config.make_env(), config.grid()

@@ -27,6 +27,7 @@ def model():
     return validation.RollingModel(validation.nominal_rover())
 
 
+@pytest.mark.slow
 def test_the_independent_model_reads_the_rover_from_the_compiled_model(model):
     rover = model.rover
     assert rover.mass == pytest.approx(10.0) and rover.wheelbase == pytest.approx(0.3)
@@ -35,6 +36,7 @@ def test_the_independent_model_reads_the_rover_from_the_compiled_model(model):
     assert heavier.chassis_mass == pytest.approx(19.2) and heavier.chassis_pitch_inertia == pytest.approx(0.266)
 
 
+@pytest.mark.slow
 def test_coasting_keeps_its_energy_and_swings_back_to_its_mirror_point(model):
     sim = model.simulate(0.0, 3.0)
     energy = model.energy(sim.y[0], sim.y[1]) / model.rover.mass
@@ -59,6 +61,7 @@ def test_at_rest_on_the_floor_the_axles_share_the_weight(model):
     assert rear == pytest.approx(front, rel=1e-6)
 
 
+@pytest.mark.slow
 def test_the_small_oscillation_period_agrees_with_mujoco(model):
     p = validation.period(model)
     assert abs(p["mujoco"] - p["independent"]) / p["independent"] < AGREEMENT["period"]
@@ -66,6 +69,7 @@ def test_the_small_oscillation_period_agrees_with_mujoco(model):
     assert p["linear"] < p["independent"] < p["linear"] * 1.03
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("x0", validation.COAST_RELEASES)
 def test_mujocos_turning_point_is_where_its_energy_loss_puts_it_on_the_independent_models_potential(model, x0):
     coast = validation.coasting(model, x0)
@@ -77,12 +81,14 @@ def test_mujocos_turning_point_is_where_its_energy_loss_puts_it_on_the_independe
     assert max(lost) < 0.12 * available
 
 
+@pytest.mark.slow
 def test_mujocos_loss_grows_with_speed_faster_than_a_rolling_resistance(model):
     small, wide = (validation.coasting(model, x0) for x0 in (-0.45, 0.0))
     crr = [validation.equivalent_rolling_resistance(model, c["release"], c["mujoco_energy_lost_per_swing"][0]) for c in (small, wide)]
     assert crr[1] > 5 * crr[0]  # a constant C_rr would give one number
 
 
+@pytest.mark.slow
 def test_the_stall_point_agrees_with_mujoco(model):
     stall = validation.stall(model)
     assert stall["mujoco"] == pytest.approx(stall["independent"], abs=AGREEMENT["stall"])
@@ -90,6 +96,7 @@ def test_the_stall_point_agrees_with_mujoco(model):
     assert stall["equation_1"] == pytest.approx(-0.240, abs=1e-3)
 
 
+@pytest.mark.slow
 def test_the_dc_motors_stall_point_agrees_with_mujoco_where_the_tyres_do_not_slip(model):
     stall = validation.stall(model, "dc")
     assert stall["mujoco"] == pytest.approx(stall["independent"], abs=AGREEMENT["dc_stall"])
@@ -98,6 +105,7 @@ def test_the_dc_motors_stall_point_agrees_with_mujoco_where_the_tyres_do_not_sli
     assert candidate == pytest.approx(stall["independent"], abs=AGREEMENT["stall"])
 
 
+@pytest.mark.slow
 def test_the_full_throttle_escape_threshold_agrees_with_mujoco_and_with_work_and_energy(model):
     # Independent: 0.569; MuJoCo: 0.5725; work and energy along the profile: 0.575.
     assert not validation.independent_drives_out(model, 0.564)
@@ -107,6 +115,7 @@ def test_the_full_throttle_escape_threshold_agrees_with_mujoco_and_with_work_and
     assert terrain.straight_out_thrust() == pytest.approx(0.575, abs=AGREEMENT["threshold"])
 
 
+@pytest.mark.slow
 def test_a_pair_of_wheels_lifts_in_the_independent_model_from_about_sixty_four_hundredths_of_the_weight(model):
     below, above = (validation.least_normal_force(model, f) for f in (0.62, 0.66))
     assert below["escaped"] and above["escaped"]
@@ -115,6 +124,7 @@ def test_a_pair_of_wheels_lifts_in_the_independent_model_from_about_sixty_four_h
     assert above["front_x"] > 0.3
 
 
+@pytest.mark.slow
 def test_rolling_resistance_in_both_models_stops_a_small_swing_at_the_same_point(model):
     # Small swing: MuJoCo's facet loss is 0.007 J/kg there, and the normal load stays near the
     # static one MuJoCo's frictionloss assumes.
@@ -139,6 +149,7 @@ def test_the_validation_page_is_rendered_from_its_data():
     assert math.isfinite(data["lift"]["thrust"])
 
 
+@pytest.mark.slow
 def test_validate_from_data_rewrites_the_page_alone_and_a_missing_file_is_one_line(tmp_path):
     from conftest import ROOT, assert_one_line_error, run_script
 

@@ -75,6 +75,7 @@ def test_default_classes_separate_visual_and_collision_geoms():
         assert joint.type[0] == mujoco.mjtJoint.mjJNT_HINGE and np.allclose(joint.axis, [0, 1, 0])
 
 
+@pytest.mark.slow
 def test_scene_xml_is_what_make_terrain_writes(script):
     assert "up to date" in script("make_terrain.py", "--check").stdout
 

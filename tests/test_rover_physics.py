@@ -81,6 +81,7 @@ def test_full_throttle_on_flat_ground_accelerates_at_four_tenths_of_g():
     assert acceleration / 9.81 == pytest.approx(0.394, abs=0.003)
 
 
+@pytest.mark.slow
 def test_full_throttle_from_the_bottom_stalls_well_below_the_rim(env):
     env.reset()
     xs = []
@@ -157,6 +158,7 @@ def test_no_flip_and_no_lost_contact_crossing_the_steepest_part_faster_than_rock
     assert longest <= N_SUBSTEPS // 2
 
 
+@pytest.mark.slow
 @pytest.mark.filterwarnings("ignore:.*PitEscape-v0 is out of date")
 @pytest.mark.parametrize("env_id, turns", [("selfrescue_mj/PitEscape-v1", False), ("selfrescue_mj/PitEscape-v0", True)])
 def test_random_throttle_turns_the_rover_in_v0s_trench_and_not_in_v1s(env_id, turns):

@@ -43,6 +43,7 @@ def rewrite_header(path, **changes) -> None:
 
 
 # --- case 4: config.json and the table disagree -------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.subprocess
 def test_a_config_whose_alpha_differs_from_the_tables_is_one_line_naming_both_for_resume_and_evaluate(run_dir):
     record = json.loads((run_dir / runs.CONFIG_FILE).read_text())
@@ -61,6 +62,7 @@ def test_a_config_whose_alpha_differs_from_the_tables_is_one_line_naming_both_fo
     ({"episodes_done": None}, "episodes_done is None, not a whole number"),
     ({"episodes_done": "12"}, "episodes_done is '12', not a whole number"),
 ])
+@pytest.mark.slow
 def test_a_table_header_with_a_bad_or_missing_episodes_done_is_one_line_and_nothing_is_written(run_dir, changes, message):
     (run_dir / runs.PREVIOUS_TABLE_FILE).unlink(missing_ok=True)  # no checkpoint to fall back to
     rewrite_header(run_dir / runs.TABLE_FILE, **changes)
@@ -90,6 +92,7 @@ def test_deleting_the_lock_file_of_a_held_run_lets_no_second_writer_in(run_dir):
         pass
 
 
+@pytest.mark.slow
 @pytest.mark.subprocess
 def test_deleting_the_lock_file_of_a_held_run_keeps_out_a_resume_in_another_process(run_dir):
     before = snapshot(run_dir)
@@ -118,6 +121,7 @@ def test_the_next_lock_holder_removes_the_temporary_files_of_dead_writers_only(r
     assert meta["episodes_done"] == 12
 
 
+@pytest.mark.slow
 @pytest.mark.subprocess
 def test_train_out_into_a_folder_holding_other_files_or_a_sweep_is_refused(tmp_path):
     other = tmp_path / "other"

@@ -75,6 +75,7 @@ def test_no_alarm_in_a_pit_it_can_climb(depth):
     assert outcome["reached"] and outcome["detected"] is None and outcome["stall"] is None, outcome
 
 
+@pytest.mark.slow
 def test_the_mission_command_records_the_detector_and_refuses_bad_input_in_one_line(script, tmp_path):
     rrd = tmp_path / "mission.rrd"
     proc = script("mission.py", "--rrd", rrd)
@@ -95,6 +96,7 @@ def test_the_controller_page_is_what_its_data_writes():
     assert data["policies"][0]["table_bytes"] == 552
 
 
+@pytest.mark.slow
 def test_the_c_detector_gives_the_python_detectors_verdicts(tmp_path):
     import ctypes
     import shutil

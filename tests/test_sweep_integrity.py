@@ -145,6 +145,7 @@ def _unmatched_quote(old, other):
     return [*old[:4], old[4].replace(b",", b',"', 1), *old[5:]], 5
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("damage", [_duplicated, _another_specs, _nul_in_a_key, _torn_middle, _unmatched_quote])
 def test_a_damaged_results_file_is_named_by_line_then_repaired_keeping_every_good_row(tmp_path, capsys, reference, damage):
     out, other = tmp_path / "sweep", tmp_path / "other"
@@ -182,6 +183,7 @@ def snapshot(folder) -> dict[str, bytes]:
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file() and p.name != runs.LOCK_FILE}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("where", ["runs/<task>", "runs"])
 def test_a_symlink_planted_where_a_sweep_keeps_its_runs_is_refused_and_the_run_it_points_at_untouched(tmp_path, victim, where):
     spec = tiny_spec(seeds=1, save_runs=True)
@@ -211,6 +213,7 @@ def test_a_sweep_does_not_write_into_a_run_folder_another_process_holds(tmp_path
 
 
 # --- case 5: the table does not depend on the order rows were appended -----------------------------
+@pytest.mark.slow
 def test_the_printed_table_is_the_same_whatever_order_the_rows_were_appended_in(tmp_path):
     spec = tiny_spec(seeds=6, base={"env_id": PAPER, "episodes": 40}, grid=({"reward": ("standard", "heuristic"), "bins": (5, 10, 20)},))
     rows = typed(engine.run_sweep(spec, tmp_path / "sweep", LocalBackend(1), progress=False))
@@ -288,6 +291,7 @@ def test_a_sweep_json_holding_infinity_is_one_line(tmp_path):
 
 
 # --- case 10: a worker killed mid-sweep ----------------------------------------------------------------
+@pytest.mark.slow
 def test_a_worker_killed_mid_sweep_is_one_error_and_the_resume_ends_as_an_undisturbed_sweep(tmp_path, reference):
     out = tmp_path / "sweep"
 
@@ -389,6 +393,7 @@ def test_a_refused_run_folder_on_ray_is_the_same_one_line_error_as_on_local_proc
     assert snapshot(victim) == before
 
 
+@pytest.mark.slow
 def test_a_sweep_over_an_option_results_csv_has_no_column_for_prints_its_table(tmp_path):
     spec = SweepSpec(base={"env_id": PAPER, "learner": "sarsa_lambda", "reward": "standard", "episodes": 5},
                      grid=({"lam": (0.5, 0.9)},), seeds=2)

@@ -28,6 +28,7 @@ def without_timing(rows):
 
 
 # --- specs -----------------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_the_papers_fig4_ships_with_the_package_and_holds_its_runs():
     assert {"fig4_paper", "fig4_rover"} <= set(packaged_specs())
     spec = load_spec("fig4_paper")
@@ -80,6 +81,7 @@ def tiny_spec(**changes) -> SweepSpec:
     return SweepSpec(**options)
 
 
+@pytest.mark.slow
 def test_each_row_is_the_run_train_makes(tmp_path):
     spec = tiny_spec(starts=5)
     rows = typed(engine.run_sweep(spec, tmp_path / "sweep", LocalBackend(1), progress=False))
@@ -180,6 +182,7 @@ def test_a_tiny_sweep_gives_the_same_rows_on_ray_as_on_local_processes(tmp_path)
 
 
 # --- the commands ----------------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.subprocess
 def test_sweep_command_prints_a_table_per_grid_and_resumes_to_print_it_again(script, tmp_path):
     args = ("sweep.py", "--env", PAPER, "--reward", "standard", "--bins", 10, 20, "--epsilon", 0.1, 0.3, "--episodes", 30,
@@ -231,6 +234,7 @@ def test_compare_runs_held_out_seeds_from_first_seed(script, tmp_path):
     (["--starts", 0], "starts"),
     (["--seeds", 0], "seeds must be a whole number of at least 1"),
 ])
+@pytest.mark.slow
 def test_compare_refuses_bad_input_before_writing_anything(script, tmp_path, args, message):
     proc = script("compare_rewards.py", "--env", PAPER, "--episodes", 2, "--jobs", 1, "--out", tmp_path / "runs", *args, check=False)
     assert_one_line_error(proc, message)

@@ -30,6 +30,7 @@ def metrics_without_wall(run_dir):
         return [{k: v for k, v in row.items() if k != "wall_seconds"} for row in csv.DictReader(f)]
 
 
+@pytest.mark.slow
 def test_smoke_run_writes_config_metrics_and_table_and_escapes_quickly(script, tmp_path):
     out = tmp_path / "run"
     proc = paper_run(script, out, "--episodes", 50)
@@ -48,6 +49,7 @@ def test_smoke_run_writes_config_metrics_and_table_and_escapes_quickly(script, t
     assert len(json.loads(full.read_text())["episodes"]) == 20
 
 
+@pytest.mark.slow
 def test_same_seed_gives_identical_table_and_metrics(script, tmp_path):
     paper_run(script, tmp_path / "a", "--episodes", 30)
     paper_run(script, tmp_path / "b", "--episodes", 30)
@@ -175,12 +177,14 @@ def test_a_second_ctrl_c_abandons_the_trial_in_one_line_and_the_last_checkpoint_
         (["--scale", "3"], "PaperMountainCar-v0 takes no option scale"),
     ],
 )
+@pytest.mark.slow
 def test_bad_arguments_exit_with_one_clear_line(script, tmp_path, args, message):
     proc = script("train.py", "--env", PAPER, "--out", tmp_path / "run", *args, check=False)
     assert_one_line_error(proc, message)
     assert not (tmp_path / "run").exists()
 
 
+@pytest.mark.slow
 def test_an_out_folder_holding_another_run_is_refused_and_left_intact(script, tmp_path):
     out = tmp_path / "run"
     paper_run(script, out, "--episodes", 5)
@@ -191,6 +195,7 @@ def test_an_out_folder_holding_another_run_is_refused_and_left_intact(script, tm
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
 
 
+@pytest.mark.slow
 def test_evaluate_refuses_a_table_that_does_not_fit(script, tmp_path):
     out = tmp_path / "run"
     paper_run(script, out, "--episodes", 3)
@@ -207,6 +212,7 @@ def test_evaluate_refuses_a_table_that_does_not_fit(script, tmp_path):
     assert proc.returncode == 2 and "holds no run" in proc.stderr
 
 
+@pytest.mark.slow
 def test_default_run_trains_the_rover_through_the_paper_state_grid(script, tmp_path):
     out = tmp_path / "rover"
     proc = script("train.py", "--episodes", 3, "--max-steps", 300, "--scale", 3.5, "--out", out, "--quiet")
@@ -249,6 +255,7 @@ def test_rerun_on_resume_writes_a_new_recording_and_never_overwrites(script, tmp
     assert not (out / "train.2.rrd").exists()
 
 
+@pytest.mark.slow
 def test_resume_refuses_settings_that_differ_from_the_run_and_changes_nothing(script, tmp_path):
     out = tmp_path / "run"
     paper_run(script, out, "--episodes", 12)
@@ -263,6 +270,7 @@ def test_resume_refuses_settings_that_differ_from_the_run_and_changes_nothing(sc
     assert "done: 14 episodes" in proc.stdout
 
 
+@pytest.mark.slow
 def test_sarsa_lambda_trains_through_the_same_command_and_resumes_to_the_same_weights(script, tmp_path):
     common = ("--env", PAPER, "--preset", "sarsa_lambda", "--seed", 4, "--quiet")
     script("train.py", *common, "--episodes", 12, "--out", tmp_path / "part")
@@ -280,6 +288,7 @@ def test_sarsa_lambda_trains_through_the_same_command_and_resumes_to_the_same_we
     script("replay.py", tmp_path / "whole", "--save", tmp_path / "whole.rrd")
 
 
+@pytest.mark.slow
 def test_the_near_optimal_preset_settles_within_five_percent_of_minimum_time_on_a_held_out_seed(script, tmp_path):
     # Seed 100, held out from the tuning on seeds 0-19, against the minimum 103 (seeds 100-139:
     # docs/NEAR_OPTIMAL.md).

@@ -64,6 +64,7 @@ def _float32_neighbours(edge) -> list[float]:
     return points
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("bins", [(20, 20), (10, 10), (5, 3), (13, 17), (80, 80), (2, 2)])
 def test_fast_grid_places_every_state_as_gymnasiums_wrapper_does(bins):
     wrapper, fast = grid(bins), PaperGrid(bins)
@@ -80,6 +81,7 @@ def test_fast_grid_places_every_state_as_gymnasiums_wrapper_does(bins):
         assert fast.cell(x, v) == wrapper.cell(x, v)
 
 
+@pytest.mark.slow
 @pytest.mark.filterwarnings("ignore:overflow encountered in cast")  # the wrapper's float32 cast of huge floats
 @settings(max_examples=500, deadline=None)
 @given(x=st.floats(allow_nan=False), v=st.floats(allow_nan=False))
@@ -99,6 +101,7 @@ def test_a_cell_outside_the_grid_has_no_centre(cell):
     nv=st.integers(2, 60),
     cell_fraction=st.floats(0, 1, exclude_max=True),
 )
+@pytest.mark.slow
 def test_cell_centre_round_trips(nx, nv, cell_fraction):
     g = grid((nx, nv))
     cell = int(cell_fraction * nx * nv)
@@ -107,6 +110,7 @@ def test_cell_centre_round_trips(nx, nv, cell_fraction):
     assert X_MIN < x < X_GOAL and -V_MAX < v < V_MAX
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(x=st.floats(X_MIN, X_GOAL), v=st.floats(-V_MAX, V_MAX))
 def test_a_state_lies_within_half_a_cell_of_its_cell_centre(x, v):
