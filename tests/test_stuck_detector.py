@@ -132,3 +132,20 @@ def test_the_c_detector_gives_the_python_detectors_verdicts(tmp_path):
             assert lib.selfrescue_detector_update(state, t, here, rate, int(throttled)) == verdict, (trial, i)
             seen.add(verdict)
     assert seen == {stuck.NOT_STUCK, stuck.NO_PROGRESS, stuck.OSCILLATING}  # every verdict was compared
+
+
+@pytest.mark.slow
+@pytest.mark.subprocess
+def test_the_mission_is_filmed_from_the_installed_command_on_a_machine_without_a_display(tmp_path):
+    from conftest import offscreen_gl, run_script
+    from PIL import Image
+
+    reason = offscreen_gl()
+    if reason is not None:
+        pytest.skip(f"no offscreen OpenGL here: {reason}")
+    video = tmp_path / "mission.gif"
+    out = run_script("mission.py", "--video", video, env={"MUJOCO_GL": "", "DISPLAY": "", "WAYLAND_DISPLAY": ""})
+    assert f"wrote {video}" in out.stdout and "reached the goal" in out.stdout
+    with Image.open(video) as gif:
+        assert gif.n_frames > 100 and gif.size == (640, 360)
+    assert_one_line_error(run_script("mission.py", "--video", video, check=False), "exists")

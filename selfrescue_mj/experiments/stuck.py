@@ -319,6 +319,22 @@ def _append(log: MissionLog, time, state, estimate, action, phase, verdict, qpos
         log.qpos.append(np.array(qpos))
 
 
+def film_mission(log: MissionLog, env, path: str | os.PathLike, *, size: tuple[int, int], fps: float, force: bool = False):
+    """The mission of a run with ``record_qpos`` filmed from the side of the pit
+    (``viz.animation.animate``), its caption saying when the rover found itself stuck and how the
+    mission ended; the Animation written."""
+    from selfrescue_mj.viz.animation import Caption, animate
+
+    outcome = log.outcome
+    detected = outcome["detected"]
+    found = f"stuck at {detected['time']:.1f} s ({detected['test']})" if detected else "never found itself stuck"
+    ending = f"goal at {outcome['seconds']:.1f} s" if outcome["reached"] else f"{outcome['failure'] or 'no goal'} at {outcome['seconds']:.1f} s"
+    arrays = {"time": np.asarray(log.time), "qpos": np.asarray(log.qpos), "x": np.asarray(log.x), "v": np.asarray(log.v),
+              "action": np.asarray(log.action)}
+    caption = Caption(f"Mission on onboard sensing, {outcome['rescue']} rescue", f"{found}; {ending}")
+    return animate(arrays, env.model, env.scale, path, caption, size=size, fps=fps, force=force)
+
+
 # --- the recording ---------------------------------------------------------------------------
 MISSION = "mission"
 """The recording's entity root of the mission's series (the pit and the rover under ``world``)."""
