@@ -39,6 +39,8 @@ LEVEL = 0.05
 """The significance level of the page's tests, after Holm's correction over all of them."""
 RESAMPLES = 20_000
 """Permutations per test."""
+OTHER_PAGES = ("near_optimal_", "capability_")
+"""The data files of NEAR_OPTIMAL.md and CAPABILITY.md, which this page does not use."""
 
 
 # --- reading the data ------------------------------------------------------------------------------
@@ -102,6 +104,8 @@ class Tests:
 def _provenance(data: dict[str, dict[str, Any]]) -> list[str]:
     lines = ["| data file | what | command | code of the runs (of the data file) | date | envs |", "|---|---|---|---|---|---|"]
     for name, study in data.items():
+        if name.startswith(OTHER_PAGES):
+            continue
         p = study["provenance"]
         code = f"{', '.join(p['runs_code'])} ({p['code']})" if p.get("runs_code") else p["code"]
         lines.append(f"| [{name}.json]({DATA_DIR}/{name}.json) | {study.get('description', '')} | `{p['command']}` | {code} | "
