@@ -26,7 +26,7 @@ def test_reproduce_quick_writes_every_figure_and_table_and_resumes(tmp_path):
     # Every table has its rows: the claim's five rewards, Fig. 3's three on two envs and the single
     # lives' (both readings of equation (4) beside the standard reward), the gamma ablation's six,
     # the matched budget's three, Fig. 4's per grid, the minimum times'.
-    assert len(re.findall(r"^\| (heuristic \(strict, \"> 0\"\)|heuristic \(\">= 0\"\)|standard|energy|energy_progress) \| [0-9>]", text, re.M)) == 5 + 3 * 2 * 2 + 2  # and the matched table's two readings
+    assert len(re.findall(r"^\| (heuristic \(strict, \"> 0\"\)|heuristic \(\">= 0\"\)|standard|energy|energy_progress) \| [0-9>]", text, re.M)) == 5 + 3 * 2 * 2 + 1  # and the matched table's strict reading
     assert len(re.findall(r"^\| (strict, \"> 0\"|\">= 0\") \| [0-9.]+ \| ", text, re.M)) == 6
     assert len(re.findall(r"^\| (energy \(the preset\)|heuristic \(strict, \"> 0\"\)|heuristic \(\">= 0\"\)) \| [0-9>]", text, re.M)) >= 3
     assert len(re.findall(r"^\| (5|10) \| ", text, re.M)) >= 16
@@ -39,7 +39,9 @@ def test_reproduce_quick_writes_every_figure_and_table_and_resumes(tmp_path):
     mtime = first.stat().st_mtime
     results = {p: p.read_bytes() for p in out.rglob("results.csv")}
     searches = {p: p.read_bytes() for p in out.glob("min_time_*.json")}
-    assert len(results) == 7 + 2 * 4 and len(searches) == 2  # the learners': comparison and single life, tabular and deep
+    # ten sections (the claim, gamma, matched budget, Fig. 3, single life on two envs, Fig. 4 on two and its >= cells), the
+    # learners' comparison and single life, tabular and deep, on two envs; the two searches and their cross-entropy checks
+    assert len(results) == 10 + 2 * 4 and len(searches) == 4
     proc = run_script("reproduce.py", "--quick", "--docs", docs, "--out", out, "--quiet", timeout=600)
     assert first.stat().st_mtime > mtime and "wrote" in proc.stdout  # redrawn ...
     assert {p: p.read_bytes() for p in out.rglob("results.csv")} == results  # ... from the same runs, none trained again
