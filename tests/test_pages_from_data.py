@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import hashlib
+import re
+import shutil
 
 import pytest
 
@@ -91,26 +93,28 @@ def test_sections_without_data_say_so_and_quote_nothing():
 
 
 @pytest.mark.slow
-def test_the_quick_pipeline_writes_data_and_the_page_regenerates_from_it_byte_for_byte(tmp_path):
-    from selfrescue_mj.experiments.sweeps.backends import LocalBackend
-    from selfrescue_mj.reports.reproduce import reproduce, reproduce_from_data
+@pytest.mark.subprocess
+def test_the_committed_pages_figures_and_readme_table_regenerate_from_the_committed_data_byte_for_byte(tmp_path):
+    from conftest import ROOT, run_script
 
-    docs = tmp_path / "docs"
-    reproduce(tmp_path / "out", docs, LocalBackend(1), quick=True, progress=False, rover=False, learners=False, log=lambda _: None)
-    assert {"claim_paper", "credit_paper", "matched_paper", "fig3_paper", "fig4_paper", "single_life_paper", "minimum_paper"} <= set(load_data(docs))
+    shutil.copytree(ROOT / "docs", tmp_path / "docs")
+    shutil.copy(ROOT / "README.md", tmp_path / "README.md")
 
     def sums():
-        return {p.relative_to(docs): hashlib.sha256(p.read_bytes()).hexdigest() for p in docs.rglob("*") if p.is_file()}
+        files = [p for p in (tmp_path / "docs").rglob("*") if p.is_file()] + [tmp_path / "README.md"]
+        return {p.relative_to(tmp_path): hashlib.sha256(p.read_bytes()).hexdigest() for p in files}
 
     before = sums()
-    for p in (docs / "figures").iterdir():
-        p.unlink()
-    (docs / "RESULTS.md").unlink()
-    reproduce_from_data(docs)
-    assert sums() == before
-    # The data alone: written again from what was loaded, the same bytes too.
-    for name, values in load_data(docs).items():
-        write_study(docs, name, values)
+    for name in ("RESULTS.md", "NEAR_OPTIMAL.md"):  # the pages written from data, and every figure they show
+        text = (tmp_path / "docs" / name).read_text()
+        for stem in set(re.findall(r"figures/([\w-]+)\.png", text)):
+            for fmt in ("png", "svg"):
+                (tmp_path / "docs" / "figures" / f"{stem}.{fmt}").unlink()
+        (tmp_path / "docs" / name).unlink()
+    readme = (tmp_path / "README.md").read_text()
+    (tmp_path / "README.md").write_text(readme.replace("20 of 20", "0 of 20"))  # the table is written, not kept
+    out = run_script("reproduce.py", "--from-data", "--docs", tmp_path / "docs")
+    assert "README.md" in out.stdout
     assert sums() == before
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import re
 
 import pytest
@@ -35,6 +36,13 @@ def test_reproduce_quick_writes_every_figure_and_table_and_resumes(tmp_path):
     # The learners' tables: four tabular methods and two deep ones on each env, two more on the rover's full observation.
     methods = re.findall(r"^\| (Q-learning, \w+|Sarsa\(lambda\)|DQN|PPO)(, full obs\.)? \| 2 \|", text, re.M)
     assert len(methods) == 2 * (6 + 5) + 2  # the comparison and the single life (PPO has none), on both envs
+    # Every page and figure is a function of docs/data: written again from it alone, the same bytes.
+    sums = {p: hashlib.sha256(p.read_bytes()).hexdigest() for p in docs.rglob("*") if p.is_file()}
+    for p in (docs / "figures").iterdir():
+        p.unlink()
+    (docs / "RESULTS.md").unlink()
+    run_script("reproduce.py", "--from-data", "--docs", docs)
+    assert {p: hashlib.sha256(p.read_bytes()).hexdigest() for p in docs.rglob("*") if p.is_file()} == sums
     first = docs / "figures" / "fig4_paper.png"
     mtime = first.stat().st_mtime
     results = {p: p.read_bytes() for p in out.rglob("results.csv")}

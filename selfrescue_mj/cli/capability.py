@@ -22,35 +22,30 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--map", choices=(*MAPS, "transfer", "all"), default="all",
                    help="which map (transfer: the first map's policies at other scales and with sensor noise)")
-    p.add_argument("--figures", type=Path, default=None, metavar="DIR", help="also draw the heat maps into DIR (default with --docs: DOCS/figures)")
+    p.add_argument("--figures", type=Path, default=None, metavar="DIR", help="also draw the heat maps into DIR (--docs draws them into DOCS/figures from the data it keeps)")
     add_experiment_arguments(p, quick="2 x 2 cells, one seed of a few short trials: a smoke test",
                              out="where the sweeps and evaluations go (default: logs/capability)",
                              docs="also write DIR/CAPABILITY.md, every map's tables, escape windows and findings (with --map all)", backend=False)
 
 
 def run(args: argparse.Namespace) -> int:
-    import time
-
     from selfrescue_mj.cli.extras import need
 
     check_docs_page(args, "CAPABILITY.md", whole=args.map == "all", needs="every map's page: use it with --map all")
     if args.figures is not None:
         need("figures", "--figures")
-    started = time.perf_counter()
     with experiment_backend(args) as backend:
-        results, transfers, drawn = _maps(args, backend)
+        results, transfers = _maps(args, backend)
     if args.docs is not None:
-        from selfrescue_mj.experiments.paper import machine
-        from selfrescue_mj.reports.capability import write_capability
+        from selfrescue_mj.reports.capability import write_from_results
 
-        path = write_capability(args.docs, results, transfers, drawn, quick=args.quick, machine=machine(),
-                                seconds=time.perf_counter() - started)
-        print(f"wrote {path}")
+        for path in write_from_results(args.docs, results, transfers, quick=args.quick):
+            print(f"wrote {path}")
     return 0
 
 
-def _maps(args: argparse.Namespace, backend) -> tuple[dict, dict | None, set[str]]:
-    """Each map asked for, run (or resumed), printed and drawn: (results, transfers, drawn figures)."""
+def _maps(args: argparse.Namespace, backend) -> tuple[dict, dict | None]:
+    """Each map asked for, run (or resumed), printed and drawn: (results, transfers)."""
     import numpy as np
 
     from selfrescue_mj.experiments.capability import (
@@ -66,8 +61,8 @@ def _maps(args: argparse.Namespace, backend) -> tuple[dict, dict | None, set[str
     from selfrescue_mj.reports.capability import window_lines
 
     out = experiment_out(args, "capability")
-    figures = args.figures if args.figures is not None else (args.docs / "figures" if args.docs is not None else None)
-    results, drawn = {}, set()
+    figures = args.figures  # with --docs the page's writer draws them into DOCS/figures, from the data
+    results = {}
     for name in MAPS if args.map == "all" else () if args.map == "transfer" else (args.map,):
         result = results[name] = capability(name, out, backend, quick=args.quick, progress=not args.quiet)
         summaries = cell_summaries(result, np.random.default_rng(0))
@@ -77,7 +72,6 @@ def _maps(args: argparse.Namespace, backend) -> tuple[dict, dict | None, set[str
         if figures is not None:
             for path in draw(result, summaries, figures):
                 print(f"wrote {path}")
-            drawn.add(f"capability_{name}")
     transfers = None
     if args.map in ("transfer", "all"):
         transfers = transfer(out, backend, quick=args.quick, progress=not args.quiet)
@@ -88,5 +82,4 @@ def _maps(args: argparse.Namespace, backend) -> tuple[dict, dict | None, set[str
         if figures is not None:
             for path in draw_transfer(transfers, figures):
                 print(f"wrote {path}")
-            drawn.add("capability_transfer")
-    return results, transfers, drawn
+    return results, transfers

@@ -23,13 +23,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import time
-
     from selfrescue_mj.envs import SHORT_NAMES
     from selfrescue_mj.experiments import near_optimal
 
     check_docs_page(args, "NEAR_OPTIMAL.md", whole=args.env == "all", needs="both envs' page: use it with --env all")
-    started = time.perf_counter()
     out = experiment_out(args, "near_optimal")
     results = {}
     with experiment_backend(args) as backend:
@@ -41,13 +38,8 @@ def run(args: argparse.Namespace) -> int:
             for name in near_optimal.GRADED:
                 print(f"\n{name}:", *near_optimal.verdicts(result, name), sep="\n  ")
     if args.docs is not None:
-        from selfrescue_mj.core.files import write_text_atomic
-        from selfrescue_mj.experiments.paper import machine
+        from selfrescue_mj.reports.near_optimal import write_from_results
 
-        drawn = near_optimal.draw(results, args.docs / "figures")
-        for path in drawn:
+        for path in write_from_results(args.docs, results, quick=args.quick):
             print(f"wrote {path}")
-        path = args.docs / "NEAR_OPTIMAL.md"
-        write_text_atomic(path, near_optimal.page(results, machine=machine(), seconds=time.perf_counter() - started, quick=args.quick))
-        print(f"wrote {path}")
     return 0

@@ -1,9 +1,9 @@
-"""Rebuild every figure and table of docs/RESULTS.md from nothing, through the sweep engine: the paper's claim, Fig. 3, Fig. 4, the minimum times and the single-life measure, on both envs.
+"""Rebuild every figure and table of docs/RESULTS.md from nothing, through the sweep engine: the paper's claim under both readings of equation (4), the gamma ablation, the matched budget, Fig. 3, Fig. 4, the minimum times and the single-life measure, on both envs.
 
-Each experiment is a sweep under --out, so a second run only redraws. The full version's runs
-take 4.2 CPU-hours, about 2 hours on a 2-core machine (1.9 of them the rover's Fig. 4,
---skip-rover-fig4 leaves it out; 2.0 the learners' comparison, --skip-learners); --quick (a few
-seeds, two grids, short rover trials) a few minutes.
+Each experiment is a sweep under --out, so a second run only redraws; its compact results go to
+DOCS/data, from which every page is written. --from-data rewrites the pages, their figures and the
+README's results table from DOCS/data alone, without training. --quick (a few seeds, two grids,
+short rover trials) makes every figure and table small.
 """
 
 from __future__ import annotations
@@ -22,17 +22,25 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                              docs="where RESULTS.md and figures/ are written", docs_default=Path("docs"))
     p.add_argument("--skip-rover-fig4", action="store_true", help="leave out the rover's Fig. 4 (1.9 of the full version's 4.2 CPU-hours)")
     p.add_argument("--skip-learners", action="store_true", help="leave out the comparison of the field's learners (DQN and PPO the longest part)")
+    p.add_argument("--skip-rover", action="store_true", help="leave out every study of the rover (its data files, if any, stay as they are)")
+    p.add_argument("--skip-deep", action="store_true", help="leave DQN and PPO out of the learners' comparison")
+    p.add_argument("--from-data", action="store_true", help="rewrite every page and figure (and the README's results table) from DOCS/data alone: no training")
 
 
 def run(args: argparse.Namespace) -> int:
     from selfrescue_mj.cli.extras import need
 
     need("figures", "reproduce")  # its figures are its output: known before any run
-    from selfrescue_mj.reports.reproduce import reproduce
+    from selfrescue_mj.reports.reproduce import reproduce, reproduce_from_data
 
+    if args.from_data:
+        for path in reproduce_from_data(args.docs):
+            print(f"wrote {path}")
+        return 0
     out = experiment_out(args, "reproduce")
     args.docs.mkdir(parents=True, exist_ok=True)
     with experiment_backend(args) as backend:
         reproduce(out, args.docs, backend, quick=args.quick, progress=not args.quiet, rover_fig4=not args.skip_rover_fig4,
-                  learners=not args.skip_learners, log=lambda line: print(line, flush=True))
+                  learners=not args.skip_learners, rover=not args.skip_rover, deep=False if args.skip_deep else None,
+                  log=lambda line: print(line, flush=True))
     return 0

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from selfrescue_mj.core.files import write_text_atomic
 from selfrescue_mj.core.terrain import decision_period
 from selfrescue_mj.envs import SHORT_NAMES
 from selfrescue_mj.experiments.paper import (
@@ -29,7 +30,7 @@ from selfrescue_mj.reports.capability import write_capability_from_data
 from selfrescue_mj.reports.data import load_data, study, write_study
 from selfrescue_mj.reports.learners_data import learners_studies
 from selfrescue_mj.reports.near_optimal import write_near_optimal
-from selfrescue_mj.reports.results import write_results
+from selfrescue_mj.reports.results import readme_block, write_results
 
 COMMAND = "selfrescue-mj reproduce"
 
@@ -156,4 +157,26 @@ def reproduce_from_data(docs: Path) -> list[Path]:
     """Every page and figure, from docs/data alone (no training): the same data, the same bytes."""
 
     data = load_data(docs)
-    return write_results(Path(docs), data) + write_near_optimal(Path(docs), data) + write_capability_from_data(Path(docs), data)
+    written = write_results(Path(docs), data) + write_near_optimal(Path(docs), data) + write_capability_from_data(Path(docs), data)
+    readme = write_readme_results(Path(docs).resolve().parent / "README.md", data)
+    return written + ([readme] if readme is not None else [])
+
+
+README_MARKERS = ("<!-- results:begin -->", "<!-- results:end -->")
+"""The lines of README.md between which its results table is written from docs/data."""
+
+
+def write_readme_results(readme: Path, data: dict[str, dict[str, Any]]) -> Path | None:
+    """README.md's results block (``results.readme_block``) rewritten between ``README_MARKERS``,
+    the rest of the file untouched; None where there is no such README or no data for it."""
+    lines = readme_block(data)
+    if not lines or not readme.is_file():
+        return None
+    text = readme.read_text()
+    begin, end = README_MARKERS
+    if begin not in text or end not in text:
+        return None
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    write_text_atomic(readme, head + begin + "\n" + "\n".join(lines) + "\n" + end + tail)
+    return readme
