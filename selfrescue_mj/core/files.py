@@ -68,6 +68,17 @@ class FolderInUse(Exception):
         self.holder = holder
 
 
+def lock_or_raise(folder: str | os.PathLike, pid_name: str, error: type[Exception], in_use: str) -> int:
+    """``lock_folder``, its refusals raised as ``error``: ``in_use`` (its ``{holder}`` the holder's
+    pid) when another process holds the folder, the refusal's own words otherwise."""
+    try:
+        return lock_folder(folder, pid_name)
+    except FolderInUse as busy:
+        raise error(in_use.replace("{holder}", busy.holder)) from None  # not format: a path may hold braces
+    except ValueError as err:
+        raise error(str(err)) from None
+
+
 def lock_folder(folder: str | os.PathLike, pid_name: str) -> int:
     """Take the exclusive lock of ``folder`` (made if missing) and return the descriptor that holds it.
 

@@ -692,46 +692,51 @@ def page(data: dict[str, dict[str, Any]]) -> str:
         L += [*_absent("matched-budget"), ""]
     L += ["## The minimum time", "", *_minimum_rows(data), "", *_minimum_words(data), "", *_min_time_check(data)]
     L += ["## Fig. 3: the learned escapes, and how fast they are learned", ""]
-    for env in ENV_WORDS:
-        L += [f"### {ENV_WORDS[env]}", ""]
-        if f"fig3_{env}" not in data:
-            L += [*_absent(f"Fig. 3 ({env})"), ""]
-            continue
-        runs = rows_of(data[f"fig3_{env}"])
-        L += [_figure(f"fig3_{env}", f"Fig. 3 on {ENV_WORDS[env]}"), "",
-              f"*The greedy policy of each reward's first seed after {runs[0]['episodes']} trials, from the bottom at rest, against "
-              "the fastest escape found (dashed) and rocking u = sign(v) (dotted): x(t), v(t) and the phase path.*", "",
-              _figure(f"learning_{env}", f"Learning curves on {ENV_WORDS[env]}"), "",
-              "*Decisions per trial against the trial: median over seeds, band from the 25th to the 75th percentile; the line at the "
-              "top is the step cap.*", "", *_fig3_table(data[f"fig3_{env}"], data.get(f"minimum_{env}", {}).get("extra")), ""]
+
+    def fig3(env: str, study: dict[str, Any]) -> list[str]:
+        runs = rows_of(study)
+        return [_figure(f"fig3_{env}", f"Fig. 3 on {ENV_WORDS[env]}"), "",
+                f"*The greedy policy of each reward's first seed after {runs[0]['episodes']} trials, from the bottom at rest, against "
+                "the fastest escape found (dashed) and rocking u = sign(v) (dotted): x(t), v(t) and the phase path.*", "",
+                _figure(f"learning_{env}", f"Learning curves on {ENV_WORDS[env]}"), "",
+                "*Decisions per trial against the trial: median over seeds, band from the 25th to the 75th percentile; the line at the "
+                "top is the step cap.*", "", *_fig3_table(study, data.get(f"minimum_{env}", {}).get("extra")), ""]
+
+    L += _per_env(data, "fig3", "Fig. 3", fig3)
     L += ["## Fig. 4: trials to the first escape against the grid", ""]
-    for env in ENV_WORDS:
-        L += [f"### {ENV_WORDS[env]}", ""]
-        if f"fig4_{env}" not in data:
-            L += [*_absent(f"Fig. 4 ({env})"), ""]
-            continue
-        study = data[f"fig4_{env}"]
-        L += [_figure(f"fig4_{env}", f"Fig. 4 on {ENV_WORDS[env]}"), "",
-              "*Every seed a dot (a triangle when it never escaped within the budget), the median with its 95% interval a line; one "
-              "panel per reward and swept parameter.*", "", f"{len(study['rows'])} runs. {_trend(study)}", "", *_fig4_findings(study),
-              *_fig4_tables(study), ""]
+
+    def fig4(env: str, study: dict[str, Any]) -> list[str]:
+        lines = [_figure(f"fig4_{env}", f"Fig. 4 on {ENV_WORDS[env]}"), "",
+                 "*Every seed a dot (a triangle when it never escaped within the budget), the median with its 95% interval a line; one "
+                 "panel per reward and swept parameter.*", "", f"{len(study['rows'])} runs. {_trend(study)}", "", *_fig4_findings(study),
+                 *_fig4_tables(study), ""]
         if env == "paper":
-            L += ["**Which parameter the paper swept** is an inference from the copy, not a measurement: it states alpha = 0.5 and "
-                  "gamma = 0.95 and lost epsilon, so a figure over four values of epsilon fits the text better than one over alpha. "
-                  "The tables give both.", "", "What each grid makes of the rocking escape (computed from equation (1)):", "",
-                  *_grid_analysis(study), ""]
+            lines += ["**Which parameter the paper swept** is an inference from the copy, not a measurement: it states alpha = 0.5 and "
+                      "gamma = 0.95 and lost epsilon, so a figure over four values of epsilon fits the text better than one over alpha. "
+                      "The tables give both.", "", "What each grid makes of the rocking escape (computed from equation (1)):", "",
+                      *_grid_analysis(study), ""]
+        return lines
+
+    L += _per_env(data, "fig4", "Fig. 4", fig4)
     L += ["## Single life: getting out the first time", ""]
-    for env in ENV_WORDS:
-        L += [f"### {ENV_WORDS[env]}", ""]
-        if f"single_life_{env}" not in data:
-            L += [*_absent(f"single-life ({env})"), ""]
-            continue
-        L += [_figure(f"single_life_{env}", f"Single life on {ENV_WORDS[env]}"), "", *_single_life(data[f"single_life_{env}"]), ""]
+    L += _per_env(data, "single_life", "single-life", lambda env, study: [
+        _figure(f"single_life_{env}", f"Single life on {ENV_WORDS[env]}"), "", *_single_life(study), ""])
     if any(k.startswith("learners_") for k in data):
 
         L += learners_section(data)
     L += ["## Which findings hold under which reading", "", *_summary(data, tests), ""]
     return "\n".join(L)
+
+
+def _per_env(data: dict[str, dict[str, Any]], stem: str, what: str, section) -> list[str]:
+    """A section's part for each env under its heading: ``section(env, study)`` of the study
+    ``<stem>_<env>``, or a line saying that study has no data."""
+    lines: list[str] = []
+    for env in ENV_WORDS:
+        lines += [f"### {ENV_WORDS[env]}", ""]
+        study = data.get(f"{stem}_{env}")
+        lines += [*_absent(f"{what} ({env})"), ""] if study is None else section(env, study)
+    return lines
 
 
 def write_results(docs: Path, data: dict[str, dict[str, Any]]) -> list[Path]:

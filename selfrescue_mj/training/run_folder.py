@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import selfrescue_mj
-from selfrescue_mj.core.files import FolderInUse, lock_folder, refuse_symlink, write_text_atomic
+from selfrescue_mj.core.files import lock_or_raise, refuse_symlink, write_text_atomic
 from selfrescue_mj.learners.q_learning import QLearner, metadata_mismatch
 from selfrescue_mj.training.config import DEEP_LEARNERS, ConfigError, TrainConfig
 
@@ -60,12 +60,7 @@ class RunLock:
             raise RunError(f"{self.path} is a file, not a run folder")
         _checked(self.path)
         self.path.mkdir(parents=True, exist_ok=True)
-        try:
-            self._fd = lock_folder(self.path, LOCK_FILE)
-        except FolderInUse as busy:
-            raise RunError(f"{self.path} is in use by another process (pid {busy.holder}); wait for it to finish") from None
-        except ValueError as err:
-            raise RunError(str(err)) from None
+        self._fd = lock_or_raise(self.path, LOCK_FILE, RunError, f"{self.path} is in use by another process (pid {{holder}}); wait for it to finish")
 
     def release(self) -> None:
         if self._fd is not None:

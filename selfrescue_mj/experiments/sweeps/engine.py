@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 import selfrescue_mj
-from selfrescue_mj.core.files import FolderInUse, append_synced, lock_folder, real_dir, refuse_symlink, write_atomic, write_text_atomic
+from selfrescue_mj.core.files import append_synced, lock_or_raise, real_dir, refuse_symlink, write_atomic, write_text_atomic
 from selfrescue_mj.envs import PAPER_ENV_ID
 from selfrescue_mj.experiments.sweeps.spec import SweepSpec, Task
 from selfrescue_mj.experiments.sweeps.tables import typed
@@ -206,12 +206,8 @@ class SweepFolder:
             except ValueError as err:
                 raise SweepError(str(err)) from None
         self._lock = None
-        try:
-            self._lock = lock_folder(self.path, LOCK_FILE)
-        except FolderInUse as busy:
-            raise SweepError(f"{self.path} is in use by another sweep (pid {busy.holder}); wait for it or choose another --out") from None
-        except ValueError as err:
-            raise SweepError(str(err)) from None
+        self._lock = lock_or_raise(self.path, LOCK_FILE, SweepError,
+                                   f"{self.path} is in use by another sweep (pid {{holder}}); wait for it or choose another --out")
         try:
             self._open(spec)
         except BaseException:
