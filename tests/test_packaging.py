@@ -60,3 +60,12 @@ def test_the_console_command_trains_evaluates_and_replays_the_rover_away_from_th
     proc = _run(site, command, "train", "--help", cwd=tmp_path)
     text = " ".join(proc.stdout.split())
     assert "--episodes EPISODES Trials to run" in text and "(default: 200)" in text
+
+
+def test_a_plain_install_brings_the_compiled_learner():
+    # A plain `pip install .` once left numba out, and the paper's sweeps then ran 40 times slower without a word.
+    import tomllib
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert any(dep.startswith("numba") for dep in project["dependencies"])
+    assert "numba" not in " ".join(project["optional-dependencies"]["fast"])
