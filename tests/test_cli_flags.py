@@ -67,3 +67,18 @@ def test_force_lets_a_file_be_overwritten_and_motor_force_is_the_paper_models_op
     assert args.overwrite is True
     assert config_from_args(args).env_kwargs == {"force": 0.002}
     assert parser_of("train").parse_args(["--motor-force", "0"]).force == 0.0
+
+
+def test_a_command_run_from_python_leaves_the_callers_ctrl_c_alone():
+    # The command ignores a late Ctrl-C while it exits; called in-process (as here) it must not leave
+    # SIGINT ignored, since every child the caller starts afterwards inherits that (a served replay
+    # stopped by Ctrl-C in a later test then never stopped).
+    import signal
+    import types
+
+    done = types.SimpleNamespace(__doc__="a command that does nothing", add_arguments=lambda p: None, run=lambda args: 0)
+    before = signal.getsignal(signal.SIGINT)
+    with pytest.raises(SystemExit) as exit_:
+        cli.script_main(done, "done.py", [])
+    assert exit_.value.code == 0
+    assert signal.getsignal(signal.SIGINT) is before

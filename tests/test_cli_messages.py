@@ -148,13 +148,13 @@ def test_a_missing_extra_is_one_line_naming_it(tmp_path, module, extra, argv):
 
 def test_a_missing_extras_module_met_inside_a_command_is_one_line(capsys):
     def run(args):
-        raise ModuleNotFoundError("No module named 'numba'", name="numba")
+        raise ModuleNotFoundError("No module named 'scipy'", name="scipy")
 
     command = types.SimpleNamespace(__doc__="a command", add_arguments=lambda parser: None, run=run)
     with pytest.raises(SystemExit) as exit_:
         cli.script_main(command, "x.py", [])
     assert exit_.value.code == cli.USAGE_ERROR
-    assert capsys.readouterr().err.strip() == "x.py: error: numba is not installed; it comes with the fast extra: pip install 'selfrescue_mj[fast]'"
+    assert capsys.readouterr().err.strip() == "x.py: error: scipy is not installed; it comes with the validation extra: pip install 'selfrescue_mj[validation]'"
 
 
 # --- 18: compare's table -----------------------------------------------------------------------------

@@ -85,7 +85,9 @@ def _add_command(parser: argparse.ArgumentParser, module) -> None:
     parser.set_defaults(run=module.run)
 
 
-def _execute(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> None:
+def _execute(parser: argparse.ArgumentParser, argv: Sequence[str], whole_process: bool) -> None:
+    """Parse, run, and exit with the command's status; ``whole_process``: the command is this
+    process (called with no argv), not a call from other Python code."""
     args = parser.parse_args(argv)
     try:
         status = args.run(args)
@@ -107,7 +109,9 @@ def _execute(parser: argparse.ArgumentParser, argv: Sequence[str] | None) -> Non
         # written) or a machine that lacks what the command needs: one line naming it, no traceback.
         print(f"{parser.prog}: error: {err}", file=sys.stderr)
         status = USAGE_ERROR
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the command is over: a late Ctrl-C cannot cut the exit short
+    if whole_process:  # the command is over: a late Ctrl-C cannot cut the exit short
+        # (never in a caller's process: an ignored SIGINT is inherited by every child it starts)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
     sys.exit(status)
 
 
@@ -115,6 +119,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     """``selfrescue-mj COMMAND ...``: the console command installed by pyproject.toml."""
     parser = Parser(prog="selfrescue-mj", description="A robot stuck in a pit learns to rock itself out (Wang et al. 2009), "
                     "on the paper's mountain car and on a MuJoCo rover.")
+    whole_process = argv is None
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv and argv[0] in COMMANDS:
         _prepare(_command(argv[0]), argv[1:])
@@ -122,15 +127,16 @@ def main(argv: Sequence[str] | None = None) -> None:
     for name in COMMANDS:
         module = _command(name)
         _add_command(commands.add_parser(name, help=module.SUMMARY, description=module.__doc__), module)
-    _execute(parser, argv)
+    _execute(parser, argv, whole_process)
 
 
 def script_main(command, prog: str, argv: Sequence[str] | None = None) -> None:
     """One subcommand (its name, or a module with ``add_arguments`` and ``run``) as a script of
     its own (``scripts/<prog>``)."""
     module = _command(command) if isinstance(command, str) else command
+    whole_process = argv is None
     argv = sys.argv[1:] if argv is None else list(argv)
     _prepare(module, argv)
     parser = Parser(prog=prog, description=module.__doc__)
     _add_command(parser, module)
-    _execute(parser, argv)
+    _execute(parser, argv, whole_process)

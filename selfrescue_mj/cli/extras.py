@@ -10,7 +10,6 @@ EXTRAS = {
     "figures": ("matplotlib", "PIL"),
     "baselines": ("torch", "stable_baselines3"),
     "ray": ("ray",),
-    "fast": ("numba",),
     "validation": ("scipy",),
 }
 """Each extra of pyproject.toml and the top-level modules it installs."""
