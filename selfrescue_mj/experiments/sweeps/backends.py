@@ -70,6 +70,8 @@ class LocalBackend:
                 finished, waiting = wait(waiting, return_when=FIRST_COMPLETED)
                 for future in finished:
                     yield _result(future)
+        except BrokenProcessPool:  # a worker died before every item was submitted: submit itself says so
+            raise SweepError(WORKER_DIED) from None
         finally:
             # On Ctrl-C or an error: no new item starts, and running ones are stopped; what was
             # appended stands and a re-run resumes from it.
@@ -79,12 +81,16 @@ class LocalBackend:
             pool.shutdown(wait=True, cancel_futures=True)
 
 
+WORKER_DIED = ("a worker process of the sweep died (killed, or out of memory?); the runs finished before it are kept: "
+               "the same command again resumes the sweep")
+"""The one line for a local worker that died, wherever the pool notices it."""
+
+
 def _result(future: Future):
     try:
         return future.result()
     except BrokenProcessPool:
-        raise SweepError("a worker process of the sweep died (killed, or out of memory?); the runs finished before it are kept: "
-                         "the same command again resumes the sweep") from None
+        raise SweepError(WORKER_DIED) from None
 
 
 RAY_LOCAL_ONLY = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STATS_ENABLED": "0"}
