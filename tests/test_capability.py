@@ -13,6 +13,7 @@ from selfrescue_mj.experiments.sweeps.backends import LocalBackend
 from selfrescue_mj.training.config import TrainConfig
 
 
+@pytest.mark.slow
 def test_full_throttles_window_opens_at_the_work_energy_threshold_and_closes_where_the_rover_flips():
     # On the nominal tyres: the least motor that drives out against terrain.straight_out_thrust
     # (0.575; the chassis' own path makes the rover's 0.573); the strongest in the flips' chaotic
@@ -23,6 +24,7 @@ def test_full_throttles_window_opens_at_the_work_energy_threshold_and_closes_whe
     assert 0.82 < found["high"] < 0.95
 
 
+@pytest.mark.slow
 def test_rocking_gets_out_with_a_weaker_motor_than_driving_straight_out_and_not_on_ice():
     grid = capability.MAPS["motor_surface"]
     rocking = capability.window(grid, "rocking", 1.5, capability.BRACKETS["thrust_to_weight"], 1000)
@@ -43,6 +45,7 @@ def _square(x: int) -> int:
     return x * x
 
 
+@pytest.mark.slow
 def test_the_local_backend_maps_any_importable_function_over_workers():
     assert sorted(LocalBackend(2).map(_square, [1, 2, 3, 4])) == [1, 4, 9, 16]
     assert list(LocalBackend(1).map(_square, [3])) == [9]

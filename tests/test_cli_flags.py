@@ -30,6 +30,7 @@ def actions(parser: argparse.ArgumentParser) -> dict[str, argparse.Action]:
     (["evaluate", "run", "--start", "5"], "--start"),
     (["replay", "run", "--sta", "5"], "--sta"),
 ])
+@pytest.mark.slow
 def test_an_abbreviated_flag_is_refused_not_taken_for_the_whole(argv, abbreviation, capsys):
     with pytest.raises(SystemExit) as exit_:
         cli.main(argv)

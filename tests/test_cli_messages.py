@@ -177,6 +177,7 @@ def test_evaluate_says_a_folder_does_not_exist(tmp_path):
     assert_one_line_error(run_script("evaluate.py", tmp_path / "nothing", check=False), "does not exist")
 
 
+@pytest.mark.slow
 def test_soak_counts_every_episode_in_exactly_one_outcome():
     from selfrescue_mj.envs.soak import soak
 

@@ -62,6 +62,7 @@ GREEDY_CONFIGS = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fields", GREEDY_CONFIGS, ids=lambda f: "-".join(f"{k}={v}" for k, v in f.items()))
 def test_without_exploration_the_table_and_trials_are_trains_to_the_bit(fields, tmp_path):
     assert_same_as_train(paper(epsilon=0.0, **fields), tmp_path)
@@ -73,6 +74,7 @@ def test_without_exploration_the_table_and_trials_are_trains_to_the_bit(fields, 
     dict(reward="energy_progress", bins=10, epsilon=0.3, max_steps=300, episodes=8, seed=3),
     dict(reward="energy", bins=80, epsilon=0.1, alpha=0.9, episodes=6, seed=11),
 ], ids=lambda f: "-".join(f"{k}={v}" for k, v in f.items()))
+@pytest.mark.slow
 def test_with_exploration_the_table_and_trials_are_trains_to_the_bit(fields, tmp_path):
     assert_same_as_train(paper(**fields), tmp_path)
 
@@ -90,6 +92,7 @@ def around(edges) -> list[float]:
     return [x for e in edges for x in (float(np.nextafter(float(e), -np.inf)), float(e), float(np.nextafter(float(e), np.inf)))]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("bins", [2, 3, 10, (13, 17), 20, 80])
 def test_the_kernels_cell_is_paper_grids_at_every_edge(bins):
     grid, cell = PaperGrid(bins), fast._compiled(fast._cell)
@@ -103,6 +106,7 @@ def test_the_kernels_cell_is_paper_grids_at_every_edge(bins):
         assert cell(x, v, x_edges, v_edges) == grid.cell(x, v)
 
 
+@pytest.mark.slow
 def test_the_generated_reward_sums_each_rewards_terms_in_order_to_the_bit():
     compiled = fast._compiled(fast._reward_total)
     rng = np.random.default_rng(0)

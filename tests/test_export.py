@@ -133,6 +133,7 @@ def test_the_c_function_drives_each_env_out_in_the_decisions_of_the_runs_greedy_
         env.close()
 
 
+@pytest.mark.slow
 def test_the_json_export_says_its_rule_its_grid_and_its_run(exported):
     data = json.loads((exported["folder"] / "policy.json").read_text())
     assert data["format"] == export.FORMAT and data["tie_rule"] == export.TIE_RULE and data["bins"] == [20, 20]

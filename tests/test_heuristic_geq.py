@@ -31,6 +31,7 @@ def test_the_readings_differ_on_coasting_and_on_pushes_that_do_not_move(x, v, u,
     assert reward == want_geq and terms == {"reward_heuristic_geq": want_geq}
 
 
+@pytest.mark.slow
 def test_the_readings_agree_wherever_the_product_is_not_zero():
     rng = np.random.default_rng(0)
     compared = 0

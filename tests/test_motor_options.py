@@ -61,6 +61,7 @@ def v1_run():
     return random_run(make())
 
 
+@pytest.mark.slow
 def test_the_new_options_at_their_defaults_reproduce_v1_to_the_bit(v1_run):
     assert np.array_equal(random_run(make(**DEFAULTS)), v1_run)
 
@@ -176,6 +177,7 @@ def test_a_bad_motor_or_contact_option_is_one_clear_error(options, message):
     assert message in str(caught.value)
 
 
+@pytest.mark.slow
 def test_the_v2_candidates_damped_tyres_stop_full_throttles_slip():
     v1, v2 = (contact_dissipation(terrain.X_BOTTOM, 1.5, 1.0, **physics) for physics in ({}, V2_CANDIDATE))
     assert -v1["tangential"] > 0.4 * v1["motor_work"]  # v1: over half the motor's work is slip heat

@@ -26,6 +26,7 @@ def _greedy_steps(config: TrainConfig, learner, x0: float) -> tuple[bool, int]:
     return result.escaped, result.steps
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("select_from", ["bottom", "sides"])
 def test_select_every_ends_with_the_table_of_the_fastest_greedy_attempts_and_changes_no_training(select_from):
     every, episodes = 40, 240
@@ -49,6 +50,7 @@ def test_select_every_ends_with_the_table_of_the_fastest_greedy_attempts_and_cha
     assert not np.array_equal(kept.q, attempts[-1][2])
 
 
+@pytest.mark.slow
 def test_a_select_every_run_killed_mid_way_resumes_to_the_table_of_an_uninterrupted_one(tmp_path):
     # Attempts every 20 trials; the last, after 180, is the fastest, and no attempt comes after the
     # crash at trial 185: a resume that forgot the kept table would end with the last one.
@@ -108,6 +110,7 @@ def test_the_compiled_kernel_refuses_select_every_and_the_engine_trains_it_in_th
     np.testing.assert_array_equal(learner().q, learn(config)[0].q)
 
 
+@pytest.mark.slow
 def test_select_every_is_a_flag_of_train_and_a_bad_value_is_one_line(script, tmp_path):
     out = tmp_path / "run"
     script("train.py", "--env", PAPER, "--episodes", 30, "--select-every", 10, "--out", out, "--quiet")
@@ -117,6 +120,7 @@ def test_select_every_is_a_flag_of_train_and_a_bad_value_is_one_line(script, tmp
     assert not (tmp_path / "bad").exists()
 
 
+@pytest.mark.slow
 def test_near_optimal_quick_writes_the_page_its_table_and_figure(script, tmp_path):
     proc = script("near_optimal.py", "--quick", "--out", tmp_path / "runs", "--docs", tmp_path / "docs", "--quiet", timeout=600)
     page = (tmp_path / "docs" / "NEAR_OPTIMAL.md").read_text()

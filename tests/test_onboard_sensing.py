@@ -29,6 +29,7 @@ def random_trajectory(env: PitEscapeEnv, seed: int) -> np.ndarray:
     return np.array(rows)
 
 
+@pytest.mark.slow
 def test_the_sensors_change_no_physics_to_the_bit(monkeypatch):
     with_sensors = random_trajectory(PitEscapeEnv(), 0)
     compiled = assets.load_pit
@@ -69,6 +70,7 @@ def test_at_rest_at_the_bottom_the_estimate_is_the_start(onboard):
     assert abs(x - true_x) < 0.1 * sensing.CELLS[0] and abs(v - true_v) < 0.1 * sensing.CELLS[1]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("policy", ["random", "rocking"])
 def test_the_estimate_follows_the_true_state_within_a_cell(rover_env, policy):
     report = sensing.estimate_errors(rover_env, sensing.SensorOptions(), policy, 0, 600)

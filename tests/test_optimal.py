@@ -29,6 +29,7 @@ def steps_to_escape(sequence, x0):
     return rollout(lambda i, v: sequence[i], x0, max_steps=len(sequence))[0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("x0, known", [(X_BOTTOM, 103), (-0.5, 102)])
 def test_minimum_time_sequence_escapes_in_the_known_time(x0, known):
     sequence = minimum_time_escape(x0, cells=1000)

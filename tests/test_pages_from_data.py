@@ -48,6 +48,7 @@ def matched(energy_steps) -> dict:
     return study(rows, command="test", description="matched")
 
 
+@pytest.mark.slow
 def test_the_claim_is_stated_as_agreeing_only_when_its_test_holds():
     text = page({"claim_paper": claim()})
     assert "**Agrees with the paper under the strict" in text
@@ -62,6 +63,7 @@ def test_a_median_on_runs_that_never_escaped_is_written_censored():
     assert "| standard | > 300 [> 300, > 300] | 0 of 20 |" in page({"claim_paper": data})
 
 
+@pytest.mark.slow
 def test_gamma_zero_says_the_reward_writes_the_answer_in_only_when_it_does():
     text = page({"credit_paper": credit(), "minimum_paper": minimum()})
     assert "The reward writes the answer in" in text and "20 of 20 seeds exactly it" in text
@@ -72,6 +74,7 @@ def test_gamma_zero_says_the_reward_writes_the_answer_in_only_when_it_does():
     assert "writes the answer in" not in strict and "needs credit assignment" in strict
 
 
+@pytest.mark.slow
 def test_the_matched_goal_is_met_only_when_the_whole_interval_is_within_it():
     met = page({"matched_paper": matched([105, 106, 107]), "minimum_paper": minimum()})
     assert "| energy (the preset) | 106 [" in met and "| met |" in met
@@ -79,6 +82,7 @@ def test_the_matched_goal_is_met_only_when_the_whole_interval_is_within_it():
     assert "| undecided |" in crossing.split("energy (the preset)")[1].split("\n")[0]
 
 
+@pytest.mark.slow
 def test_the_matched_sentence_follows_its_test():
     faster = page({"matched_paper": matched([105, 106, 107]), "minimum_paper": minimum()})
     assert "the preset's energy reward still settles faster" in faster

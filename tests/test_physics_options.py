@@ -51,6 +51,7 @@ def flat_ground_run(seconds: float = 0.5, **physics) -> tuple[float, float]:
     return data.qvel[0] / seconds / G, rim / data.qvel[0]
 
 
+@pytest.mark.slow
 def test_every_option_at_its_default_gives_the_same_trajectory_to_the_bit():
     defaults = {name: default for name, (_, _, default) in NUMERIC_OPTIONS.items()}
     assert set(defaults) == {*assets.PHYSICS_OPTIONS, "roughness", "obs_noise"}
@@ -84,6 +85,7 @@ def test_a_motor_as_strong_as_the_weight_flips_the_rover_over_backwards_on_the_c
     assert info["failure"] == "flipped" and 0.2 < info["paper_x"] < terrain.X_GOAL
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("depth", [1.0, 0.75])
 def test_full_throttle_drives_out_just_above_the_work_energy_threshold_and_stalls_just_below(depth):
     critical = terrain.straight_out_thrust(depth)  # 0.575 at full depth, 0.471 at 0.75
@@ -191,6 +193,7 @@ def test_roughness_lays_bumps_of_that_height_the_same_for_the_same_seed():
     assert not np.array_equal(random_throttle(make(roughness=0.01), 3), random_throttle(make(), 3))
 
 
+@pytest.mark.slow
 def test_a_randomised_reset_builds_exactly_the_env_of_the_options_it_drew():
     ranges = {"thrust_to_weight": (0.3, 0.5), "friction": (0.5, 1.5), "mass_scale": (0.8, 1.5), "depth_scale": (0.8, 1.2)}
     env = make(randomize=ranges)
@@ -219,6 +222,7 @@ def test_the_drawn_options_go_into_the_episodes_record():
     assert recorder.physics == env.episode_physics() and set(recorder.physics) == {"thrust_to_weight", "roughness", "bumps_seed"}
 
 
+@pytest.mark.slow
 def test_sensor_noise_is_in_grid_cells_and_touches_neither_the_physics_nor_the_reward():
     noisy, clean = make(obs_noise=2.0), make()
     noisy.reset(seed=0)

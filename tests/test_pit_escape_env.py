@@ -43,6 +43,7 @@ def test_passes_gymnasium_env_checker():
     check_env(PitEscapeEnv(), skip_render_check=True)
 
 
+@pytest.mark.slow
 def test_make_wraps_it_in_the_papers_time_limit():
     env = gymnasium.make(ENV_ID)
     assert env.spec.max_episode_steps == selfrescue_mj.MAX_EPISODE_STEPS
@@ -97,6 +98,7 @@ def test_paper_state_is_chassis_x_over_s_and_dx_dt_times_dt_over_s_unclipped(env
     assert unwrapped.dt == pytest.approx(0.0319275, rel=1e-5)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(rewards.REWARDS))
 def test_reward_is_the_named_paper_reward_of_the_paper_transition(name):
     env = PitEscapeEnv(reward=name)

@@ -90,6 +90,7 @@ def test_rrd_has_every_entity_path(paper_run):
     assert expected <= set(rows), expected - set(rows)
 
 
+@pytest.mark.slow
 def test_each_logged_episode_has_one_row_per_state_and_per_decision(paper_run):
     rows = metrics(paper_run)
     x = scalars(paper_run / "train.rrd", rn.SERIES_X)
@@ -249,6 +250,7 @@ def test_without_rerun_flag_no_rerun_module_is_imported(tmp_path, how):
     assert (tmp_path / "run" / "q_table.npz").is_file()
 
 
+@pytest.mark.slow
 @pytest.mark.subprocess
 def test_the_wire_protocol_needs_no_rerun():
     run = "from selfrescue_mj.viz.rerun_log import wire\nassert wire.read_message"

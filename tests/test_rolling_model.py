@@ -45,6 +45,7 @@ def test_coasting_keeps_its_energy_and_swings_back_to_its_mirror_point(model):
     assert first == pytest.approx(2 * terrain.X_BOTTOM, abs=1e-4)  # the valley is symmetric about its floor
 
 
+@pytest.mark.slow
 def test_a_start_velocity_is_the_papers(model):
     dt = terrain.decision_period()
     sim = model.simulate(-0.6, dt, v0=0.03, samples=dt / 1000)

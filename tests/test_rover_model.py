@@ -138,6 +138,7 @@ def test_full_throttle_pushes_with_four_tenths_of_the_weight():
     assert total_torque / radius == pytest.approx(terrain.THRUST_TO_WEIGHT * weight, rel=1e-3)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scale", SCALES)
 def test_ten_seconds_of_random_throttle_raise_no_warning_and_no_nan(scale):
     model = assets.load_pit(scale, N_SUBSTEPS)

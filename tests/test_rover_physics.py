@@ -101,6 +101,7 @@ def test_coasting_at_rest_at_the_bottom_drifts_under_a_centimetre_in_ten_seconds
     assert abs(info["paper_x"] - x0) * env.scale < 0.01
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("x0", [-0.9, -0.3, -0.1])
 def test_released_at_rest_the_rover_never_rises_above_its_release_height(env, x0):
     env.reset(options={"x": x0})

@@ -72,6 +72,7 @@ def test_a_table_header_with_a_bad_or_missing_episodes_done_is_one_line_and_noth
     assert snapshot(run_dir) == before
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("field, text", [("bins", "[Infinity, 10]"), ("bins", "1e999"), ("max_steps", "NaN"), ("alpha", "-Infinity")])
 def test_a_config_json_holding_infinity_or_nan_is_one_line(run_dir, field, text):
     path = run_dir / runs.CONFIG_FILE

@@ -65,6 +65,7 @@ def test_the_mission_falls_in_notices_rescues_itself_and_drives_on(nominal):
     assert max(log.x) >= stuck.MissionSettings().goal
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("depth", [pit["depth_scale"] for pit in stuck.FALSE_ALARM_PITS])
 def test_no_alarm_in_a_pit_it_can_climb(depth):
     env = PitEscapeEnv(depth_scale=depth)
