@@ -36,7 +36,7 @@ from selfrescue_mj.core.terrain import X_BOTTOM, X_GOAL
 from selfrescue_mj.envs import PAPER_ENV_ID
 from selfrescue_mj.envs.actions import THROTTLE
 from selfrescue_mj.learners.q_learning import QLearner
-from selfrescue_mj.training.config import TrainConfig
+from selfrescue_mj.training.config import SELECT_STARTS, TrainConfig
 from selfrescue_mj.training.run import learn
 
 N_ACTIONS = len(THROTTLE)
@@ -182,6 +182,23 @@ def _train(reward_id, x_edges, v_edges, alpha, gamma, epsilon, q, max_steps, sto
         if terminated and stop_at_first_escape:
             return trial + 1
     return steps.size
+
+
+def _greedy_run(x0, x_edges, v_edges, q, max_steps, rng):
+    """training.run.greedy_attempt: the greedy policy of ``q`` from ``x0`` at rest, no updates, within
+    ``max_steps``; its decisions and whether it got out. ``rng`` breaks ties (the caller passes a copy
+    of the learner's generator, as greedy_attempt puts the learner's state back afterwards)."""
+    x, v = x0, 0.0
+    state = _cell(x, v, x_edges, v_edges)
+    taken = 0
+    while taken < max_steps:
+        u = THROTTLE[_greedy(q, state, rng)]
+        x, v = paper_step(x, v, u)
+        taken += 1
+        if x >= X_GOAL:
+            return taken, True
+        state = _cell(x, v, x_edges, v_edges)
+    return taken, False
 
 
 # --- compiling and caching -------------------------------------------------------------------
@@ -362,9 +379,41 @@ def _run_compiled(config: TrainConfig, stop_at_first_escape: bool) -> FastResult
     escaped = np.zeros(config.episodes, dtype=np.bool_)
     returns = np.zeros(config.episodes, dtype=np.float64)
     rng = np.random.default_rng(config.seed)
-    done = kernel(REWARD_IDS[config.reward], x_edges, v_edges, float(config.alpha), float(config.gamma), float(config.epsilon),
-                  q, config.max_steps, stop_at_first_escape, rng, steps, escaped, returns)
+    # select_every: the kernel trains up to each round of attempts, which run between its calls
+    # (Selection.after_trial's rule, with the same starts and the learner's generator state).
+    every = config.select_every or config.episodes
+    kept: tuple[np.ndarray, int] | None = None
+    done = 0
+    while done < config.episodes:
+        end = min(done + every - done % every, config.episodes)
+        ran = kernel(REWARD_IDS[config.reward], x_edges, v_edges, float(config.alpha), float(config.gamma), float(config.epsilon),
+                     q, config.max_steps, stop_at_first_escape, rng, steps[done:end], escaped[done:end], returns[done:end])
+        done += ran
+        if config.select_every and done % every == 0:
+            kept = _select(config, q, rng, x_edges, v_edges, kept)
+        if stop_at_first_escape and escaped[done - 1]:
+            break
+    if kept is not None:
+        q = kept[0]
     return FastResult(config, steps[:done].copy(), escaped[:done].copy(), returns[:done].copy(), q, rng.bit_generator.state)
+
+
+def _select(config: TrainConfig, q: np.ndarray, rng: np.random.Generator, x_edges, v_edges,
+            kept: tuple[np.ndarray, int] | None) -> tuple[np.ndarray, int] | None:
+    """One round of ``select_every``'s greedy attempts on the current table: the table and its
+    decisions in all if every attempt got out no slower than the one kept (the latest of equals),
+    else ``kept``. Each attempt breaks ties on a copy of ``rng``, which training goes on with."""
+    attempt = _compiled(_greedy_run, entry=True)
+    total, all_out = 0, True
+    for x0 in SELECT_STARTS[config.select_from]:
+        ties = np.random.default_rng()
+        ties.bit_generator.state = rng.bit_generator.state
+        taken, out = attempt(float(x0), x_edges, v_edges, q, config.max_steps, ties)
+        total += taken
+        all_out = all_out and out
+    if all_out and (kept is None or total <= kept[1]):
+        return q.copy(), total
+    return kept
 
 
 def _run_python(config: TrainConfig, stop_at_first_escape: bool) -> FastResult:
@@ -395,8 +444,6 @@ def train_runs(configs: Sequence[TrainConfig], *, stop_at_first_escape: bool = F
             raise ValueError(f"fast.train_runs runs only tabular Q-learning, not {config.learner}")
         if config.env_kwargs:
             raise ValueError(f"fast.train_runs runs equation (1) with the paper's constants, not {config.env_kwargs}")
-        if config.select_every:
-            raise ValueError("fast.train_runs keeps the last table; a select_every run trains in training.learn")
     if compiled is None:
         compiled = available()
     elif compiled and not available():

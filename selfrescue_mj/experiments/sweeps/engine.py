@@ -101,10 +101,10 @@ class Outcome:
 
 def _train(task: Task):
     """Train one task in memory: the compiled learner for the paper's model where numba is
-    installed (the paper's constants, the last table kept), else the training loop. Returns its metrics rows, a function that gives the learner
+    installed (the paper's constants; select_every's choice of table included), else the training loop. Returns its metrics rows, a function that gives the learner
     it ended with (built only when evaluation or a run folder needs it), and which learner ran."""
     config = task.config
-    if config.env_id == PAPER_ENV_ID and config.learner == "q_learning" and not task.probe and not config.env_kwargs and not config.select_every:
+    if config.env_id == PAPER_ENV_ID and config.learner == "q_learning" and not task.probe and not config.env_kwargs:
         from selfrescue_mj.training import compiled as fast
 
         if fast.available():
