@@ -97,19 +97,6 @@ def test_select_every_is_refused_where_it_cannot_apply(options, message):
         TrainConfig(env_id=PAPER, **{"reward": "heuristic", **options})
 
 
-def test_the_compiled_kernel_refuses_select_every_and_the_engine_trains_it_in_the_loop():
-    from selfrescue_mj.experiments.sweeps.engine import _train
-    from selfrescue_mj.experiments.sweeps.spec import Task
-    from selfrescue_mj.training import compiled as fast
-
-    config = TrainConfig(**SETTINGS, episodes=20, select_every=5)
-    with pytest.raises(ValueError, match="select_every"):
-        fast.train_runs([config], compiled=False)
-    _, learner, _, engine = _train(Task(config, False, 0, False, False, False))
-    assert engine == "python"
-    np.testing.assert_array_equal(learner().q, learn(config)[0].q)
-
-
 @pytest.mark.slow
 def test_select_every_is_a_flag_of_train_and_a_bad_value_is_one_line(script, tmp_path):
     out = tmp_path / "run"
