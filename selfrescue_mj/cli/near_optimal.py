@@ -18,20 +18,27 @@ SUMMARY = "the learned escapes against minimum time over held-out seeds (issue 1
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--env", choices=("paper", "rover", "all"), default="all", help="which env")
+    p.add_argument("--final", action="store_true",
+                   help="the final look: the frozen methods and the paper's learner on fresh seeds (1000 on), once; needs --docs, "
+                        "where it is recorded, and refuses a second look")
     add_experiment_arguments(p, quick="two seeds of a few short trials per method: a smoke test", out="where the sweeps go (default: logs/near_optimal)",
-                             docs="also write DIR/NEAR_OPTIMAL.md and its figure in DIR/figures (with --env all)", backend=False)
+                             docs="also write DIR/NEAR_OPTIMAL.md and its figure in DIR/figures (with --env all, or --final)", backend=False)
 
 
 def run(args: argparse.Namespace) -> int:
     from selfrescue_mj.envs import SHORT_NAMES
     from selfrescue_mj.experiments import near_optimal
 
-    check_docs_page(args, "NEAR_OPTIMAL.md", whole=args.env == "all", needs="both envs' page: use it with --env all")
+    envs = tuple(SHORT_NAMES) if args.env == "all" else (args.env,)
+    if args.final:
+        _check_first_look(args, envs)
+    check_docs_page(args, "NEAR_OPTIMAL.md", whole=args.env == "all" or args.final, needs="both envs' page: use it with --env all")
     out = experiment_out(args, "near_optimal")
     results = {}
     with experiment_backend(args) as backend:
-        for env in SHORT_NAMES if args.env == "all" else (args.env,):  # each env's table as soon as it is done
-            result = results[env] = near_optimal.figure_of_merit(env, out, backend, quick=args.quick, progress=not args.quiet)
+        for env in envs:  # each env's table as soon as it is done
+            result = results[env] = near_optimal.figure_of_merit(env, out, backend, quick=args.quick, progress=not args.quiet,
+                                                                 final=args.final)
             print(f"\n## {result['env_id']}\n")
             for line in near_optimal.table(result):
                 print(line)
@@ -43,3 +50,16 @@ def run(args: argparse.Namespace) -> int:
         for path in write_from_results(args.docs, results, quick=args.quick):
             print(f"wrote {path}")
     return 0
+
+
+def _check_first_look(args: argparse.Namespace, envs: tuple[str, ...]) -> None:
+    """A final look is recorded in DOCS/data and made once: refused without --docs, or where one is recorded."""
+    from selfrescue_mj.reports.data import DATA_DIR
+    from selfrescue_mj.reports.near_optimal import data_name
+
+    if args.docs is None:
+        raise ValueError("--final records its one look in DIR/data: give --docs DIR")
+    for env in envs:
+        path = args.docs / DATA_DIR / f"{data_name(env, final=True)}.json"
+        if path.exists():
+            raise ValueError(f"{path} holds the final look on {env} already: a second look at its seeds is no longer held out")

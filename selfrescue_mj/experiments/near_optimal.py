@@ -27,7 +27,7 @@ import numpy as np
 from selfrescue_mj.core.stats import format_ci, median_ci
 from selfrescue_mj.envs import SHORT_NAMES
 from selfrescue_mj.experiments.sweeps.spec import SweepSpec
-from selfrescue_mj.training.config import PRESETS, SELECT_STARTS
+from selfrescue_mj.training.config import PRESETS
 
 METHODS: dict[str, dict[str, Any]] = {
     "heuristic (paper)": PRESETS["paper"],
@@ -51,6 +51,17 @@ STARTS = 100
 GOALS = {"first_escape": 1, "bottom_ratio": 1.05, "success": 0.99, "mean_ratio": 1.10}
 """Issue 13's goals: first escape in trial 1, from the bottom within 5% of minimum time, at least
 99% from the starts on every seed, within 10% of each start's minimum time on average."""
+FINAL = {"first_seed": 1000, "seeds": {"paper": 40, "rover": 20}, "methods": ("heuristic (paper)", *GRADED)}
+"""The final look (``near-optimal --final``): the frozen methods, the paper's learner beside them as
+the baseline, on seeds no earlier run used, evaluated once (the command refuses a second look)."""
+EARLIER_LOOKS = (
+    ("6c1618a", "2026-12-15", "the first page: the paper's learner, energy_progress and its 3,000-trial candidate"),
+    ("43a23a0", "2026-12-15", "the near_optimal preset, tuned on seeds 0-19, then run on these seeds"),
+    ("78c861e", "2026-12-15", "--select-from sides added and run on these seeds"),
+    ("4ed3d10", "2026-12-17", "the same runs at full size kept in docs/data; RESULTS.md's matched budget runs these seeds too"),
+)
+"""When seeds FIRST_SEED on were looked at while the method changed (git log of docs/NEAR_OPTIMAL.md):
+commit, date, what was run. The final look's page lists them."""
 QUICK = {"seeds": 2, "episodes": 6, "max_steps": 300, "starts": 3, "select_every": 2}
 """What ``quick`` keeps (the tests): a few short runs of each method."""
 RATIOS_FILE = "per_start.json"
@@ -71,20 +82,23 @@ def _points(quick: bool) -> dict[str, dict[str, tuple]]:
     return points
 
 
-def spec(env: str, *, quick: bool = False, seeds: int | None = None, methods: Sequence[str] | None = None) -> SweepSpec:
-    """The sweep of the methods (default: all of METHODS) on ``env`` ("paper" or "rover") over held-out seeds."""
+def spec(env: str, *, quick: bool = False, seeds: int | None = None, methods: Sequence[str] | None = None,
+         final: bool = False) -> SweepSpec:
+    """The sweep of the methods (default: all of METHODS; ``final``: FINAL's, on its fresh seeds) on
+    ``env`` ("paper" or "rover") over held-out seeds."""
     points = _points(quick)
-    grid = tuple(points[name] for name in (methods or METHODS))
-    count = seeds if seeds is not None else QUICK["seeds"] if quick else SEEDS[env]
-    return SweepSpec(base={"env_id": SHORT_NAMES[env]}, grid=grid, seeds=count, first_seed=FIRST_SEED,
+    grid = tuple(points[name] for name in (methods or (FINAL["methods"] if final else METHODS)))
+    count = seeds if seeds is not None else QUICK["seeds"] if quick else (FINAL["seeds"] if final else SEEDS)[env]
+    return SweepSpec(base={"env_id": SHORT_NAMES[env]}, grid=grid, seeds=count, first_seed=FINAL["first_seed"] if final else FIRST_SEED,
                      starts=QUICK["starts"] if quick else STARTS, save_runs=True,
                      description=f"issue 13's figure of merit on {SHORT_NAMES[env]}: {len(grid)} methods over held-out seeds")
 
 
-def method_of(env: str, *, quick: bool = False, seeds: int | None = None) -> dict[str, str]:
+def method_of(env: str, *, quick: bool = False, seeds: int | None = None, final: bool = False) -> dict[str, str]:
     """Each task key of ``spec(env, ...)`` and the name of its method (the rows of results.csv do
     not say which preset made them)."""
-    return {task.key: name for name in METHODS for task in spec(env, quick=quick, seeds=seeds, methods=(name,)).tasks()}
+    return {task.key: name for name in (FINAL["methods"] if final else METHODS)
+            for task in spec(env, quick=quick, seeds=seeds, methods=(name,), final=final).tasks()}
 
 
 def per_start(folder: Path, rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:
@@ -123,16 +137,17 @@ def per_start(folder: Path, rows: Sequence[dict[str, Any]]) -> dict[str, dict[st
 
 
 def figure_of_merit(env: str, out: Path, backend, *, quick: bool = False, progress: bool = True,
-                    seeds: int | None = None) -> dict[str, Any]:
-    """Run (or resume) ``env``'s sweep into ``out``/``env`` and measure it: per method, each seed's
-    record (``records``) and the medians with 95% bootstrap intervals (``summaries``)."""
+                    seeds: int | None = None, final: bool = False) -> dict[str, Any]:
+    """Run (or resume) ``env``'s sweep into ``out``/``env`` (``final``: FINAL's, into
+    ``out``/final/``env``) and measure it: per method, each seed's record (``records``) and the
+    medians with 95% bootstrap intervals (``summaries``)."""
     from selfrescue_mj.experiments.sweeps.engine import run_sweep
     from selfrescue_mj.experiments.sweeps.tables import SUMMARY_SEED, typed
 
-    sweep = spec(env, quick=quick, seeds=seeds)
-    folder = out / env
+    sweep = spec(env, quick=quick, seeds=seeds, final=final)
+    folder = out / "final" / env if final else out / env
     rows = typed(run_sweep(sweep, folder, backend, progress=progress))
-    names = method_of(env, quick=quick, seeds=seeds)
+    names = method_of(env, quick=quick, seeds=seeds, final=final)
     ratios = per_start(folder, rows)
     records = []
     for row in rows:
@@ -146,7 +161,7 @@ def figure_of_merit(env: str, out: Path, backend, *, quick: bool = False, progre
     rng = np.random.default_rng(SUMMARY_SEED)
     summaries = [summarise(name, [r for r in records if r["method"] == name], rng) for name in METHODS]
     return {"env": env, "env_id": SHORT_NAMES[env], "records": records, "summaries": [s for s in summaries if s is not None],
-            "seeds": sweep.seeds, "first_seed": sweep.first_seed, "quick": quick}
+            "seeds": sweep.seeds, "first_seed": sweep.first_seed, "quick": quick, "final": final}
 
 
 def summarise(name: str, records: Sequence[dict[str, Any]], rng: np.random.Generator) -> dict[str, Any] | None:
@@ -234,44 +249,6 @@ def verdicts(result: dict[str, Any], method: str = "near_optimal") -> list[str]:
         f"{goal_verdict(s['mean_ratio'][1:], GOALS['mean_ratio'])}: median mean per-start ratio {format_ci(s['mean_ratio'], 3)} "
         f"(goal {GOALS['mean_ratio']:.2f}){capped}",
     ]
-
-
-def page(results: dict[str, dict[str, Any]], *, machine: str, seconds: float, quick: bool) -> str:
-    """docs/NEAR_OPTIMAL.md: how it was measured, each env's table and verdicts, and the figure ``draw`` makes beside it."""
-    from selfrescue_mj.training.config import TrainConfig
-
-    flag = " --quick" if quick else ""
-    paper, first, best = (TrainConfig(**METHODS[name]) for name in ("heuristic (paper)", "energy_progress, 3,000 kept", "near_optimal"))
-    cpu = sum(r["cpu_seconds"] for result in results.values() for r in result["records"])
-    lines = ["# Near-optimal self-rescue: learned escapes against minimum time", "",
-             f"Made by `selfrescue-mj near-optimal --docs docs{flag}` on {machine}: its runs took {cpu / 60:,.0f} CPU-minutes "
-             f"(this page {seconds:.0f} s); a second run resumes and only redraws. " + ("**A --quick run: a few short runs, not the figures.** " if quick else ""),
-             "", "Every setting of the `near_optimal` preset was chosen on the paper model's seeds 0-19 and the rover's 0-3; the runs "
-             f"here use held-out seeds from {FIRST_SEED}. The methods:", "",
-             f"- **heuristic (paper)**: `--preset paper`, the paper's learner and equation (4), {paper.episodes:,} trials;",
-             f"- **energy_progress**: the same learner with the energy-and-progress shaping, {paper.episodes:,} trials;",
-             f"- **energy_progress, 3,000 kept**: issue 13's first candidate, the preset's settings but energy_progress over "
-             f"{first.episodes:,} trials;",
-             f"- **near_optimal**: `--preset near_optimal`: {best.reward}, alpha {best.alpha:g}, epsilon {best.epsilon:g}, "
-             f"{best.episodes:,} trials, and every {best.select_every} trials one greedy attempt from the bottom; the run ends with "
-             f"the table of the fastest attempt (`--select-every {best.select_every}`, a departure from the paper, which keeps the "
-             "last table);",
-             "- **near_optimal, attempts from the sides**: the same with `--select-from sides`: each round of attempts starts "
-             "from the bottom and from x = " + " and ".join(f"{x:g}" for x in SELECT_STARTS["sides"][1:]) + " at rest, and the "
-             "table kept is the one whose three attempts all got out in the fewest decisions.", "",
-             "Each run is evaluated greedily from the bottom at rest, from 100 starts in [-0.6, -0.4] at rest, and from the bottom "
-             "and the 20 reference starts of `selfrescue_mj/training/minimum_times.json` against each start's searched minimum time "
-             "(`selfrescue-mj min-time --reference --env all` regenerates them). A run that fails from a start counts its step cap.",
-             ""]
-    for env, result in results.items():
-        words = "equation (1), the paper's model" if env == "paper" else "the MuJoCo rover"
-        lines += [f"## {words} ({result['env_id']})", "", *table(result), ""]
-        for name in GRADED:
-            lines += [f"{name} against the goals:", "", *(f"- {v}" for v in verdicts(result, name)), ""]
-        lines += ["Where the time goes, start by start (the bottom and the 20 reference starts):", "", *per_start_table(result), ""]
-    lines += ["![per-seed ratios](figures/near_optimal.svg)", "",
-              "Each point is one held-out seed; the bar is the median, the dashed line the goal.", ""]
-    return "\n".join(lines)
 
 
 def draw(results: dict[str, dict[str, Any]], figures_dir: Path) -> list[Path]:

@@ -20,17 +20,29 @@ RECORD_COLUMNS = ("method", "seed", "first_escape", "bottom_steps", "bottom_rati
 COMMAND = "selfrescue-mj near-optimal --docs docs"
 
 
+def data_name(env: str, *, final: bool = False) -> str:
+    """The docs/data study of ``env``'s figure of merit: the development seeds', or the final look's."""
+    return f"near_optimal_final_{env}" if final else f"near_optimal_{env}"
+
+
 def data_of(results: dict[str, dict[str, Any]], *, quick: bool) -> dict[str, dict[str, Any]]:
-    """Each env's figure of merit as a study of docs/data, with the reference starts it was held against."""
+    """Each env's figure of merit as a study of docs/data, with the reference starts it was held
+    against (a final look's also with the earlier looks at the development seeds)."""
     from selfrescue_mj.training.optimal import reference_times
 
     out = {}
     for env, result in results.items():
+        final = result.get("final", False)
         reference = reference_times(result["env_id"])
-        out[f"near_optimal_{env}"] = study(result["records"], command=COMMAND + (" --quick" if quick else ""), columns=RECORD_COLUMNS,
-                                           envs=[result["env_id"]], description="issue 13's figure of merit over held-out seeds",
-                                           extra={"seeds": result["seeds"], "first_seed": result["first_seed"], "quick": quick,
-                                                  "reference": {"starts": list(reference["starts"]), "decisions": list(reference["decisions"])}})
+        extra = {"seeds": result["seeds"], "first_seed": result["first_seed"], "quick": quick,
+                 "reference": {"starts": list(reference["starts"]), "decisions": list(reference["decisions"])}}
+        if final:
+            extra["earlier_looks"] = [{"commit": c, "date": d, "what": w} for c, d, w in near_optimal.EARLIER_LOOKS]
+        out[data_name(env, final=final)] = study(
+            result["records"], command=(f"selfrescue-mj near-optimal --final --env {env} --docs docs" if final else COMMAND) + (" --quick" if quick else ""),
+            columns=RECORD_COLUMNS,
+            envs=[result["env_id"]], extra=extra,
+            description="the final look: the frozen methods on fresh seeds, once" if final else "issue 13's figure of merit over held-out seeds")
     return out
 
 
@@ -43,11 +55,12 @@ def write_from_results(docs: Path, results: dict[str, dict[str, Any]], *, quick:
     return write_near_optimal(docs, load_data(docs))
 
 
-def results_from_data(data: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    """Each env with data, as ``near_optimal.figure_of_merit`` returns it (summaries recomputed from the records)."""
+def results_from_data(data: dict[str, dict[str, Any]], *, final: bool = False) -> dict[str, dict[str, Any]]:
+    """Each env with data (``final``: with a final look), as ``near_optimal.figure_of_merit`` returns
+    it (summaries recomputed from the records)."""
     results = {}
     for env, env_id in SHORT_NAMES.items():
-        store = data.get(f"near_optimal_{env}")
+        store = data.get(data_name(env, final=final))
         if store is None:
             continue
         records = rows_of(store)
@@ -55,8 +68,27 @@ def results_from_data(data: dict[str, dict[str, Any]]) -> dict[str, dict[str, An
         summaries = [near_optimal.summarise(name, [r for r in records if r["method"] == name], rng) for name in near_optimal.METHODS]
         results[env] = {"env": env, "env_id": env_id, "records": records, "summaries": [s for s in summaries if s is not None],
                         "seeds": store["extra"]["seeds"], "first_seed": store["extra"]["first_seed"], "quick": store["extra"]["quick"],
-                        "reference": store["extra"]["reference"], "provenance": store["provenance"]}
+                        "reference": store["extra"]["reference"], "provenance": store["provenance"], "final": final,
+                        "earlier_looks": store["extra"].get("earlier_looks", [])}
     return results
+
+
+def final_look(result: dict[str, Any] | None, env: str) -> list[str]:
+    """The final look's section of ``env``: its table and each graded method's verdicts, and the
+    earlier looks at the development seeds; or how to make it, where there is none yet."""
+    if result is None:
+        return [f"*No final look on {SHORT_NAMES[env]} yet: `selfrescue-mj near-optimal --final --env {env} --docs docs` makes it, "
+                f"once, on seeds {near_optimal.FINAL['first_seed']}-{near_optimal.FINAL['first_seed'] + near_optimal.FINAL['seeds'][env] - 1}.*", ""]
+    last = result["first_seed"] + result["seeds"] - 1
+    lines = [f"### The final look: seeds {result['first_seed']}-{last}, never used before, evaluated once", "",
+             f"`{result['provenance']['command']}`, code {result['provenance']['code']}, {result['provenance']['date']}"
+             + (" (**a --quick run: not the figures**)" if result["quick"] else "") + ".", "", *near_optimal.table(result), ""]
+    for name in near_optimal.GRADED:
+        lines += [f"{name} against the goals, on the fresh seeds:", "", *(f"- {v}" for v in near_optimal.verdicts(result, name)), ""]
+    if result["earlier_looks"]:
+        lines += [f"The development seeds {near_optimal.FIRST_SEED} on (below) were looked at while the method changed:", "",
+                  *(f"- {look['date']}, {look['commit']}: {look['what']};" for look in result["earlier_looks"]), ""]
+    return lines
 
 
 def _methods() -> list[str]:
@@ -78,21 +110,28 @@ def page(data: dict[str, dict[str, Any]]) -> str:
     results = results_from_data(data)
     lines = ["# Near-optimal self-rescue: learned escapes against minimum time", "",
              "Every table and verdict on this page is computed from docs/data by `reproduce_from_data` (no training):", ""]
+    finals = results_from_data(data, final=True)
     for env in SHORT_NAMES:
-        if env in results:
-            p = results[env]["provenance"]
-            lines.append(f"- [near_optimal_{env}.json]({DATA_DIR}/near_optimal_{env}.json): `{p['command']}`, code {p['code']}, "
-                         f"{p['date']}, {', '.join(p['envs'])}" + (" (**a --quick run: not the figures**)" if results[env]["quick"] else ""))
+        for final, found in ((True, finals), (False, results)):
+            if env in found:
+                p, name = found[env]["provenance"], data_name(env, final=final)
+                lines.append(f"- [{name}.json]({DATA_DIR}/{name}.json): `{p['command']}`, code {p['code']}, "
+                             f"{p['date']}, {', '.join(p['envs'])}" + (" (**a --quick run: not the figures**)" if found[env]["quick"] else ""))
+    first = near_optimal.FINAL["first_seed"]
     lines += ["", f"Every setting of the `near_optimal` preset ({PRESETS['near_optimal']['reward']}) was chosen on the paper model's seeds "
-              f"0-19 and the rover's 0-3; the runs here use held-out seeds from {near_optimal.FIRST_SEED}, looked at on this page and "
-              "in RESULTS.md's matched budget (which chooses nothing on them). The methods:", "", *_methods(), "",
+              f"0-19 and the rover's 0-3. The development seeds from {near_optimal.FIRST_SEED} were held out from that tuning but looked at "
+              "on this page while the method changed, and in RESULTS.md's matched budget (which chooses nothing on them). The final look "
+              f"runs the frozen methods, with the paper's learner as the baseline, on seeds from {first} that no run had used, once: "
+              "`near-optimal --final` refuses a second look. The methods:", "", *_methods(), "",
               "Each run is evaluated greedily from the bottom at rest, from 100 starts in [-0.6, -0.4] at rest, and from the bottom and "
               "the 20 reference starts against each start's minimum time found. A run that fails from a start counts its step cap "
               "there, so a mean ratio with a failure is a lower bound. A goal is met only when the far end of its 95% interval is "
               "within it; \"undecided\" when the interval crosses it.", ""]
     for env in SHORT_NAMES:
         words = "equation (1), the paper's model" if env == "paper" else "the MuJoCo rover"
-        lines += [f"## {words} ({SHORT_NAMES[env]})", ""]
+        lines += [f"## {words} ({SHORT_NAMES[env]})", "", *final_look(finals.get(env), env)]
+        if env in results:
+            lines += [f"### The development seeds {results[env]['first_seed']}-{results[env]['first_seed'] + results[env]['seeds'] - 1}", ""]
         if env not in results:
             lines += [f"*No {SHORT_NAMES[env]} data in docs/data at this commit: `selfrescue-mj near-optimal --env {env}` measures it.*", ""]
             continue
@@ -109,11 +148,12 @@ def page(data: dict[str, dict[str, Any]]) -> str:
 
 
 def write_near_optimal(docs: Path, data: dict[str, dict[str, Any]]) -> list[Path]:
-    """NEAR_OPTIMAL.md and its figure from the data; the paths written (none without near-optimal data)."""
+    """NEAR_OPTIMAL.md and its figure (of the development seeds) from the data; the paths written
+    (none without near-optimal data)."""
     results = results_from_data(data)
-    if not results:
+    if not results and not results_from_data(data, final=True):
         return []
-    drawn = near_optimal.draw(results, Path(docs) / "figures")
+    drawn = near_optimal.draw(results, Path(docs) / "figures") if results else []
     path = Path(docs) / "NEAR_OPTIMAL.md"
     write_text_atomic(path, page(data))
     return [path, *drawn]

@@ -1,0 +1,77 @@
+"""near-optimal's final look: the frozen methods on fresh seeds, recorded in docs/data, made once, and its verdicts computed from the data."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import pytest
+from conftest import assert_one_line_error
+
+from selfrescue_mj.experiments import near_optimal
+from selfrescue_mj.reports.data import load_data
+from selfrescue_mj.reports.near_optimal import data_name, final_look, page, results_from_data
+
+
+@pytest.fixture(scope="module")
+def looked(tmp_path_factory):
+    """A quick final look on the paper model, and the docs folder it was recorded in."""
+    from conftest import run_script
+
+    root = tmp_path_factory.mktemp("final")
+    proc = run_script("near_optimal.py", "--final", "--quick", "--env", "paper", "--out", root / "runs", "--docs", root / "docs", "--quiet")
+    return proc, root
+
+
+@pytest.mark.slow
+def test_the_final_look_runs_the_frozen_methods_on_fresh_seeds_and_records_them(looked):
+    proc, root = looked
+    store = json.loads((root / "docs" / "data" / f"{data_name('paper', final=True)}.json").read_text())
+    seeds = sorted({row[store["columns"].index("seed")] for row in store["rows"]})
+    methods = sorted({row[store["columns"].index("method")] for row in store["rows"]})
+    assert seeds == list(range(near_optimal.FINAL["first_seed"], near_optimal.FINAL["first_seed"] + near_optimal.QUICK["seeds"]))
+    assert min(seeds) > near_optimal.FIRST_SEED + max(near_optimal.SEEDS.values())  # none of the development seeds
+    assert methods == sorted(near_optimal.FINAL["methods"])
+    assert [look["commit"] for look in store["extra"]["earlier_looks"]] == [c for c, _, _ in near_optimal.EARLIER_LOOKS]
+    text = (root / "docs" / "NEAR_OPTIMAL.md").read_text()
+    assert "### The final look: seeds 1000-1001, never used before, evaluated once" in text
+    assert "near-optimal --final --env paper" in text
+    assert "near_optimal against the goals, on the fresh seeds:" in proc.stdout or "near_optimal:" in proc.stdout
+
+
+@pytest.mark.slow
+def test_a_second_final_look_or_one_without_docs_is_one_line_and_changes_nothing(looked, script):
+    _, root = looked
+    path = root / "docs" / "data" / f"{data_name('paper', final=True)}.json"
+    before = path.read_bytes()
+    again = script("near_optimal.py", "--final", "--quick", "--env", "paper", "--out", root / "runs", "--docs", root / "docs", check=False)
+    assert_one_line_error(again, "holds the final look on paper already")
+    assert path.read_bytes() == before
+    undocumented = script("near_optimal.py", "--final", "--quick", "--env", "paper", "--out", root / "other", check=False)
+    assert_one_line_error(undocumented, "--final records its one look in DIR/data: give --docs DIR")
+    assert not (root / "other").exists()
+
+
+@pytest.mark.slow
+def test_the_final_looks_verdicts_follow_its_data(looked):
+    _, root = looked
+    data = load_data(root / "docs")
+    name = data_name("paper", final=True)
+    missed = final_look(results_from_data(data, final=True)["paper"], "paper")
+    assert any(line.startswith("- missed: median escape from the bottom") for line in missed)
+    # The same look with every near_optimal run at 1% over minimum time from the bottom: met.
+    better = copy.deepcopy(data)
+    columns = better[name]["columns"]
+    for row in better[name]["rows"]:
+        if row[columns.index("method")] == "near_optimal":
+            row[columns.index("bottom_ratio")] = 1.01
+    met = final_look(results_from_data(better, final=True)["paper"], "paper")
+    assert "- met: median escape from the bottom 1.010 [1.010, 1.010] x minimum (goal 1.05)" in met
+    assert met != missed
+
+
+def test_the_page_says_how_to_make_a_final_look_where_there_is_none():
+    lines = final_look(None, "rover")
+    assert lines[0].startswith("*No final look on selfrescue_mj/PitEscape-v1 yet: `selfrescue-mj near-optimal --final --env rover")
+    assert "seeds 1000-1019" in lines[0]
+    assert "### The final look" not in page({})
