@@ -27,7 +27,7 @@ def test_reproduce_quick_writes_every_figure_and_table_and_resumes(tmp_path):
     # Every table has its rows: the claim's five rewards, Fig. 3's three on two envs and the single
     # lives' (both readings of equation (4) beside the standard reward), the gamma ablation's six,
     # the matched budget's three, Fig. 4's per grid, the minimum times'.
-    assert len(re.findall(r"^\| (heuristic \(strict, \"> 0\"\)|heuristic \(\">= 0\"\)|standard|energy|energy_progress) \| [0-9>]", text, re.M)) == 5 + 3 * 2 * 2 + 1  # and the matched table's strict reading
+    assert len(re.findall(r"^\| (heuristic \(strict, \"> 0\"\)|heuristic \(\">= 0\"\)|standard|energy|energy_progress) \| [0-9>]", text, re.M)) == 5 + 3 * 2 * 2 + 2  # and the matched table's two readings
     assert len(re.findall(r"^\| (strict, \"> 0\"|\">= 0\") \| [0-9.]+ \| ", text, re.M)) == 6
     assert len(re.findall(r"^\| (energy \(the preset\)|heuristic \(strict, \"> 0\"\)|heuristic \(\">= 0\"\)) \| [0-9>]", text, re.M)) >= 3
     assert len(re.findall(r"^\| (5|10) \| ", text, re.M)) >= 16

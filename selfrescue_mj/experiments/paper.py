@@ -46,11 +46,11 @@ FIG3_REWARDS = ("standard", *READINGS)
 CREDIT_GAMMAS = (0.0, 0.5)
 """The discounts of the credit-assignment ablation, beside the paper's 0.95 of the claim: with
 gamma 0 the learner is one-step greedy on the reward, so whatever it learns the reward wrote in."""
-MATCHED_REWARDS = ("heuristic", "energy")
-"""The matched budget: equation (4) (strict, the project's heuristic) with the near_optimal
-preset's budget and selection, beside the preset itself (energy), on the preset's held-out seeds.
-The ">= 0" reading is left out: its greedy attempts and many of its trials run to the step cap,
-so a run of this budget costs about eight times the strict reading's (80 CPU-seconds)."""
+MATCHED_REWARDS = ("heuristic", "heuristic_geq", "energy")
+"""The matched budget: equation (4) under both readings with the near_optimal preset's budget and
+selection, beside the preset itself (energy), on the preset's held-out seeds. (The ">= 0"
+reading's greedy attempts and many of its trials run to the step cap: in the Python loop a run
+cost 80 CPU-seconds; the compiled learner, which runs select_every, takes about one.)"""
 
 
 @dataclass

@@ -99,8 +99,10 @@ def run_studies(out: Path, backend, *, quick: bool, progress: bool, envs: tuple[
                                     command=command, description="the claim: every reward, 20 seeds, 300 trials")
         data["credit_paper"] = study(section("credit_paper", credit_spec(quick), "credit assignment: gamma 0 and 0.5"),
                                      command=command, description="equation (4), both readings, at gamma 0 and 0.5")
-        data["matched_paper"] = study(section("matched_paper", matched_spec(quick), "the matched budget"), command=command,
-                                      description="equation (4) with the near_optimal preset's budget and selection, beside the preset")
+        # Its folder is named for both readings: "matched_paper" holds the sweep of the strict one alone.
+        data["matched_paper"] = study(section("matched_paper_both", matched_spec(quick), "the matched budget"), command=command,
+                                      description="equation (4), both readings, with the near_optimal preset's budget and selection, "
+                                                  "beside the preset")
     for env in envs:
         env_id = SHORT_NAMES[env]
         log(f"minimum time from the bottom ({env})")
