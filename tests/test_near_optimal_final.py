@@ -10,7 +10,7 @@ from conftest import assert_one_line_error
 
 from selfrescue_mj.experiments import near_optimal
 from selfrescue_mj.reports.data import load_data
-from selfrescue_mj.reports.near_optimal import data_name, final_look, page, results_from_data
+from selfrescue_mj.reports.near_optimal import data_name, final_look, page, readme_lines, results_from_data
 
 
 @pytest.fixture(scope="module")
@@ -68,6 +68,10 @@ def test_the_final_looks_verdicts_follow_its_data(looked):
     met = final_look(results_from_data(better, final=True)["paper"], "paper")
     assert "- met: median escape from the bottom 1.010 [1.010, 1.010] x minimum (goal 1.05)" in met
     assert met != missed
+    # README's line follows the same data.
+    (line,) = [line for line in readme_lines(better) if line]
+    assert "takes 1.010 [1.010, 1.010] times the minimum time found, met against the goal of 1.05" in line
+    assert "met against" not in " ".join(readme_lines(data))
 
 
 def test_the_page_says_how_to_make_a_final_look_where_there_is_none():

@@ -147,6 +147,27 @@ def page(data: dict[str, dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def readme_lines(data: dict[str, dict[str, Any]]) -> list[str]:
+    """README.md's lines on the final looks: per env with one, the preset's greedy escape from the
+    bottom over minimum time against its goal, beside the paper's learner (none without a look)."""
+    from selfrescue_mj.core.stats import format_ci, goal_verdict
+
+    lines = []
+    for env, result in results_from_data(data, final=True).items():
+        by = {s["method"]: s for s in result["summaries"]}
+        preset, paper = by.get("near_optimal"), by.get("heuristic (paper)")
+        if preset is None:
+            continue
+        last = result["first_seed"] + result["seeds"] - 1
+        verdict = goal_verdict(preset["bottom_ratio"][1:], near_optimal.GOALS["bottom_ratio"])
+        lines += ["", f"Beyond the paper, the `near_optimal` preset on {result['seeds']} fresh seeds of {SHORT_NAMES[env].split('/')[-1]} "
+                  f"({result['first_seed']}-{last}, looked at once; [docs/NEAR_OPTIMAL.md](docs/NEAR_OPTIMAL.md)): its greedy escape from "
+                  f"the bottom takes {format_ci(preset['bottom_ratio'], 3)} times the minimum time found, {verdict} against the goal of "
+                  f"{near_optimal.GOALS['bottom_ratio']:.2f}"
+                  + (f"; the paper's learner takes {format_ci(paper['bottom_ratio'], 3)}." if paper else ".")]
+    return lines
+
+
 def write_near_optimal(docs: Path, data: dict[str, dict[str, Any]]) -> list[Path]:
     """NEAR_OPTIMAL.md and its figure (of the development seeds) from the data; the paths written
     (none without near-optimal data)."""

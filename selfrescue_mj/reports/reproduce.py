@@ -29,7 +29,7 @@ from selfrescue_mj.experiments.sweeps.engine import RUNS_DIR, read_trials
 from selfrescue_mj.reports.capability import write_capability_from_data
 from selfrescue_mj.reports.data import load_data, study, write_study
 from selfrescue_mj.reports.learners_data import learners_studies
-from selfrescue_mj.reports.near_optimal import write_near_optimal
+from selfrescue_mj.reports.near_optimal import readme_lines, write_near_optimal
 from selfrescue_mj.reports.results import readme_block, write_results
 
 COMMAND = "selfrescue-mj reproduce"
@@ -172,6 +172,7 @@ def write_readme_results(readme: Path, data: dict[str, dict[str, Any]]) -> Path 
     """README.md's results block (``results.readme_block``) rewritten between ``README_MARKERS``,
     the rest of the file untouched; None where there is no such README or no data for it."""
     lines = readme_block(data)
+    lines += readme_lines(data) if lines else []
     if not lines or not readme.is_file():
         return None
     text = readme.read_text()
