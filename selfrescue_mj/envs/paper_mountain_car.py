@@ -110,6 +110,11 @@ class PaperMountainCarEnv(gym.Env):
     """
 
     metadata = {"render_modes": [], "render_fps": 30}
+    _throttle = staticmethod(throttle)
+    """The throttle u of an action (ValueError unless it is 0, 1 or 2): the continuous twin's
+    (``paper_mountain_car_continuous``) reads a u in [-1, 1] instead, and shares the rest."""
+    _get_reward = staticmethod(get_reward)
+    """The reward of a name: the continuous twin's also knows Gymnasium's continuous reward."""
 
     def __init__(self, reward: str = "standard", render_mode: str | None = None, **physics):
         if render_mode is not None:
@@ -121,7 +126,7 @@ class PaperMountainCarEnv(gym.Env):
         self.force, self.gravity = self.nominal["force"], self.nominal["gravity"]
         self._drawn: dict[str, float] = {}
         self.reward_name = reward
-        self._reward = get_reward(reward)
+        self._reward = self._get_reward(reward)
         self.render_mode = render_mode
         self.action_space = spaces.Discrete(len(THROTTLE))
         self.observation_space = spaces.Box(
@@ -160,7 +165,7 @@ class PaperMountainCarEnv(gym.Env):
         """One step without the observation: ``step``'s reward, termination and info (the training
         loop reads ``paper_state()``)."""
         x, v = self._x, self._v
-        u = throttle(action)
+        u = self._throttle(action)
         x_next, v_next = paper_step(x, v, u, self.force, self.gravity)
         self._x, self._v = x_next, v_next
         reward, terms = self._reward(x, v, u, x_next, v_next)

@@ -305,6 +305,11 @@ class PitEscapeEnv(gymnasium.Env):
     """
 
     metadata = {"render_modes": ["rgb_array"]}
+    _throttle = staticmethod(throttle)
+    """The throttle u of an action (ValueError unless it is 0, 1 or 2): the continuous twin's
+    (``pit_escape_continuous``) reads a u in [-1, 1] instead, and shares the rest."""
+    _get_reward = staticmethod(rewards.get_reward)
+    """The reward of a name: the continuous twin's also knows Gymnasium's continuous reward."""
     OPTIONS = {
         "scale": (float, terrain.DEFAULT_SCALE, f"PitEscape: S, metres per paper unit, in [{SCALE_RANGE[0]:g}, {SCALE_RANGE[1]:g}]"),
         **{name: (float, default, f"PitEscape: {text}, in [{low:g}, {high:g}]")
@@ -353,7 +358,7 @@ class PitEscapeEnv(gymnasium.Env):
         camera_name: str = "side",
         **physics,
     ):
-        self._reward = rewards.get_reward(reward)  # raises ValueError on an unknown name first
+        self._reward = self._get_reward(reward)  # raises ValueError on an unknown name first
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.reward_name = reward
@@ -488,7 +493,7 @@ class PitEscapeEnv(gymnasium.Env):
         """One decision without the observation: ``step``'s reward, termination and info. The
         training loop reads ``paper_state()`` instead, and building the 7 numbers would cost it
         more than the rest of the decision's Python."""
-        u = throttle(action)
+        u = self._throttle(action)
         x, v = self.paper_state()
         if self._dc:
             self._dc_decision(u)
