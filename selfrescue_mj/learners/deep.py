@@ -1,4 +1,4 @@
-"""The field's deep learners on the same benchmark: Stable-Baselines3's DQN and PPO, with the RL Zoo's mountain-car hyperparameters.
+"""The field's deep learners on the same benchmark: Stable-Baselines3's DQN, PPO, SAC and TD3, with the RL Zoo's mountain-car hyperparameters.
 
 They train through SB3's own loop on the unmodified Gymnasium env (``TrainConfig.make_env``: the
 same reward, options and step cap as the tabular learners), observing the paper's (x, v)
@@ -14,6 +14,11 @@ cores, so both learners get the DQN entry's 120,000 environment steps unless a r
 ``timesteps`` (PPO's own entry asks for 1,000,000 over 16 envs); DQN's exploration schedule is a
 fraction of that budget. Nothing was tuned here.
 
+On the continuous envs (``envs.CONTINUOUS_ENV_IDS``: the throttle u in [-1, 1]) SAC, TD3 and PPO
+train with the RL Zoo's entries for Gymnasium's MountainCarContinuous-v0 (``hyperparams/sac.yml``,
+``td3.yml`` and ``ppo.yml``, read at rl-baselines3-zoo commit 22e3ff2, 2026-04-23), budget
+included: 50,000 steps for SAC, 300,000 for TD3, 20,000 for PPO (``ZOO_CONTINUOUS_TIMESTEPS``).
+
 A trained network is saved as plain arrays (its ``state_dict`` and, for PPO, the observation
 normaliser's mean and variance) with a JSON header: no pickle is written or read, so SB3's own
 ``save``/``load`` (cloudpickle) are not used.
@@ -21,6 +26,7 @@ normaliser's mean and variance) with a JSON header: no pickle is written or read
 
 from __future__ import annotations
 
+import copy
 import os
 import time
 import warnings
@@ -32,8 +38,10 @@ import numpy as np
 from selfrescue_mj.core import saved
 from selfrescue_mj.core.errors import SetupError
 
-DEEP_LEARNERS = ("dqn", "ppo")
-"""The learners this module trains."""
+CONTINUOUS_LEARNERS = ("sac", "td3")
+"""The learners of a continuous action only: they train on the continuous envs."""
+DEEP_LEARNERS = ("dqn", "ppo", *CONTINUOUS_LEARNERS)
+"""The learners this module trains (PPO on either action: the discrete envs' three, or the continuous twins' throttle)."""
 OBSERVATIONS = ("paper_state", "full")
 """What a deep learner observes: the paper's (x, v), or (the rover only) the env's own observation."""
 DEFAULT_TIMESTEPS = 120_000
@@ -47,6 +55,24 @@ ZOO: dict[str, dict[str, Any]] = {
 }
 """The RL Zoo's MountainCar-v0 entries, less their budget; PPO's also normalises observations and
 rewards (``normalize: true``) over 16 envs (``PPO_ENVS``)."""
+ZOO_CONTINUOUS: dict[str, dict[str, Any]] = {
+    "sac": {"learning_rate": 3e-4, "buffer_size": 50_000, "batch_size": 512, "ent_coef": 0.1, "train_freq": 32, "gradient_steps": 32,
+            "gamma": 0.9999, "tau": 0.01, "learning_starts": 0, "use_sde": True,
+            "policy_kwargs": {"log_std_init": -3.67, "net_arch": [64, 64]}},
+    "td3": {"gradient_steps": 1, "train_freq": 1, "learning_rate": 1e-3, "batch_size": 256, "policy_kwargs": {"net_arch": [400, 300]}},
+    "ppo": {"batch_size": 256, "n_steps": 8, "gamma": 0.9999, "learning_rate": 7.77e-05, "ent_coef": 0.00429, "clip_range": 0.1,
+            "n_epochs": 10, "gae_lambda": 0.9, "max_grad_norm": 5, "vf_coef": 0.19, "use_sde": True,
+            "policy_kwargs": {"log_std_init": -3.29, "ortho_init": False}},
+}
+"""The RL Zoo's MountainCarContinuous-v0 entries (rl-baselines3-zoo ``hyperparams/sac.yml``, ``td3.yml``,
+``ppo.yml``), unchanged, less their budget (``ZOO_CONTINUOUS_TIMESTEPS``), TD3's noise
+(``TD3_NOISE_STD``) and PPO's ``normalize: true`` and ``n_envs: 1``, which ``_vec_env`` applies.
+Every other hyperparameter is SB3's default, as in the Zoo."""
+ZOO_CONTINUOUS_TIMESTEPS = {"sac": 50_000, "td3": 300_000, "ppo": 20_000}
+"""The RL Zoo's ``n_timesteps`` of those entries: a continuous learner's default budget."""
+TD3_NOISE_STD = 0.5
+"""The Zoo's TD3 entry: ``noise_type: 'ornstein-uhlenbeck'``, ``noise_std: 0.5``, which the Zoo
+builds as SB3's OrnsteinUhlenbeckActionNoise of that sigma around 0."""
 PPO_ENVS = 16
 """PPO's parallel envs (the RL Zoo's ``n_envs``), stepped in one process (``DummyVecEnv``)."""
 PROBE_EVERY = 1000
@@ -76,21 +102,44 @@ def observation_env(config, **render):
 def _model(config, vec_env):
     sb3, torch = _sb3()
     torch.set_num_threads(1)  # one core per run: a sweep runs one per core
+    if config.continuous:
+        return _continuous_model(sb3, config, vec_env)
     if config.learner == "dqn":
         return sb3.DQN("MlpPolicy", vec_env, seed=config.seed, device="cpu", verbose=0, **ZOO["dqn"])
     return sb3.PPO("MlpPolicy", vec_env, seed=config.seed, device="cpu", verbose=0, **ZOO["ppo"])
 
 
+def _continuous_model(sb3, config, vec_env):
+    """SAC, TD3 or PPO on a throttle in [-1, 1], with the Zoo's MountainCarContinuous-v0 entry."""
+    kwargs = copy.deepcopy(ZOO_CONTINUOUS[config.learner])  # SB3 writes into policy_kwargs
+    if config.learner == "td3":
+        from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
+
+        n = vec_env.action_space.shape[0]
+        kwargs["action_noise"] = OrnsteinUhlenbeckActionNoise(mean=np.zeros(n), sigma=TD3_NOISE_STD * np.ones(n))
+    algorithm = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}[config.learner]
+    with warnings.catch_warnings():  # PPO's batch of 256 over a rollout of 8 steps: the Zoo's own setting
+        warnings.filterwarnings("ignore", "You have specified a mini-batch size", UserWarning)
+        return algorithm("MlpPolicy", vec_env, seed=config.seed, device="cpu", verbose=0, **kwargs)
+
+
+def default_timesteps(config) -> int:
+    """The budget of a run that does not set ``timesteps``: the Zoo's MountainCarContinuous-v0
+    budget on a continuous env, else ``DEFAULT_TIMESTEPS``."""
+    return ZOO_CONTINUOUS_TIMESTEPS[config.learner] if config.continuous else DEFAULT_TIMESTEPS
+
+
 def _vec_env(config, envs: int | None = None):
-    """The vectorised env SB3 trains on: PPO's ``PPO_ENVS`` (or ``envs``) side by side, DQN's one."""
+    """The vectorised env SB3 trains on: PPO's ``PPO_ENVS`` (or ``envs``) side by side, DQN's one;
+    on a continuous env one (the Zoo's ``n_envs: 1``), normalised for PPO with its own gamma."""
     from stable_baselines3.common.monitor import Monitor
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    n = envs or (PPO_ENVS if config.learner == "ppo" else 1)
+    n = envs or (PPO_ENVS if config.learner == "ppo" and not config.continuous else 1)
     vec = DummyVecEnv([lambda: Monitor(observation_env(config))] * n)
     vec.seed(config.seed)
     if config.learner == "ppo":
-        vec = VecNormalize(vec, gamma=ZOO["ppo"]["gamma"])
+        vec = VecNormalize(vec, gamma=(ZOO_CONTINUOUS if config.continuous else ZOO)["ppo"]["gamma"])
     return vec
 
 
@@ -102,6 +151,8 @@ class DeepPolicy:
         self.learner, self.observation, self.policy = learner, observation, policy
         self._mean, self._std = obs_mean, None if obs_var is None else np.sqrt(obs_var + 1e-8)
         self._low, self._high = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
+        self.continuous = policy.action_space.shape == (1,) and policy.action_space.dtype.kind == "f"
+        """Whether it acts with a throttle u in [-1, 1] (``greedy`` gives a float) rather than one of three actions."""
         self.rng = None  # the loop's tie-breaking generator: a network has no ties to break
         self.timesteps: int | None = None  # environment steps trained, when it has just been trained
         if observation == "full":
@@ -116,9 +167,9 @@ class DeepPolicy:
     def observe(self, x: float, v: float) -> np.ndarray:
         return self._normalise(np.array((x, v)))
 
-    def greedy(self, state) -> int:
+    def greedy(self, state) -> int | float:
         action, _ = self.policy.predict(state, deterministic=True)
-        return int(action)
+        return float(action[0]) if self.continuous else int(action)
 
     def table(self, grid) -> np.ndarray | None:
         """DQN's Q at the centres of ``grid``'s cells (numbered as the grid numbers them), for the
@@ -187,7 +238,7 @@ def _policy_of(model, vec_env, config) -> DeepPolicy:
 
 def learn(config, *, until_first_escape: bool = False, probe: bool = False, should_stop: Callable[[], bool] | None = None,
           on_trial: Callable[[dict[str, Any]], None] | None = None) -> tuple[DeepPolicy, list[dict[str, Any]], int | None]:
-    """Train ``config``'s deep learner: for ``timesteps`` environment steps (or ``DEFAULT_TIMESTEPS``),
+    """Train ``config``'s deep learner: for ``timesteps`` environment steps (or ``default_timesteps``),
     ending early after ``config.episodes`` trials, at the first escape with ``until_first_escape``,
     or when ``should_stop()``. Returns its policy, a metrics row per finished trial (as
     ``training.metrics_row``; epsilon is DQN's exploration rate then, 0 for PPO) and, with
@@ -232,7 +283,7 @@ def learn(config, *, until_first_escape: bool = False, probe: bool = False, shou
             return not (should_stop is not None and should_stop())
 
     try:
-        model.learn(total_timesteps=config.timesteps or DEFAULT_TIMESTEPS, callback=Trials())
+        model.learn(total_timesteps=config.timesteps or default_timesteps(config), callback=Trials())
         policy = _policy_of(model, vec, config)
         policy.timesteps = int(model.num_timesteps)
     finally:

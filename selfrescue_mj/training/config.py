@@ -12,11 +12,12 @@ import gymnasium
 
 import selfrescue_mj
 from selfrescue_mj.core.grid import PAPER_HIGH, PAPER_LOW, PaperGrid
-from selfrescue_mj.core.rewards import get_reward
+from selfrescue_mj.core.rewards import REWARDS, get_reward
 from selfrescue_mj.core.terrain import X_BOTTOM
-from selfrescue_mj.envs import ENV_IDS, PAPER_ENV_ID
+from selfrescue_mj.envs import CONTINUOUS_ENV_IDS, CONTINUOUS_TWINS, ENV_IDS, PAPER_CONTINUOUS_ID, PAPER_ENV_ID, ROVER_CONTINUOUS_ID
+from selfrescue_mj.envs import continuous as continuous_actions
 from selfrescue_mj.envs.sensing import SensorOptions, onboard_env
-from selfrescue_mj.learners.deep import DEEP_LEARNERS
+from selfrescue_mj.learners.deep import CONTINUOUS_LEARNERS, DEEP_LEARNERS
 from selfrescue_mj.learners.q_learning import QLearningConfig
 from selfrescue_mj.learners.sarsa_lambda import SarsaLambdaConfig
 
@@ -25,7 +26,14 @@ LEARNER_CONFIGS = {"q_learning": QLearningConfig, "sarsa_lambda": SarsaLambdaCon
 Sutton & Barto's for Sarsa(lambda))."""
 LEARNERS = (*LEARNER_CONFIGS, *DEEP_LEARNERS)
 """The learners a run can use: the paper's tabular Q-learning, Sutton & Barto's Sarsa(lambda)
-with tile coding (selfrescue_mj.learners.sarsa_lambda), and Stable-Baselines3's DQN and PPO (selfrescue_mj.learners.deep)."""
+with tile coding (selfrescue_mj.learners.sarsa_lambda), and Stable-Baselines3's DQN and PPO (selfrescue_mj.learners.deep),
+and on the continuous envs its SAC, TD3 and PPO."""
+ON_CONTINUOUS = ("ppo", *CONTINUOUS_LEARNERS)
+"""The learners that act with a throttle u in [-1, 1], on the continuous envs (CONTINUOUS_ENV_IDS)."""
+TRAINABLE_ENV_IDS = (*ENV_IDS, *CONTINUOUS_ENV_IDS)
+"""Every env a run can train on: the discrete ones (ENV_IDS) and their continuous twins."""
+PAPER_MODEL_IDS = (PAPER_ENV_ID, PAPER_CONTINUOUS_ID)
+"""The paper's car, with either action: it has only (x, v), and no sensors."""
 HYPERPARAMETERS = ("alpha", "gamma", "epsilon", "q_init", "lam")
 """The tabular learners' hyperparameters: left unset, each takes the chosen learner's default."""
 TABULAR_OPTIONS = ("bins", "alpha", "gamma", "epsilon", "q_init", "lam", "select_every", "select_from")
@@ -41,6 +49,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     "sarsa_lambda": {"learner": "sarsa_lambda", "reward": "standard"},
     "dqn": {"learner": "dqn", "reward": "standard"},
     "ppo": {"learner": "ppo", "reward": "standard"},
+    "sac": {"learner": "sac", "reward": "continuous", "env_id": ROVER_CONTINUOUS_ID},
+    "td3": {"learner": "td3", "reward": "continuous", "env_id": ROVER_CONTINUOUS_ID},
     "near_optimal": {"learner": "q_learning", "reward": "energy", "bins": (20, 20), "alpha": 0.3, "gamma": 0.95,
                      "epsilon": 0.05, "q_init": 0.0, "episodes": 6000, "select_every": 100},
 }
@@ -48,7 +58,9 @@ PRESETS: dict[str, dict[str, Any]] = {
 ``paper``, the paper's settings as this project reads them (docs/PAPER.md); ``sarsa_lambda``,
 Sutton & Barto's mountain-car learner with its own defaults (SarsaLambdaConfig) on the -1 reward;
 ``dqn`` and ``ppo``, Stable-Baselines3's with the RL Zoo's MountainCar-v0 hyperparameters on the
--1 reward they were tuned for (selfrescue_mj.learners.deep); ``near_optimal``, the fastest settling
+-1 reward they were tuned for (selfrescue_mj.learners.deep); ``sac`` and ``td3``, with the RL
+Zoo's MountainCarContinuous-v0 hyperparameters, on the rover's continuous twin and Gymnasium's
+continuous reward they were tuned for (``--env`` given with them wins); ``near_optimal``, the fastest settling
 of the paper's learner found (selfrescue_mj.experiments.near_optimal): the energy reward and the
 table of the fastest greedy attempt (``select_every``), tuned on seeds apart from those it is
 reported on (its tuning history: docs/NOTES.md)."""
@@ -72,8 +84,8 @@ class ConfigError(ValueError):
 
 def env_class(env_id: str) -> type:
     """The class registered as ``env_id`` (ConfigError for an id this project does not train on)."""
-    if env_id not in ENV_IDS:
-        raise ConfigError(f"unknown env {env_id!r}; choose one of: {', '.join(ENV_IDS)}")
+    if env_id not in TRAINABLE_ENV_IDS:
+        raise ConfigError(f"unknown env {env_id!r}; choose one of: {', '.join(TRAINABLE_ENV_IDS)}")
     return gymnasium.envs.registration.load_env_creator(gymnasium.spec(env_id).entry_point)
 
 
@@ -137,9 +149,9 @@ class TrainConfig:
     lam: float | None = None
     """Sarsa(lambda)'s trace decay lambda, in [0, 1] (sarsa_lambda only); unset, the learner's default."""
     observation: str = "paper_state"
-    """What dqn and ppo observe: paper_state, the paper's (x, v), or full, the rover's own 7 numbers (the tabular learners: the grid over paper_state)."""
+    """What dqn, ppo, sac and td3 observe: paper_state, the paper's (x, v), or full, the rover's own 7 numbers (the tabular learners: the grid over paper_state)."""
     timesteps: int = 0
-    """Environment steps dqn and ppo train for, ending sooner after --episodes trials (0: the RL Zoo's MountainCar budget, 120,000)."""
+    """Environment steps dqn, ppo, sac and td3 train for, ending sooner after --episodes trials (0: the RL Zoo's budget: MountainCar's 120,000 for dqn and ppo; MountainCarContinuous's 50,000 for sac, 300,000 for td3, 20,000 for ppo on a continuous env)."""
     select_every: int = 0
     """Every N trials (0: never) the greedy policy makes one attempt from the bottom at rest, and the run ends with the table of the fastest attempt that got out (the latest of equals), not the last table (q_learning only)."""
     select_from: str = "bottom"
@@ -163,7 +175,7 @@ class TrainConfig:
         try:
             env_options = env_class(self.env_id).check_options
             object.__setattr__(self, "bins", PaperGrid(self.bins).shape)
-            get_reward(self.reward)
+            self._check_reward()
             if not isinstance(self.env_kwargs, dict):
                 raise ValueError(f"env_kwargs must be a mapping of option names to values, got {self.env_kwargs!r}")
             object.__setattr__(self, "env_kwargs", env_options(self.env_kwargs))
@@ -179,23 +191,46 @@ class TrainConfig:
         _whole("select_every", self.select_every, 0, MAX_EPISODES)
         self._check_learner_options()
 
+    @property
+    def continuous(self) -> bool:
+        """Whether the env's action is a throttle u in [-1, 1] (a continuous twin), not one of three."""
+        return self.env_id in CONTINUOUS_ENV_IDS
+
+    def _check_reward(self) -> None:
+        if not self.continuous and self.reward in set(continuous_actions.REWARDS) - set(REWARDS):
+            raise ConfigError(f"reward {self.reward} is Gymnasium's continuous reward, for the continuous envs "
+                              f"({', '.join(CONTINUOUS_ENV_IDS)}), not {self.env_id}")
+        (continuous_actions.get_reward if self.continuous else get_reward)(self.reward)
+
+    def _check_action(self) -> None:
+        """A learner of three actions on a continuous env, or of a throttle on a discrete one, is refused."""
+        if self.continuous and self.learner not in ON_CONTINUOUS:
+            twin = next(discrete for discrete, continuous in CONTINUOUS_TWINS.items() if continuous == self.env_id)
+            raise ConfigError(f"{self.learner} chooses among three actions; {self.env_id} takes a throttle in [-1, 1]: "
+                              f"train ppo, sac or td3 on it, or {self.learner} on {twin}")
+        if self.learner in CONTINUOUS_LEARNERS and not self.continuous:
+            twin = CONTINUOUS_TWINS.get(self.env_id)
+            where = f"--env {twin}" if twin else f"one of {', '.join(CONTINUOUS_ENV_IDS)}"
+            raise ConfigError(f"{self.learner} acts with a throttle in [-1, 1], which {self.env_id} does not take: use {where}")
+
     def _check_learner_options(self) -> None:
         """Options that the learner would ignore are refused, so a config.json never claims them."""
         if self.observation not in ("paper_state", "full"):
             raise ConfigError(f"unknown observation {self.observation!r}; choose paper_state or full")
+        self._check_action()
         if self.learner in DEEP_LEARNERS:
             defaults = {**{f.name: f.default for f in fields(TrainConfig)}, **learner_defaults(self.learner)}
             given = [name for name in TABULAR_OPTIONS if getattr(self, name) != defaults[name]]
             if given:
                 raise ConfigError(f"{self.learner} takes the RL Zoo's hyperparameters (selfrescue_mj.learners.deep), not {', '.join(given)}")
-            if self.observation == "full" and self.env_id == PAPER_ENV_ID:
+            if self.observation == "full" and self.env_id in PAPER_MODEL_IDS:
                 raise ConfigError("observation full is the rover's own observation; the paper's car has only (x, v)")
             _whole("timesteps", self.timesteps, 0, MAX_EPISODES * 100)
         else:
             if self.observation != "paper_state":
-                raise ConfigError(f"{self.learner} learns on the paper's (x, v): observation full is for dqn and ppo")
+                raise ConfigError(f"{self.learner} learns on the paper's (x, v): observation full is for dqn and ppo (and sac and td3)")
             if self.timesteps != 0:
-                raise ConfigError(f"{self.learner} trains for --episodes trials: timesteps is for dqn and ppo")
+                raise ConfigError(f"{self.learner} trains for --episodes trials: timesteps is for dqn and ppo (and sac and td3)")
             if self.select_every and self.learner != "q_learning":
                 raise ConfigError(f"select_every keeps a Q-table of q_learning, not a {self.learner} learner's")
             if self.learner == "q_learning" and self.lam != ADDED_FIELDS["lam"]:
@@ -217,7 +252,7 @@ class TrainConfig:
             if self.sensors:
                 raise ConfigError("sensors sets the onboard sensors' errors: give sensing onboard too")
             return
-        if self.env_id == PAPER_ENV_ID:
+        if self.env_id in PAPER_MODEL_IDS:
             raise ConfigError("sensing onboard reads the rover's IMU and encoders; the paper's car has no sensors")
         if self.learner in DEEP_LEARNERS:
             raise ConfigError(f"sensing onboard is for the tabular learners, not {self.learner}")
