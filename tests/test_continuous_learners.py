@@ -137,3 +137,15 @@ def test_a_sac_run_folder_holds_a_network_that_loads_to_the_same_throttles(tmp_p
         throttles = [loaded.greedy(loaded.observe(x, v)) for x, v in states]
     assert throttles == [again.greedy(again.observe(x, v)) for x, v in states]  # same seed, same network
     assert meta["episodes_done"] == 2 and loaded.continuous
+
+
+@pytest.mark.slow
+def test_sac_trains_on_the_rovers_continuous_twin_on_its_full_observation():
+    config = TrainConfig(learner="sac", observation="full", **{**TINY, "env_id": ROVER_CONTINUOUS_ID})
+    policy, rows, _ = learn(config)
+    assert policy.timesteps == 64 and [r["steps"] for r in rows] == [32, 32]
+    env = config.make_env()
+    env.reset(seed=0)
+    u = policy.greedy(policy.observe_env(env.unwrapped))  # on the rover's 7 numbers, not (x, v)
+    assert isinstance(u, float) and -1.0 <= u <= 1.0
+    env.close()
