@@ -90,9 +90,9 @@ def matched_spec(quick: bool) -> SweepSpec:
                      description="the matched budget: equation (4) with the near_optimal preset's budget and selection")
 
 
-def fig4_geq_spec(quick: bool) -> SweepSpec:
-    """Fig. 4's heuristic cells on the paper's model under the ">= 0" reading."""
-    spec = fig4_spec("paper", quick)
+def fig4_geq_spec(env: str, quick: bool) -> SweepSpec:
+    """Fig. 4's heuristic cells on ``env`` ("paper" or "rover") under the ">= 0" reading."""
+    spec = fig4_spec(env, quick)
     grid = tuple({**options, "reward": ("heuristic_geq",)} for options in spec.grid)
     return replace(spec, grid=grid, description="Fig. 4's heuristic cells, equation (4) read as >= 0")
 

@@ -125,10 +125,9 @@ def run_studies(out: Path, backend, *, quick: bool, progress: bool, envs: tuple[
         spec = fig4_spec(env, quick)
         rows = section(f"fig4_{env}", spec, f"Fig. 4 runs ({env})")
         grid = _grid(spec)
-        if env == "paper":
-            geq = fig4_geq_spec(quick)
-            rows += section("fig4_paper_geq", geq, "Fig. 4's heuristic cells, read as >= 0 (paper)")
-            grid += _grid(geq)
+        geq = fig4_geq_spec(env, quick)
+        rows += section(f"fig4_{env}_geq", geq, f"Fig. 4's heuristic cells, read as >= 0 ({env})")
+        grid += _grid(geq)
         data[f"fig4_{env}"] = study(rows, command=command + (f" (or selfrescue-mj sweep --spec fig4_{env})" if not quick else ""),
                                     extra={"grid": grid, "budget": spec.base["episodes"]}, description="Fig. 4")
     if learners:
