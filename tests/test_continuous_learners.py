@@ -24,6 +24,7 @@ TINY = {"env_id": PAPER_CONTINUOUS_ID, "reward": "continuous", "timesteps": 64, 
                                                  f"use --env {PAPER_CONTINUOUS_ID}"),
     ({"learner": "td3", "env_id": ROVER_ENV_ID}, f"use --env {ROVER_CONTINUOUS_ID}"),
     ({"learner": "sac", "env_id": ROVER_V0_ID}, f"use one of {ROVER_CONTINUOUS_ID}, {PAPER_CONTINUOUS_ID}"),
+    ({**PRESETS["td3"], "env_id": PAPER_ENV_ID}, f"td3 acts with a throttle in [-1, 1], which {PAPER_ENV_ID} does not take"),  # not the reward
     ({"learner": "q_learning", "env_id": PAPER_CONTINUOUS_ID, "reward": "continuous"},
      f"q_learning chooses among three actions; {PAPER_CONTINUOUS_ID} takes a throttle in [-1, 1]: train ppo, sac or td3 on it, "
      f"or q_learning on {PAPER_ENV_ID}"),

@@ -175,6 +175,7 @@ class TrainConfig:
         try:
             env_options = env_class(self.env_id).check_options
             object.__setattr__(self, "bins", PaperGrid(self.bins).shape)
+            self._check_action()  # before the reward: a sac on a discrete env is told which env to use
             self._check_reward()
             if not isinstance(self.env_kwargs, dict):
                 raise ValueError(f"env_kwargs must be a mapping of option names to values, got {self.env_kwargs!r}")
@@ -217,7 +218,6 @@ class TrainConfig:
         """Options that the learner would ignore are refused, so a config.json never claims them."""
         if self.observation not in ("paper_state", "full"):
             raise ConfigError(f"unknown observation {self.observation!r}; choose paper_state or full")
-        self._check_action()
         if self.learner in DEEP_LEARNERS:
             defaults = {**{f.name: f.default for f in fields(TrainConfig)}, **learner_defaults(self.learner)}
             given = [name for name in TABULAR_OPTIONS if getattr(self, name) != defaults[name]]
