@@ -1,8 +1,8 @@
-"""The capability maps: every policy in every cell, resumable, with escape windows that match the physics."""
+"""The capability maps: every policy in every cell over the same perturbed copies, resumable, with window scans that match the physics."""
 
 from __future__ import annotations
 
-import math
+import hashlib
 
 import numpy as np
 import pytest
@@ -13,71 +13,75 @@ from selfrescue_mj.experiments.sweeps.backends import LocalBackend
 from selfrescue_mj.training.config import TrainConfig
 
 
-@pytest.mark.slow
-def test_full_throttles_window_opens_at_the_work_energy_threshold_and_closes_where_the_rover_flips():
-    # On the nominal tyres: the least motor that drives out against terrain.straight_out_thrust
-    # (0.575; the chassis' own path makes the rover's 0.573); the strongest in the flips' chaotic
-    # band, 0.83 to 0.94, where a motor 0.005 stronger may or may not flip the rover.
-    grid = capability.MAPS["motor_surface"]
-    found = capability.window(grid, "full_throttle", 1.5, capability.BRACKETS["thrust_to_weight"], 1000)
-    assert found["found"] and found["low"] == pytest.approx(terrain.straight_out_thrust(), abs=0.01)
-    assert 0.82 < found["high"] < 0.95
+def test_the_copies_come_from_the_generator_within_a_millimetre_and_half_a_percent():
+    copies = capability.perturbations(np.random.default_rng(5), 50)
+    assert copies == capability.perturbations(np.random.default_rng(5), 50)
+    assert copies != capability.perturbations(np.random.default_rng(6), 50)
+    assert max(abs(c["dx"]) * terrain.DEFAULT_SCALE for c in copies) <= capability.START_JITTER
+    assert max(max(abs(c["row"]), abs(c["column"])) for c in copies) <= capability.OPTION_JITTER
+    assert len({c["dx"] for c in copies}) == 50  # every copy its own start
+
+
+def test_a_copy_scales_the_cells_two_options_keeps_the_maps_motor_and_leaves_zero_at_zero():
+    grid = capability.MAPS["resistance_motor"]
+    options = capability.copy_options(grid, {"rolling_resistance": 0.0, "motor_free_speed": 200.0}, {"dx": 0.0, "row": 0.004, "column": -0.005})
+    assert options == {"motor": "dc", "rolling_resistance": 0.0, "motor_free_speed": pytest.approx(199.0)}
+
+
+def test_full_throttle_gives_up_at_the_stall():
+    env = TrainConfig(**capability.BASE, env_kwargs={"thrust_to_weight": 0.4}).make_env()
+    try:
+        assert capability.full_throttle(env, terrain.X_BOTTOM, 1000) == (False, 1000, None)
+    finally:
+        env.close()
 
 
 @pytest.mark.slow
-def test_rocking_gets_out_with_a_weaker_motor_than_driving_straight_out_and_not_on_ice():
-    grid = capability.MAPS["motor_surface"]
-    rocking = capability.window(grid, "rocking", 1.5, capability.BRACKETS["thrust_to_weight"], 1000)
-    assert rocking["low"] < terrain.THRUST_TO_WEIGHT < terrain.straight_out_thrust()  # the paper's motor is between the two
-    ice = capability.window(grid, "rocking", 0.05, capability.BRACKETS["thrust_to_weight"], 1000)
-    assert not ice["found"]
-
-
-def test_full_throttle_gives_up_at_the_stall_and_escapes_with_a_strong_motor():
-    weak = TrainConfig(**capability.BASE, env_kwargs={"thrust_to_weight": 0.4})
-    strong = TrainConfig(**capability.BASE, env_kwargs={"thrust_to_weight": 0.8})
-    assert capability.full_throttle_escape(weak) == (False, weak.max_steps)
-    escaped, decisions = capability.full_throttle_escape(strong)
-    assert escaped and decisions < 100
-
-
-def _square(x: int) -> int:
-    return x * x
+def test_full_throttle_gets_out_of_every_copy_above_the_work_energy_threshold_and_of_none_below():
+    copies = capability.perturbations(np.random.default_rng(0), 2)
+    below, above = (capability.scan_point(("motor_surface", False, "full_throttle", 1.5, thrust, copies))
+                    for thrust in (terrain.straight_out_thrust() - 0.05, 0.7))
+    assert (below["escapes"], below["flips"]) == (0, 0)
+    assert (above["escapes"], above["flips"]) == (2, 0)
 
 
 @pytest.mark.slow
-def test_the_local_backend_maps_any_importable_function_over_workers():
-    assert sorted(LocalBackend(2).map(_square, [1, 2, 3, 4])) == [1, 4, 9, 16]
-    assert list(LocalBackend(1).map(_square, [3])) == [9]
+def test_a_quick_map_measures_every_policy_in_every_cell_over_its_copies_resumes_and_regenerates_from_its_data(tmp_path):
+    from selfrescue_mj.reports.capability import write_capability_from_data, write_from_results
+    from selfrescue_mj.reports.data import load_data
+
+    backend = LocalBackend(1)  # in this process: no workers to start
+    result = capability.capability("resistance_motor", tmp_path, backend, quick=True, progress=False)
+    grid, budget = capability.map_of("resistance_motor", True), capability.QUICK
+    seeds = {"full_throttle": 1, "rocking": 1, "nominal": budget.seeds, "randomized": budget.seeds, "scratch": budget.scratch_seeds}
+    for cell in grid.cells():
+        for policy in capability.POLICIES:
+            rows = [r for r in result["rows"] if r["policy"] == policy and (r["row"], r["column"]) == (cell["rolling_resistance"], cell["motor_free_speed"])]
+            assert len(rows) == seeds[policy]
+            assert all(len(r["steps"]) == budget.copies and 0 <= r["escapes"] <= budget.copies for r in rows)
+    assert len(result["scans"]) == len(capability.FIXED) * 2 * budget.scan_points
+    folder = tmp_path / "resistance_motor"
+    kept = {name: (folder / name).read_bytes() for name in ("evaluations.jsonl", "scans.jsonl")}
+    again = capability.capability("resistance_motor", tmp_path, backend, quick=True, progress=False)
+    assert {name: (folder / name).read_bytes() for name in kept} == kept  # nothing run twice
+    assert again["rows"] == result["rows"]
+    # The page and its figures from the data alone, the same bytes a second time.
+    docs = tmp_path / "docs"
+    written = write_from_results(docs, {"resistance_motor": result}, quick=True)
+    assert (docs / "data" / "capability_resistance_motor.json").is_file()
+    sums = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in written}
+    assert {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in write_capability_from_data(docs, load_data(docs))} == sums
+    assert "capability_resistance_motor_windows.png" in sums
+    page = (docs / "CAPABILITY.md").read_text()
+    assert "## rolling resistance against a DC motor's free speed" in page and "| rolling_resistance \\ motor_free_speed | 60 | 100 |" in page
 
 
 @pytest.mark.slow
-def test_a_quick_map_measures_every_policy_in_every_cell_and_resumes(tmp_path):
-    backend = LocalBackend(2)
-    result = capability.capability("pit_load", tmp_path, backend, quick=True, progress=False)
-    grid = capability._map("pit_load", quick=True)
-    summaries = capability.cell_summaries(result, np.random.default_rng(0))
-    for policy in capability.POLICIES:
-        for cell in grid.cells():
-            assert (policy, cell["depth_scale"], cell["mass_scale"]) in summaries
-    evaluations = (tmp_path / "pit_load" / "evaluations.csv").read_bytes()
-    again = capability.capability("pit_load", tmp_path, backend, quick=True, progress=False)
-    assert (tmp_path / "pit_load" / "evaluations.csv").read_bytes() == evaluations  # nothing run twice
-    assert len(again["rows"]) == len(result["rows"])
-    # Full throttle and rocking are rules: the light rover in the shallow pit drives straight out.
-    light = summaries[("full_throttle", 0.75, 0.5)]
-    assert light["bottom_escaped"] == 1 and light["bottom"] < 100
-    # Windows along the payload: full throttle gives out at a lighter load than rocking.
-    windows = {(w["rule"], w["other"]): w for w in result["windows"]}
-    assert windows[("full_throttle", 1.0)]["high"] <= windows[("rocking", 1.0)]["high"]
-    paths = capability.draw(result, summaries, tmp_path / "figures")
-    assert [p.suffix for p in paths] == [".png", ".svg"] and paths[0].read_bytes()[:4] == b"\x89PNG"
-    table = capability.table(result, summaries)
-    assert sum(line.startswith("**") for line in table) == len(capability.POLICIES)
-    assert not any(math.isnan(s["success"]) for s in summaries.values())
-    from selfrescue_mj.reports.capability import write_capability
+@pytest.mark.subprocess
+def test_the_command_refuses_a_bad_jobs_count_in_one_line_before_running(tmp_path):
+    from conftest import run_script
 
-    page = write_capability(tmp_path / "docs", {"pit_load": result}, None, {"capability_pit_load"}, quick=True, machine="here",
-                            seconds=1.0).read_text()
-    assert "## pit depth against payload" in page and "figures/capability_pit_load.png" in page
-    assert f"Of {len(grid.cells())} cells, each gets out" in page and "| 1 | " in page  # the window row at depth 1
+    out = run_script("capability.py", "--quick", "--jobs", "0", "--out", tmp_path / "maps", check=False)
+    assert out.returncode != 0 and "Traceback" not in out.stderr
+    assert out.stderr.strip().splitlines()[-1].endswith("--jobs must be a whole number of at least 1, got 0")
+    assert not (tmp_path / "maps").exists()

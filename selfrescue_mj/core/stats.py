@@ -150,3 +150,31 @@ def goal_verdict(interval: tuple[float, float], goal: float, at_most: bool = Tru
     low, high = interval
     inside, outside = (high <= goal, low > goal) if at_most else (low >= goal, high < goal)
     return "met" if inside else "missed" if outside else "undecided"
+
+
+# --- proportions -------------------------------------------------------------------------------------
+def wilson_interval(successes: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """Wilson's score interval of a binomial proportion, ``successes`` of ``n`` (n >= 1): unlike the
+    normal approximation it stays inside [0, 1] and is not empty at 0 or n successes."""
+    from statistics import NormalDist
+
+    if n < 1 or not 0 <= successes <= n:
+        raise ValueError(f"need 0 <= successes <= n and n >= 1, got {successes} of {n}")
+    z = NormalDist().inv_cdf(0.5 + level / 2.0)
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    low = 0.0 if successes == 0 else max(0.0, centre - half)
+    high = 1.0 if successes == n else min(1.0, centre + half)
+    return float(low), float(high)
+
+
+def bootstrap_difference_ci(a, b, rng: np.random.Generator, level: float = 0.95, resamples: int = 10_000) -> tuple[float, float, float]:
+    """mean(a) - mean(b) and its percentile-bootstrap interval, each group resampled on its own
+    (``a`` and ``b`` one value per independent unit, e.g. a training seed): (difference, low, high)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    means_a = rng.choice(a, size=(resamples, a.size), replace=True).mean(axis=1)
+    means_b = rng.choice(b, size=(resamples, b.size), replace=True).mean(axis=1)
+    tail = (1.0 - level) / 2.0
+    differences = means_a - means_b
+    return float(a.mean() - b.mean()), float(np.quantile(differences, tail)), float(np.quantile(differences, 1.0 - tail))

@@ -1,47 +1,80 @@
-"""Where self-rescue works: the rover across motors and surfaces, and across pits and payloads.
+"""Where self-rescue works, as probabilities: the rover's escape and flip probability over motor x tyre friction and rolling resistance x a DC motor's free speed.
 
-Three maps, each a grid of two env options (``MAPS``: two of PitEscape's, and equation (1)'s
-force against gravity beside them). In every cell five ways of getting out
-are measured from the bottom at rest and from ``STARTS`` starts in [-0.6, -0.4]:
+Two maps (``MAPS``), each a grid of two PitEscape-v1 options. In every cell each policy runs over
+``Budget.copies`` perturbed copies of the cell: a start at rest within ``START_JITTER`` metres of
+the valley's bottom, and each of the cell's two options times (1 + e), e within ``OPTION_JITTER``
+(the same copies, drawn once from a seeded generator, for every policy and every cell: the
+comparisons are paired). A copy escapes, flips the rover over (``"flipped"``) or does neither
+within the step cap. The policies:
 
-* ``full_throttle``, driving straight out (u = +1 throughout);
+* ``full_throttle``, driving straight out (u = +1; given up at the stall);
 * ``rocking``, pushing along the motion, u = sign(v);
-* ``nominal``, the paper's Q-learner with the heuristic reward trained in the nominal pit
-  (``SEEDS`` seeds, ``TRIALS`` trials each);
-* ``randomized``, the same learner trained with ``randomize`` over the map's ranges (the same
-  seeds and trials);
-* ``scratch``, the same learner trained in that cell from nothing (``SCRATCH_SEEDS`` seeds),
-  which also gives the trials to its first escape.
+* ``nominal``, the paper's Q-learner with the heuristic reward trained in the map's nominal cell
+  (``Budget.seeds`` training seeds, ``Budget.trials`` trials each);
+* ``randomized``, the same trained with ``randomize`` over the map's ranges (the same seeds);
+* ``scratch``, the same trained in the cell itself (``Budget.scratch_seeds`` seeds), which also
+  gives the trials to its first escape.
 
-The three learners are trained by the sweep engine (``selfrescue_mj.experiments.sweeps``; the scratch runs
-are one sweep over the map's grid, evaluated in their own cells by the engine); the fixed and
-transferred policies are evaluated cell by cell in worker processes, each result appended to
-``evaluations.csv`` as it comes, so an interrupted map resumes. The escape windows of the two
-rules are searched on the rover in each row of the map (``window``): the range of motor (or, on
-the second map, of payload) in which full throttle, or rocking, gets out from the bottom.
-Rocking bounds every policy of the three throttles: at each instant its power, |F v|, is the most
-any of them can deliver, so where rocking cannot pump enough energy the learned policies cannot
-either (a pointwise argument, checked against the learners in the map, not a proof for
-trajectories that differ).
+The learners are trained by the sweep engine; each cell's evaluation is one item in a worker,
+appended to ``evaluations.jsonl`` as it comes, so an interrupted map resumes. Along the map's
+``boundary_axis`` the two rules are scanned (``SCANS``: evenly spaced values, each over the same
+perturbed copies) for the escape windows: the scanned values where the escape probability is at
+least ``LEVEL``, and where the rover flips. No edge is bisected: one trajectory's edge is a knife
+edge (at friction 0.2 a thrust of 0.40625 does not escape where 0.40624999999999994 does).
 """
 
 from __future__ import annotations
 
-import csv
-import io
 import json
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from selfrescue_mj.core.stats import bootstrap_median_ci
-from selfrescue_mj.core.terrain import START_RANGE
-from selfrescue_mj.envs import PAPER_ENV_ID, ROVER_ENV_ID
-from selfrescue_mj.experiments.sweeps.engine import append_synced, run_sweep
+from selfrescue_mj.core.files import append_synced
+from selfrescue_mj.core.terrain import DEFAULT_SCALE, X_BOTTOM
+from selfrescue_mj.envs import ROVER_ENV_ID
+from selfrescue_mj.experiments.sweeps.engine import run_sweep
 from selfrescue_mj.experiments.sweeps.spec import SweepSpec
 from selfrescue_mj.training.config import TrainConfig
+
+
+@dataclass(frozen=True)
+class Budget:
+    """How much a map measures: one place for every size."""
+
+    trials: int
+    """Training trials of each learner."""
+    seeds: int
+    """Training seeds of the nominal and the randomised learner (the unit their comparisons resample)."""
+    scratch_seeds: int
+    """Training seeds of the learner trained in each cell."""
+    copies: int
+    """K: perturbed copies each (policy, cell) and each scanned value runs over."""
+    max_steps: int
+    """The step cap of every trial and evaluation."""
+    scan_points: int | None = None
+    """Values scanned along a window's axis (None: ``SCANS``' own)."""
+
+
+FULL = Budget(trials=200, seeds=3, scratch_seeds=0, copies=20, max_steps=TrainConfig.max_steps)
+"""The maps' run: no learner from scratch in each cell (a run per cell, 200 trials of up to 1000
+decisions in the cells it cannot leave, was more than the machine had for it)."""
+QUICK = Budget(trials=2, seeds=2, scratch_seeds=1, copies=2, max_steps=20, scan_points=2)
+"""``quick`` (the tests, ``capability --quick``): two seeds of two short trials, two copies of 20
+decisions, two scanned values, and the first two values of each axis."""
+START_JITTER = 0.001
+"""Metres: each copy starts at rest within this of the valley's bottom (X = S x)."""
+OPTION_JITTER = 0.005
+"""Each copy's options are the cell's times (1 + e), |e| within this (0 stays 0)."""
+PERTURBATION_SEED = 2009
+"""The seed of the generator that draws the copies (``perturbations``)."""
+LEVEL = 0.95
+"""A window: the scanned values whose estimated escape probability is at least this."""
+CONFIDENCE = 0.95
+"""Every interval's level (Wilson's for a probability)."""
 
 
 @dataclass(frozen=True)
@@ -52,13 +85,15 @@ class CapabilityMap:
     rows: tuple[str, tuple[float, ...]]
     columns: tuple[str, tuple[float, ...]]
     boundary_axis: str
-    """The option the escape windows are searched along, one per value of the other."""
+    """The option the escape windows are scanned along, one scan per value of the other."""
     title: str
+    options: dict[str, Any] = field(default_factory=dict)
+    """Env options every cell shares (the second map's ``motor="dc"``)."""
     env_id: str = ROVER_ENV_ID
 
-    def base(self, max_steps: int) -> dict[str, Any]:
-        """The options every learner and evaluation of the map shares."""
-        return {**BASE, "env_id": self.env_id, "max_steps": max_steps}
+    def base(self, budget: Budget) -> dict[str, Any]:
+        """The training options every learner and evaluation of the map shares (the env's are ``options``)."""
+        return {**BASE, "env_id": self.env_id, "max_steps": budget.max_steps, "episodes": budget.trials}
 
     def cells(self) -> list[dict[str, float]]:
         (r, rows), (c, columns) = self.rows, self.columns
@@ -68,338 +103,191 @@ class CapabilityMap:
         """The map's extent: what the randomised learner is trained over."""
         return {name: (min(values), max(values)) for name, values in (self.rows, self.columns)}
 
+    def other_axis(self) -> tuple[str, tuple[float, ...]]:
+        """The axis that is not the boundary axis: one window scan per value of it."""
+        return self.columns if self.boundary_axis == self.rows[0] else self.rows
+
 
 MAPS = {
     "motor_surface": CapabilityMap(
         "motor_surface", ("thrust_to_weight", (0.25, 0.3, 0.35, 0.4, 0.5, 0.6)), ("friction", (0.1, 0.2, 0.35, 0.6, 1.5)),
         "thrust_to_weight", "motor (thrust over weight) against tyre friction"),
-    "pit_load": CapabilityMap(
-        "pit_load", ("depth_scale", (0.75, 1.0, 1.25, 1.5)), ("mass_scale", (0.5, 1.0, 2.0, 3.0)),
-        "mass_scale", "pit depth against payload (chassis mass over nominal)"),
-    "paper_force_gravity": CapabilityMap(
-        "paper_force_gravity", ("force", (0.0005, 0.00075, 0.001, 0.00125, 0.0015, 0.002)), ("gravity", (0.0015, 0.0025, 0.004)),
-        "force", "equation (1): the motor's force against gravity (the rover's first map, without tyres)", PAPER_ENV_ID),
+    "resistance_motor": CapabilityMap(
+        "resistance_motor", ("rolling_resistance", (0.0, 0.025, 0.05, 0.075, 0.1)), ("motor_free_speed", (60.0, 100.0, 150.0, 200.0, 400.0)),
+        "rolling_resistance", "rolling resistance against a DC motor's free speed (motor=\"dc\")", {"motor": "dc"}),
 }
-"""The maps; the nominal rover (0.4, 1.5; depth 1, mass 1) and the paper's car (0.001, 0.0025)
-are a cell of each."""
-TRANSFERS = {
-    "transfer_scale": CapabilityMap("transfer_scale", ("scale", (2.0, 3.0, 4.0, 6.0, 8.0)), ("obs_noise", (0.0,)), "scale",
-                                    "the pit's size S, metres per paper unit (trained at 4)"),
-    "transfer_noise": CapabilityMap("transfer_noise", ("obs_noise", (0.0, 0.5, 1.0, 1.5, 2.0)), ("scale", (4.0,)), "obs_noise",
-                                    "sensor noise on (x, v), grid cells (trained without)"),
-}
-"""The policies of the first map moved to another pit size and to noisy sensors: one axis each."""
-TRANSFER_POLICIES = ("rocking", "nominal", "randomized")
-GRIDS = {**MAPS, **TRANSFERS}
+"""The maps; the nominal rover (thrust 0.4, friction 1.5) is a cell of the first, the DC motor at
+its default free speed (200 rad/s) without rolling resistance one of the second."""
+SCANS = {"thrust_to_weight": (0.05, 1.0, 20), "rolling_resistance": (0.0, 0.1, 11)}
+"""Each window axis: (first value, last value, values scanned), evenly spaced (0.05 and 0.01 apart)."""
 POLICIES = ("full_throttle", "rocking", "nominal", "randomized", "scratch")
 FIXED = ("full_throttle", "rocking")
 """The policies that are rules, not learned."""
-TRIALS = 200
-SEEDS = 3
-SCRATCH_SEEDS = 2
-STARTS = 100
-"""Evaluation starts per cell, the same draw (seed 0) in every cell and for every policy."""
-BASE = {"env_id": ROVER_ENV_ID, "reward": "heuristic", "episodes": TRIALS}
+LEARNED = ("nominal", "randomized", "scratch")
+BASE = {"env_id": ROVER_ENV_ID, "reward": "heuristic"}
 """What every learner of the maps shares: the paper's Q-learner on its defaults (20 x 20, alpha
 0.5, gamma 0.95, epsilon 0.1) with the heuristic reward."""
-QUICK = {"trials": 3, "seeds": 1, "starts": 2, "max_steps": 150}
-"""``quick`` (the tests, ``capability --quick``): one seed of a few short trials, two starts, and
-only the first two values of each axis."""
-EVALUATION_COLUMNS = ("map", "policy", "seed", "row", "column", "bottom_escaped", "bottom_steps", "success_rate", "median_steps")
-BISECTION_STEPS = 8
-"""Bisection halvings per window edge: the edge to 1/256 of a scan step."""
+ROW_COLUMNS = ("map", "policy", "seed", "row", "column", "escapes", "flips", "steps", "first_escape", "cpu_seconds")
+"""One (policy, seed, cell): escapes and flips of its copies, each copy's decisions to the
+escape (None: no escape within the cap), the scratch learner's first escape, its CPU seconds."""
+SCAN_COLUMNS = ("map", "rule", "other", "value", "escapes", "flips", "cpu_seconds")
+"""One scanned value of a window: its copies' escapes and flips."""
+
+
+def budget_of(quick: bool) -> Budget:
+    return QUICK if quick else FULL
 
 
 def map_of(name: str, quick: bool) -> CapabilityMap:
     """The map called ``name``, cut to its first two values of each axis under ``quick``."""
-    return _map(name, quick)
-
-
-def _map(name: str, quick: bool) -> CapabilityMap:
     grid = MAPS[name]
     if not quick:
         return grid
     (r, rows), (c, columns) = grid.rows, grid.columns
-    return CapabilityMap(grid.name, (r, rows[:2]), (c, columns[:2]), grid.boundary_axis, grid.title, grid.env_id)
+    return CapabilityMap(grid.name, (r, rows[:2]), (c, columns[:2]), grid.boundary_axis, grid.title, grid.options, grid.env_id)
 
 
-def _sizes(quick: bool) -> tuple[int, int, int, int, int]:
-    """(trials, seeds, scratch seeds, starts, max steps)."""
-    if quick:
-        return QUICK["trials"], QUICK["seeds"], QUICK["seeds"], QUICK["starts"], QUICK["max_steps"]
-    return TRIALS, SEEDS, SCRATCH_SEEDS, STARTS, TrainConfig.max_steps
+def scan_values(axis: str, budget: Budget) -> list[float]:
+    """The values a window scan runs along ``axis``."""
+    low, high, points = SCANS[axis]
+    return [float(v) for v in np.linspace(low, high, budget.scan_points or points)]
 
 
-def learner_specs(grid: CapabilityMap, quick: bool) -> dict[str, SweepSpec]:
+def perturbations(rng: np.random.Generator, copies: int) -> list[dict[str, float]]:
+    """``copies`` perturbed copies: each a start offset ``dx`` (paper units, at the default S) and
+    the relative changes ``row`` and ``column`` of the cell's two options."""
+    dx = rng.uniform(-START_JITTER, START_JITTER, copies) / DEFAULT_SCALE
+    rows, columns = (rng.uniform(-OPTION_JITTER, OPTION_JITTER, copies) for _ in range(2))
+    return [{"dx": float(a), "row": float(b), "column": float(c)} for a, b, c in zip(dx, rows, columns, strict=True)]
+
+
+def learner_specs(grid: CapabilityMap, budget: Budget) -> dict[str, SweepSpec]:
     """The engine's sweeps of one map: the nominal learners, the randomised ones, those from scratch."""
-    trials, seeds, scratch_seeds, starts, max_steps = _sizes(quick)
-    base = {**grid.base(max_steps), "episodes": trials}
+    base = {**grid.base(budget), **grid.options}
     randomize = ",".join(f"{name}={low}:{high}" for name, (low, high) in grid.ranges().items())
     (r, rows), (c, columns) = grid.rows, grid.columns
-    return {
-        "nominal": SweepSpec(base=base, seeds=seeds, save_runs=True, description="the nominal learner"),
-        "randomized": SweepSpec(base={**base, "randomize": randomize}, seeds=seeds, save_runs=True,
+    specs = {
+        "nominal": SweepSpec(base=base, seeds=budget.seeds, save_runs=True, description="the nominal learner"),
+        "randomized": SweepSpec(base={**base, "randomize": randomize}, seeds=budget.seeds, save_runs=True,
                                 description=f"the learner trained over {randomize}"),
-        "scratch": SweepSpec(base=base, grid=({r: rows, c: columns},), seeds=scratch_seeds, starts=starts,
-                             description=f"the learner trained in each cell of {grid.name}"),
     }
+    if budget.scratch_seeds:
+        specs["scratch"] = SweepSpec(base=base, grid=({r: rows, c: columns},), seeds=budget.scratch_seeds, save_runs=True,
+                                     description=f"the learner trained in each cell of {grid.name}")
+    return specs
 
 
-# --- evaluating one policy in one cell (in a worker) --------------------------------------------
-def full_throttle_escape(config: TrainConfig, start: float | None = None) -> tuple[bool, int]:
-    """Full throttle from rest at ``start`` (default the bottom) in ``config``'s env: (escaped,
-    decisions; the step cap for a failure).
-
-    The first time the rover moves away from the goal it has stalled, and it is given up: under
-    a constant push the energy less the motor's work can only fall (contacts lose some), so it
-    never again climbs higher than it has.
-    """
-    from selfrescue_mj.core.terrain import X_BOTTOM
-
-    env = config.make_env().unwrapped
-    try:
-        env.reset(seed=config.seed, options={"x": X_BOTTOM if start is None else start, "v": 0.0})
-        for t in range(config.max_steps):
-            _, terminated, info = env.advance(2)
-            if terminated:
-                return bool(info["rescued"]), t + 1 if info["rescued"] else config.max_steps
-            if env.paper_state()[1] < 0.0:
-                break
-        return False, config.max_steps
-    finally:
-        env.close()
+# --- one copy ------------------------------------------------------------------------------------
+def copy_options(grid: CapabilityMap, cell: dict[str, float], copy: dict[str, float]) -> dict[str, Any]:
+    """The env options of one perturbed copy of ``cell``."""
+    (r, _), (c, _) = grid.rows, grid.columns
+    return {**grid.options, r: cell[r] * (1.0 + copy["row"]), c: cell[c] * (1.0 + copy["column"])}
 
 
-def evaluate_cell(item: tuple[str, str, int, dict[str, float], str, int, int]) -> dict[str, Any]:
-    """One row of evaluations.csv: ``(map, policy, seed, cell, run folder or "", starts, max_steps)``."""
+def full_throttle(env, x0: float, max_steps: int) -> tuple[bool, int, str | None]:
+    """Full throttle from rest at ``x0``: (escaped, decisions, failure). The first time the rover
+    moves away from the goal it has stalled and is given up: under a constant push the energy
+    less the motor's work can only fall, so it never again climbs higher than it has."""
+    base = env.unwrapped
+    base.reset(options={"x": x0, "v": 0.0})
+    for t in range(max_steps):
+        _, terminated, info = base.advance(2)
+        if terminated:
+            return bool(info["rescued"]), t + 1, info["failure"]
+        if base.paper_state()[1] < 0.0:
+            break
+    return False, max_steps, None
+
+
+def _run(env, grid_cells, policy, x0: float, max_steps: int) -> tuple[bool, int, str | None]:
+    from selfrescue_mj.learners.rollout import run_episode
+
+    result = run_episode(env, grid_cells, policy, max_steps=max_steps, learn=False, options={"x": x0, "v": 0.0})
+    return bool(result.escaped), int(result.steps), result.failure
+
+
+def _outcomes(runs: list[tuple[bool, int, str | None]]) -> dict[str, Any]:
+    return {"escapes": sum(ok for ok, _, _ in runs), "flips": sum(f == "flipped" for _, _, f in runs),
+            "steps": [s if ok else None for ok, s, _ in runs]}
+
+
+def evaluate_cell(item: tuple[str, bool, dict[str, float], dict[str, dict[int, str]], list[dict[str, float]],
+                              dict[int, int | None]]) -> list[dict[str, Any]]:
+    """Every policy in one cell over its copies (in a worker): ``(map, quick, cell, run folders by
+    learner and seed, copies, scratch first escapes by seed)``; one row of ``ROW_COLUMNS`` per
+    (policy, seed)."""
     from selfrescue_mj.training import run_folder as runs
-    from selfrescue_mj.training.evaluation import evaluate_policy
+    from selfrescue_mj.training.policies import RockingPolicy
 
-    name, policy, seed, cell, run_dir, starts, max_steps = item
-    grid = GRIDS[name]
-    config = TrainConfig(**grid.base(max_steps), env_kwargs=dict(cell))
-    row = {"map": name, "policy": policy, "seed": seed, "row": cell[grid.rows[0]], "column": cell[grid.columns[0]]}
-    if policy == "full_throttle":
-        xs = np.random.default_rng(0).uniform(*START_RANGE, size=starts)  # the starts evaluate_policy draws with seed 0
-        bottom = full_throttle_escape(config)
-        results = [full_throttle_escape(config, float(x)) for x in xs]
-        steps = [s for _, s in results]
-        return {**row, "bottom_escaped": int(bottom[0]), "bottom_steps": bottom[1],
-                "success_rate": float(np.mean([ok for ok, _ in results])), "median_steps": float(np.median(steps))}
-    if policy == "rocking":
-        report = evaluate_policy(config, None, starts=starts, seed=0, rocking=True)["rocking"]
-    else:
-        trained = runs.load_config(run_dir)
-        learner, _ = runs.load_table(run_dir, trained)
-        learner.rng = np.random.default_rng(seed)  # ties broken as evaluate_run breaks them
-        report = evaluate_policy(config, learner, starts=starts, seed=0, rocking=False)
-    return {**row, "bottom_escaped": int(report["bottom_escaped"]), "bottom_steps": report["bottom_steps"],
-            "success_rate": report["success_rate"], "median_steps": report["median_steps"]}
+    name, quick, cell, run_dirs, copies, firsts = item
+    grid, budget = map_of(name, quick), budget_of(quick)
+    tables = {}
+    for kind, seeds in run_dirs.items():
+        for seed, folder in seeds.items():
+            trained = runs.load_config(folder)
+            tables[(kind, seed)] = runs.load_table(folder, trained)[0]
+    results: dict[tuple[str, int], list] = {("full_throttle", 0): [], ("rocking", 0): [], **{key: [] for key in tables}}
+    cpu = dict.fromkeys(results, 0.0)
+    for copy in copies:
+        config = TrainConfig(**grid.base(budget), env_kwargs=copy_options(grid, cell, copy))
+        env, cells = config.make_env(), config.grid()
+        x0 = X_BOTTOM + copy["dx"]
+        try:
+            for key in results:
+                began = time.process_time()
+                if key[0] == "full_throttle":
+                    outcome = full_throttle(env, x0, budget.max_steps)
+                elif key[0] == "rocking":
+                    outcome = _run(env, cells, RockingPolicy(env), x0, budget.max_steps)
+                else:
+                    learner = tables[key]
+                    learner.rng = np.random.default_rng(key[1])  # ties broken as evaluate_run breaks them
+                    outcome = _run(env, cells, learner, x0, budget.max_steps)
+                results[key].append(outcome)
+                cpu[key] += time.process_time() - began
+        finally:
+            env.close()
+    (r, _), (c, _) = grid.rows, grid.columns
+    return [{"map": name, "policy": policy, "seed": seed, "row": cell[r], "column": cell[c], **_outcomes(outcomes),
+             "first_escape": firsts.get(seed) if policy == "scratch" else None, "cpu_seconds": round(cpu[(policy, seed)], 3)}
+            for (policy, seed), outcomes in results.items()]
 
 
-def _key(row: dict[str, Any]) -> tuple:
-    return (row["map"], row["policy"], int(row["seed"]), float(row["row"]), float(row["column"]))
+def scan_point(item: tuple[str, bool, str, float, float, list[dict[str, float]]]) -> dict[str, Any]:
+    """One scanned value of a window (in a worker): ``(map, quick, rule, other value, value, copies)``."""
+    from selfrescue_mj.training.policies import RockingPolicy
+
+    name, quick, rule, other, value, copies = item
+    grid, budget = map_of(name, quick), budget_of(quick)
+    other_name = grid.other_axis()[0]
+    cell = {grid.boundary_axis: value, other_name: other}
+    began = time.process_time()
+    runs = []
+    for copy in copies:
+        config = TrainConfig(**grid.base(budget), env_kwargs=copy_options(grid, cell, copy))
+        env = config.make_env()
+        try:
+            x0 = X_BOTTOM + copy["dx"]
+            runs.append(full_throttle(env, x0, budget.max_steps) if rule == "full_throttle"
+                        else _run(env, config.grid(), RockingPolicy(env), x0, budget.max_steps))
+        finally:
+            env.close()
+    outcome = _outcomes(runs)
+    return {"map": name, "rule": rule, "other": other, "value": value, "escapes": outcome["escapes"], "flips": outcome["flips"],
+            "cpu_seconds": round(time.process_time() - began, 3)}
 
 
-def read_evaluations(path: Path) -> list[dict[str, Any]]:
-    """evaluations.csv's rows, typed; a torn last line (a crash mid-write) left out."""
+# --- resumable files -----------------------------------------------------------------------------
+def read_lines(path: Path) -> list[dict[str, Any]]:
+    """A JSON-lines file's records; a torn last line (a crash mid-write) left out."""
     if not path.is_file():
         return []
     data = path.read_text()
-    data = data[:data.rfind("\n") + 1]
-    rows = []
-    for row in csv.DictReader(io.StringIO(data)):
-        rows.append({**row, "seed": int(row["seed"]), "row": float(row["row"]), "column": float(row["column"]),
-                     "bottom_escaped": int(row["bottom_escaped"]), "bottom_steps": int(row["bottom_steps"]),
-                     "success_rate": float(row["success_rate"]), "median_steps": float(row["median_steps"])})
-    return rows
+    return [json.loads(line) for line in data[:data.rfind("\n") + 1].splitlines() if line.strip()]
 
 
-def _csv_line(row: dict[str, Any]) -> str:
-    buffer = io.StringIO()
-    csv.writer(buffer, lineterminator="\n").writerow([row[c] for c in EVALUATION_COLUMNS])
-    return buffer.getvalue()
-
-
-# --- the escape windows -------------------------------------------------------------------------
-def _escapes(config: TrainConfig, rule: str) -> bool:
-    """Whether ``rule`` gets out from the bottom at rest in ``config``'s env within its step cap."""
-    if rule == "full_throttle":
-        return full_throttle_escape(config)[0]
-    from selfrescue_mj.core.terrain import X_BOTTOM
-    from selfrescue_mj.training.optimal import rocking
-
-    env = config.make_env()
-    try:
-        return rocking(env, (X_BOTTOM, 0.0), config.max_steps)[1] is not None
-    finally:
-        env.close()
-
-
-def window(grid: CapabilityMap, rule: str, other_value: float, bracket: tuple[float, float], max_steps: int) -> dict[str, Any]:
-    """Where along the map's boundary axis ``rule`` (full_throttle or rocking) gets out from the
-    bottom, the other option at ``other_value``: ``SCAN_POINTS`` values across ``bracket``, then
-    each edge of the first run of escapes bisected. Escaping need not be monotone: a stronger
-    motor spins the tyres on slippery ground or flips the rover, a lighter rover flips.
-
-    ``{"low": edge, "high": edge, "found": bool, "more": bool}``: ``low`` None when the rule
-    escapes at the bracket's low end already, ``high`` None when it still does at the high end;
-    ``found`` False when no scanned value escapes; ``more`` when a later scanned value escapes
-    again past the first window.
-    """
-    (r, _), (c, _) = grid.rows, grid.columns
-    other = c if grid.boundary_axis == r else r
-
-    def escapes(value: float) -> bool:
-        config = TrainConfig(**grid.base(max_steps), env_kwargs={grid.boundary_axis: float(value), other: other_value})
-        return _escapes(config, rule)
-
-    def edge(fails: float, succeeds: float) -> float:
-        for _ in range(BISECTION_STEPS):
-            middle = (fails + succeeds) / 2
-            if escapes(middle):
-                succeeds = middle
-            else:
-                fails = middle
-        return (fails + succeeds) / 2
-
-    values = np.linspace(*bracket, SCAN_POINTS)
-    outcomes = [escapes(v) for v in values]
-    if not any(outcomes):
-        return {"low": None, "high": None, "found": False, "more": False}
-    first = outcomes.index(True)
-    last = first
-    while last + 1 < len(outcomes) and outcomes[last + 1]:
-        last += 1
-    return {"low": None if first == 0 else edge(values[first - 1], values[first]),
-            "high": None if last == len(outcomes) - 1 else edge(values[last + 1], values[last]),
-            "found": True, "more": any(outcomes[last + 1:])}
-
-
-BRACKETS = {"thrust_to_weight": (0.05, 1.0), "mass_scale": (0.25, 4.0), "force": (0.0, 0.005)}
-"""Where each window is searched: the options' ranges, or (the motor) to 1.0 of the weight, past
-the motors that flip the rover over backwards on the crest (some from 0.83, each tried from
-0.95; see the env card)."""
-SCAN_POINTS = 17
-"""Values scanned across a bracket before the edges are bisected: a window narrower than a
-sixteenth of the bracket can be missed."""
-
-
-def window_item(item: tuple[str, str, float, int]) -> dict[str, Any]:
-    """One window (in a worker): ``(map, rule, other value, max_steps)``."""
-    name, rule, other_value, max_steps = item
-    grid = GRIDS[name]
-    return {"map": name, "rule": rule, "other": other_value, **window(grid, rule, other_value, BRACKETS[grid.boundary_axis], max_steps)}
-
-
-# --- the whole map ------------------------------------------------------------------------------
-def capability(name: str, out: Path, backend, *, quick: bool = False, progress: bool = True) -> dict[str, Any]:
-    """Run (or resume) one map under ``out``: the learners' sweeps, every policy in every cell,
-    the boundaries. Returns the rows and the summaries."""
-    grid = _map(name, quick)
-    trials, seeds, scratch_seeds, starts, max_steps = _sizes(quick)
-    specs = learner_specs(grid, quick)
-    folder = out / grid.name
-    sweeps = {kind: run_sweep(spec, folder / kind, backend, progress=progress) for kind, spec in specs.items()}
-    run_dirs = {kind: {int(row["seed"]): str(folder / kind / "runs" / row["task"]) for row in sweeps[kind]}
-                for kind in ("nominal", "randomized")}
-    path = folder / "evaluations.csv"
-    done = {_key(row) for row in read_evaluations(path)}
-    items = []
-    for cell in grid.cells():
-        for policy in POLICIES:
-            if policy == "scratch":
-                continue  # the engine evaluated each in its own cell
-            for seed in ((0,) if policy in FIXED else range(seeds)):
-                item = (grid.name, policy, seed, cell, run_dirs.get(policy, {}).get(seed, ""), starts, max_steps)
-                key = (grid.name, policy, seed, cell[grid.rows[0]], cell[grid.columns[0]])
-                if key not in done:
-                    items.append(item)
-    bar = _bar(len(items), progress, f"{grid.name}: policies in cells")
-    for row in backend.map(evaluate_cell, items):
-        append_synced(path, _csv_line(row), header=",".join(EVALUATION_COLUMNS) + "\n")
-        bar.update(1)
-    bar.close()
-    windows = _windows(grid, folder, backend, max_steps, progress)
-    evaluations = read_evaluations(path)
-    scratch = [{"map": grid.name, "policy": "scratch", "seed": int(row["seed"]),
-                "row": float(json.loads(row["env_kwargs"])[grid.rows[0]]), "column": float(json.loads(row["env_kwargs"])[grid.columns[0]]),
-                "bottom_escaped": int(row["bottom_escaped"]), "bottom_steps": int(row["bottom_steps"]),
-                "success_rate": float(row["success_rate"]), "median_steps": float(row["median_steps"]),
-                "first_escape": int(row["first_escape"]) if row["first_escape"] else None} for row in sweeps["scratch"]]
-    cpu = sum(float(row["cpu_seconds"]) for rows in sweeps.values() for row in rows)
-    return {"map": grid, "rows": evaluations + scratch, "windows": windows, "trials": trials, "starts": starts,
-            "max_steps": max_steps, "seeds": seeds, "scratch_seeds": scratch_seeds, "learner_cpu_seconds": cpu}
-
-
-def transfer(out: Path, backend, *, quick: bool = False, progress: bool = True) -> dict[str, dict[str, Any]]:
-    """The first map's nominal and randomised learners, and rocking, at other scales and with
-    sensor noise (``TRANSFERS``), from the bottom and the starts; resumes like ``capability``."""
-    source = _map("motor_surface", quick)
-    trials, seeds, _, starts, max_steps = _sizes(quick)
-    specs = learner_specs(source, quick)
-    folder = out / source.name
-    run_dirs = {}
-    for kind in ("nominal", "randomized"):
-        rows = run_sweep(specs[kind], folder / kind, backend, progress=progress)
-        run_dirs[kind] = {int(row["seed"]): str(folder / kind / "runs" / row["task"]) for row in rows}
-    results = {}
-    for name, grid in TRANSFERS.items():
-        path = out / name / "evaluations.csv"
-        path.parent.mkdir(parents=True, exist_ok=True)
-        done = {_key(row) for row in read_evaluations(path)}
-        items = [(name, policy, seed, cell, run_dirs.get(policy, {}).get(seed, ""), starts, max_steps)
-                 for cell in grid.cells() for policy in TRANSFER_POLICIES for seed in ((0,) if policy in FIXED else range(seeds))
-                 if (name, policy, seed, cell[grid.rows[0]], cell[grid.columns[0]]) not in done]
-        bar = _bar(len(items), progress, f"{name}: policies")
-        for row in backend.map(evaluate_cell, items):
-            append_synced(path, _csv_line(row), header=",".join(EVALUATION_COLUMNS) + "\n")
-            bar.update(1)
-        bar.close()
-        results[name] = {"map": grid, "rows": read_evaluations(path), "windows": [], "trials": trials, "starts": starts,
-                         "max_steps": max_steps, "seeds": seeds, "scratch_seeds": 0}
-    return results
-
-
-def draw_transfer(results: dict[str, dict[str, Any]], folder: Path) -> list[Path]:
-    """Success from the starts and the escape from the bottom against S and against sensor noise."""
-    from selfrescue_mj.viz import figures
-
-    panels = {}
-    for name, result in results.items():
-        grid = result["map"]
-        _, values = grid.rows
-        panels[grid.title] = {policy: {"x": list(values),
-                                       "success": [[r["success_rate"] for r in result["rows"] if r["policy"] == policy and r["row"] == v] for v in values],
-                                       "bottom": [[r["bottom_steps"] if r["bottom_escaped"] else result["max_steps"] + 1
-                                                   for r in result["rows"] if r["policy"] == policy and r["row"] == v] for v in values]}
-                              for policy in TRANSFER_POLICIES}
-    cap = next(iter(results.values()))["max_steps"]
-    starts = next(iter(results.values()))["starts"]
-    return figures.save(figures.transfer(panels, cap, starts), folder, "capability_transfer")
-
-
-def _windows(grid: CapabilityMap, folder: Path, backend, max_steps: int, progress: bool) -> list[dict[str, Any]]:
-    """The rules' escape windows along the boundary axis, one per value of the other axis, kept
-    in windows.json as each is found."""
-    path = folder / "windows.json"
-    (r, rows), (_, columns) = grid.rows, grid.columns
-    others = columns if grid.boundary_axis == r else rows
-    wanted = [(grid.name, rule, float(value), max_steps) for rule in FIXED for value in others]
-    cached = json.loads(path.read_text()) if path.is_file() else []
-    have = {(p["rule"], p["other"]) for p in cached}
-    items = [item for item in wanted if (item[1], item[2]) not in have]
-    if items:
-        from selfrescue_mj.core.files import write_text_atomic
-
-        bar = _bar(len(items), progress, f"{grid.name}: escape windows")
-        for point in backend.map(window_item, items):
-            cached.append(point)
-            write_text_atomic(path, json.dumps(cached, indent=1) + "\n")
-            bar.update(1)
-        bar.close()
-    keys = {(rule, value) for _, rule, value, _ in wanted}
-    return [p for p in cached if (p["rule"], p["other"]) in keys]
+def _append(path: Path, records: list[dict[str, Any]]) -> None:
+    append_synced(path, "".join(json.dumps(r) + "\n" for r in records))
 
 
 def _bar(total: int, enabled: bool, what: str):
@@ -408,111 +296,55 @@ def _bar(total: int, enabled: bool, what: str):
     return tqdm(total=total, disable=not enabled or total == 0, desc=what, unit="item", dynamic_ncols=True)
 
 
-# --- summaries ----------------------------------------------------------------------------------
-def cell_summaries(result: dict[str, Any], rng: np.random.Generator) -> dict[tuple[str, float, float], dict[str, Any]]:
-    """By (policy, row value, column value): the mean success from the starts over seeds, the
-    median greedy escape from the bottom (a failure counts as the step cap + 1) with its
-    interval, and for scratch the median trials to the first escape."""
-    cap = result["max_steps"]
-    groups: dict[tuple[str, float, float], list[dict[str, Any]]] = {}
-    for row in result["rows"]:
-        groups.setdefault((row["policy"], row["row"], row["column"]), []).append(row)
-    out = {}
-    for key, rows in groups.items():
-        bottom = [r["bottom_steps"] if r["bottom_escaped"] else cap + 1 for r in rows]
-        low, high = bootstrap_median_ci(bottom, rng) if len(bottom) > 1 else (float(bottom[0]), float(bottom[0]))
-        summary = {"runs": len(rows), "success": float(np.mean([r["success_rate"] for r in rows])),
-                   "worst_success": float(min(r["success_rate"] for r in rows)),
-                   "bottom": float(np.median(bottom)), "bottom_ci": (low, high),
-                   "bottom_escaped": sum(r["bottom_escaped"] for r in rows)}
-        if key[0] == "scratch":
-            firsts = [r["first_escape"] if r["first_escape"] is not None else result["trials"] + 1 for r in rows]
-            summary["first_escape"] = float(np.median(firsts))
-        out[key] = summary
-    return out
+# --- the whole map -------------------------------------------------------------------------------
+def capability(name: str, out: Path, backend, *, quick: bool = False, progress: bool = True) -> dict[str, Any]:
+    """Run (or resume) one map under ``out``/name: the learners' sweeps, every policy in every
+    cell over the copies, the window scans. Returns what the page is written from."""
+    grid, budget = map_of(name, quick), budget_of(quick)
+    copies = perturbations(np.random.default_rng(PERTURBATION_SEED), budget.copies)
+    folder = Path(out) / grid.name
+    folder.mkdir(parents=True, exist_ok=True)
+    sweeps = {kind: run_sweep(spec, folder / kind, backend, progress=progress) for kind, spec in learner_specs(grid, budget).items()}
+    (r, _), (c, _) = grid.rows, grid.columns
+    shared = {kind: {int(row["seed"]): str(folder / kind / "runs" / row["task"]) for row in sweeps[kind]} for kind in ("nominal", "randomized")}
+    scratch: dict[tuple[float, float], dict[int, tuple[str, int | None]]] = {}
+    for row in sweeps.get("scratch", []):
+        options = json.loads(row["env_kwargs"])
+        first = int(row["first_escape"]) if row["first_escape"] else None
+        scratch.setdefault((float(options[r]), float(options[c])), {})[int(row["seed"])] = (str(folder / "scratch" / "runs" / row["task"]), first)
+    path = folder / "evaluations.jsonl"
+    done = {(row["row"], row["column"]) for row in read_lines(path)}
+    items = []
+    for cell in grid.cells():
+        if (cell[r], cell[c]) in done:
+            continue
+        own = scratch.get((cell[r], cell[c]), {})
+        run_dirs = {**shared, "scratch": {seed: run for seed, (run, _) in own.items()}}
+        items.append((grid.name, quick, cell, run_dirs, copies, {seed: first for seed, (_, first) in own.items()}))
+    bar = _bar(len(items), progress, f"{grid.name}: cells")
+    for rows in backend.map(evaluate_cell, items):
+        _append(path, rows)
+        bar.update(1)
+    bar.close()
+    scans = _scans(grid, budget, quick, folder, backend, copies, progress)
+    training = sum(float(row["cpu_seconds"]) for rows in sweeps.values() for row in rows)
+    return {"map": grid, "rows": read_lines(path), "scans": scans, "copies": copies, "budget": budget, "quick": quick,
+            "training_cpu_seconds": training}
 
 
-def table(result: dict[str, Any], summaries: dict, policies: tuple[str, ...] = POLICIES) -> list[str]:
-    """A markdown table per policy: success from the starts (mean over seeds) and the median
-    escape from the bottom, cell by cell."""
-    grid = result["map"]
-    (r, rows), (c, columns) = grid.rows, grid.columns
-    cap = result["max_steps"]
-    lines = []
-    for policy in policies:
-        lines += ["", f"**{policy}**: success from {result['starts']} starts (mean over seeds), median decisions from the bottom"
-                  + (", median trials to the first escape" if policy == "scratch" else ""), "",
-                  "| " + r + " \\ " + c + " | " + " | ".join(f"{v:g}" for v in columns) + " |",
-                  "|---|" + "---|" * len(columns)]
-        for a in rows:
-            cells = []
-            for b in columns:
-                s = summaries.get((policy, a, b))
-                if s is None:
-                    cells.append("")
-                    continue
-                bottom = "never" if s["bottom"] > cap else f"{s['bottom']:g}"
-                text = f"{100 * s['success']:.0f}% / {bottom}"
-                if policy == "scratch":
-                    first = s["first_escape"]
-                    text += " / " + ("none" if first > result["trials"] else f"{first:g}")
-                cells.append(text)
-            lines.append(f"| {a:g} | " + " | ".join(cells) + " |")
-    return lines
+def _scans(grid: CapabilityMap, budget: Budget, quick: bool, folder: Path, backend, copies, progress: bool) -> list[dict[str, Any]]:
+    """The rules' window scans along the boundary axis, one per value of the other axis, kept in
+    scans.jsonl as each value is done."""
+    path = folder / "scans.jsonl"
+    have = {(p["rule"], p["other"], p["value"]) for p in read_lines(path)}
+    wanted = [(grid.name, quick, rule, float(other), value, copies) for rule in FIXED for other in grid.other_axis()[1]
+              for value in scan_values(grid.boundary_axis, budget)]
+    items = [item for item in wanted if item[2:5] not in have]
+    bar = _bar(len(items), progress, f"{grid.name}: window scans")
+    for point in backend.map(scan_point, items):
+        _append(path, [point])
+        bar.update(1)
+    bar.close()
+    keys = {item[2:5] for item in wanted}
+    return [p for p in read_lines(path) if (p["rule"], p["other"], p["value"]) in keys]
 
-
-def analytic_straight_out(grid: CapabilityMap, values: np.ndarray) -> np.ndarray:
-    """The work-energy threshold of driving straight out (terrain.straight_out_thrust) on the
-    map's boundary axis, at each value of the other axis (NaN where it does not apply)."""
-    from selfrescue_mj.core import terrain
-
-    if grid.name == "motor_surface":
-        return np.full(values.shape, terrain.straight_out_thrust())
-    if grid.name == "paper_force_gravity":  # force against gravity: the ratio along x
-        return terrain.straight_out_thrust(paper=True) * values
-    # Payload: the motor's 0.4 of the unloaded 10 kg pushes 4 / (9.6 m + 0.4) of the loaded weight.
-    out = []
-    for depth in values:
-        needed = terrain.straight_out_thrust(float(depth))
-        out.append((terrain.THRUST_TO_WEIGHT * 10.0 / needed - 0.4) / 9.6)
-    return np.array(out)
-
-
-
-def draw(result: dict[str, Any], summaries: dict, folder: Path) -> list[Path]:
-    """The map's heat maps, one panel per policy, with the bisected and the analytic boundaries."""
-    from selfrescue_mj.viz import figures
-
-    grid = result["map"]
-    (r, rows), (_, columns) = grid.rows, grid.columns
-    cap = result["max_steps"]
-    success, labels = {}, {}
-    for policy in POLICIES:
-        success[policy] = np.array([[summaries[(policy, a, b)]["success"] if (policy, a, b) in summaries else np.nan
-                                     for b in columns] for a in rows])
-        labels[policy] = [[("x" if summaries[(policy, a, b)]["bottom"] > cap else f"{summaries[(policy, a, b)]['bottom']:.0f}")
-                           if (policy, a, b) in summaries else "" for b in columns] for a in rows]
-    lines = {}
-    styles = {"full_throttle": dict(color="black", linewidth=1.4), "rocking": dict(color="navy", linewidth=1.4)}
-    for rule in FIXED:
-        for edge, dash in (("low", "-"), ("high", "--")):
-            points = sorted((p["other"], p[edge]) for p in result["windows"] if p["rule"] == rule and p[edge] is not None)
-            if points:
-                others, values = (np.array(v) for v in zip(*points, strict=True))
-                xy = (others, values) if grid.boundary_axis == r else (values, others)
-                side = "least" if edge == "low" else "most"
-                lines[f"{rule.replace('_', ' ')}: the {side} {grid.boundary_axis} that gets out"] = (*xy, {**styles[rule], "linestyle": dash})
-    if grid.name == "paper_force_gravity":
-        fine = np.linspace(min(columns), max(columns), 50)
-        lines["straight out, work and energy (force = 0.725 gravity)"] = (fine, analytic_straight_out(grid, fine),
-                                                                          dict(color="0.4", linewidth=0.9, linestyle=":"))
-    elif grid.name == "motor_surface":
-        fine = np.linspace(min(columns), max(columns), 50)
-        lines["straight out, work and energy (0.575)"] = (fine, analytic_straight_out(grid, fine), dict(color="0.4", linewidth=0.9, linestyle=":"))
-        lines["tyres spin on flat ground (thrust = friction)"] = (fine, fine, dict(color="purple", linewidth=0.9, linestyle="-."))
-    else:
-        fine = np.linspace(min(rows), max(rows), 50)
-        lines["straight out, work and energy"] = (analytic_straight_out(grid, fine), fine, dict(color="0.4", linewidth=0.9, linestyle=":"))
-    title = (f"Where it gets out: {grid.title}\ncolour: success from {result['starts']} starts; number: median decisions "
-             f"from the bottom (x: never within {cap}); window edges beyond the map's values are in the table")
-    return figures.save(figures.capability_map(success, labels, grid.rows, grid.columns, lines, title), folder, f"capability_{grid.name}")

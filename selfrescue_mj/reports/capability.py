@@ -1,275 +1,581 @@
-"""docs/CAPABILITY.md as text: every map's tables and figure, its escape windows against the physics, and what the numbers say, computed from the rows."""
+"""docs/CAPABILITY.md and its figures from docs/data: each map's escape and flip probabilities, its windows, and every finding computed from the rows with its condition."""
 
 from __future__ import annotations
 
-import time
+import functools
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from selfrescue_mj.core import terrain
 from selfrescue_mj.core.files import write_text_atomic
+from selfrescue_mj.core.stats import bootstrap_difference_ci, censored_median, wilson_interval
 from selfrescue_mj.experiments import capability
 from selfrescue_mj.experiments.sweeps.tables import SUMMARY_SEED
 from selfrescue_mj.reports.data import load_data, rows_of, study, write_study
 
-SUCCESS = 0.99
-"""The success from the starts that counts as "gets out" in the findings."""
-LEARNED = ("nominal", "randomized", "scratch")
+ICE_FRICTION = 0.1
+"""Tyre friction at or below which the first map's column is "ice"."""
+POLICY_WORDS = {"full_throttle": "drives straight out", "rocking": "pushes along the motion, u = sign(v)",
+                "nominal": "is trained in the map's nominal cell", "randomized": "is trained with `randomize` over the map's ranges",
+                "scratch": "is trained in the cell itself"}
+COMMAND = "selfrescue-mj capability --out logs/capability_v1 --docs docs"
+"""The command whose data the page is written from (``--quick`` added for the smoke test's)."""
 
 
-def _cells(grid: capability.CapabilityMap) -> list[tuple[float, float]]:
-    (_, rows), (_, columns) = grid.rows, grid.columns
-    return [(a, b) for a in rows for b in columns]
+# --- from the rows ---------------------------------------------------------------------------------
+def _percent(p: float) -> str:
+    return f"{100 * p:.0f}%"
 
 
-def _works(summary: dict[str, Any] | None, cap: int) -> bool:
-    """Every seed escaped from the bottom and the mean success from the starts is at least SUCCESS."""
-    return summary is not None and summary["bottom"] <= cap and summary["bottom_escaped"] == summary["runs"] and summary["success"] >= SUCCESS
+def _interval(k: int, n: int, level: float) -> str:
+    low, high = wilson_interval(k, n, level)
+    return f"{_percent(k / n)} [{100 * low:.0f}, {100 * high:.0f}]"
 
 
-def _mean_ci(values: np.ndarray, rng: np.random.Generator) -> str:
-    if values.size == 0:
-        return "-"
-    means = rng.choice(values, size=(10_000, values.size), replace=True).mean(axis=1)
-    return f"{values.mean():+.2f} [{np.quantile(means, 0.025):+.2f}, {np.quantile(means, 0.975):+.2f}]"
-
-
-def findings(result: dict[str, Any], summaries: dict) -> list[str]:
-    """What the map shows, each sentence counted from the rows."""
-    grid, cap = result["map"], result["max_steps"]
-    cells = _cells(grid)
-    rng = np.random.default_rng(SUMMARY_SEED)
-    works = {policy: [cell for cell in cells if _works(summaries.get((policy, *cell)), cap)] for policy in capability.POLICIES}
-    lines = [f"- Of {len(cells)} cells, each gets out (every seed from the bottom, at least {SUCCESS:.0%} from the starts) in: "
-             + "; ".join(f"{policy} {len(works[policy])}" for policy in capability.POLICIES) + "."]
-    rocking = works["rocking"]
-    for policy in LEARNED:
-        both = [c for c in rocking if c in works[policy]]
-        faster = [c for c in both if summaries[(policy, *c)]["bottom"] < summaries[("rocking", *c)]["bottom"]]
-        lost = [c for c in rocking if c not in works[policy]]
-        beyond = [c for c in works[policy] if c not in rocking]
-        ratios = [summaries[(policy, *c)]["bottom"] / summaries[("rocking", *c)]["bottom"] for c in both]
-        text = (f"- **{policy}**: where rocking gets out ({len(rocking)} cells) it does too in {len(both)}, faster from the bottom in "
-                f"{len(faster)}")
-        if ratios:
-            text += f" (its decisions over rocking's: median {np.median(ratios):.2f}, from {min(ratios):.2f} to {max(ratios):.2f})"
-        text += f"; it fails in {len(lost)} of rocking's cells"
-        if lost:
-            text += " (" + ", ".join(f"{grid.rows[0]} {a:g} / {grid.columns[0]} {b:g}" for a, b in lost) + ")"
-        text += f", and gets out in {len(beyond)} where rocking does not."
-        lines.append(text)
-    per_seed = _seed_differences(result, cells)
-    both = [c for c in works["nominal"] if c in works["randomized"]]
-    speed = np.array([summaries[("randomized", *c)]["bottom"] / summaries[("nominal", *c)]["bottom"] for c in both])
-    if per_seed.size:
-        text = (f"- **randomized against nominal**, success from the starts: seed by seed, the mean over the {len(cells)} cells of "
-                f"randomized's less nominal's, then the mean over the {per_seed.size} training seeds [95% bootstrap interval over those "
-                f"seeds, which every cell shares]: {_mean_ci(per_seed, rng)}" + (" (so few seeds make the interval crude)" if per_seed.size < 5 else ""))
-        if speed.size:
-            text += (f"; where both get out ({len(both)} cells), randomized's decisions from the bottom over nominal's, mean less 1: "
-                     f"{speed.mean() - 1:+.2f} (not resampled: the cells share the seeds)")
-        lines.append(text + ".")
-    nominal_cell = _nominal_cell(grid)
-    if nominal_cell in cells:
-        speeds = {policy: summaries.get((policy, *nominal_cell)) for policy in ("rocking", "nominal", "randomized")}
-        if all(speeds.values()):
-            lines.append("- In the nominal cell, decisions from the bottom (median over seeds [95% interval]): "
-                         + "; ".join(f"{p} {s['bottom']:g} [{s['bottom_ci'][0]:g}, {s['bottom_ci'][1]:g}]" for p, s in speeds.items())
-                         + ".")
-    firsts = [summaries[("scratch", *c)]["first_escape"] for c in cells if ("scratch", *c) in summaries]
-    escaped = [f for f in firsts if f <= result["trials"]]
-    if firsts:
-        lines.append(f"- **scratch**: the learner trained in the cell first escaped in {len(escaped)} of {len(firsts)} cells within "
-                     f"{result['trials']} trials" + (f", after a median of {np.median(escaped):g} trials (at most {max(escaped):g})" if escaped else "")
-                     + ".")
-    return lines
-
-
-def _seed_differences(result: dict[str, Any], cells: list[tuple[float, float]]) -> np.ndarray:
-    """Per training seed, the mean over ``cells`` of the randomised learner's success from the
-    starts less the nominal learner's (seed k of each): one number a seed, the unit resampled."""
-    by = {(r["policy"], r["seed"], r["row"], r["column"]): r["success_rate"] for r in result["rows"]}
-    seeds = sorted({r["seed"] for r in result["rows"] if r["policy"] == "nominal"})
-    out = []
-    for seed in seeds:
-        pairs = [(by[("randomized", seed, *c)], by[("nominal", seed, *c)]) for c in cells
-                 if ("randomized", seed, *c) in by and ("nominal", seed, *c) in by]
-        if pairs:
-            out.append(float(np.mean([a - b for a, b in pairs])))
-    return np.array(out)
-
-
-def bound_check(results: dict[str, dict[str, Any]]) -> str:
-    """Whether rocking bounds the learned policies on the maps' data: the cells where a learned
-    policy gets out and rocking does not, counted (the sentence says what the data show)."""
-    beyond = []
-    for name, result in results.items():
-        summaries = capability.cell_summaries(result, np.random.default_rng(SUMMARY_SEED))
-        cap = result["max_steps"]
-        for cell in _cells(result["map"]):
-            if _works(summaries.get(("rocking", *cell)), cap):
-                continue
-            for policy in LEARNED:
-                if _works(summaries.get((policy, *cell)), cap):
-                    (r, _), (c, _) = result["map"].rows, result["map"].columns
-                    beyond.append(f"{policy} in {name} at {r} {cell[0]:g} / {c} {cell[1]:g}")
-    argument = ("Pushing along the motion delivers, at each instant, the most power |F v| the motor can; the argument is pointwise, "
-                "not a proof for trajectories that differ, so the maps check it.")
-    if not beyond:
-        return argument + " On these data no learned policy gets out in a cell where rocking does not."
-    return (argument + f" It does not hold on these data: a learned policy gets out where rocking does not in {len(beyond)} cell(s) "
-            "(" + "; ".join(beyond) + "), so rocking is not a bound on the learned policies here.")
-
-
-def _nominal_cell(grid: capability.CapabilityMap) -> tuple[float, float]:
-    """The map's cell of the env's own defaults (the nominal pit, or the paper's constants)."""
-    from selfrescue_mj.training.config import env_class
-
-    options = env_class(grid.env_id).OPTIONS
-    return options[grid.rows[0]][1], options[grid.columns[0]][1]
-
-
-def window_lines(result: dict[str, Any]) -> list[str]:
-    """The rules' escape windows beside the work-energy threshold of driving straight out."""
-    grid = result["map"]
-    (r, _), (c, _) = grid.rows, grid.columns
-    other = c if grid.boundary_axis == r else r
-    low, high = capability.BRACKETS[grid.boundary_axis]
-    windows = result["windows"]
-    if not windows:
-        return []
-
-    def text(w: dict[str, Any] | None) -> str:
-        if w is None:
-            return "-"
-        if not w["found"]:
-            return f"never in [{low:g}, {high:g}]"
-        start = f"< {low:g}" if w["low"] is None else f"{w['low']:.4g}"
-        end = f"> {high:g}" if w["high"] is None else f"{w['high']:.4g}"
-        return f"{start} to {end}" + (" (and again above)" if w["more"] else "")
-
-    lines = [f"| {other} | full throttle gets out for {grid.boundary_axis} | straight out by work and energy | "
-             f"rocking gets out for {grid.boundary_axis} |", "|---|---|---|---|"]
-    for value in sorted({w["other"] for w in windows}):
-        found = {w["rule"]: w for w in windows if w["other"] == value}
-        analytic = float(capability.analytic_straight_out(grid, np.array([value]))[0])
-        lines.append(f"| {value:g} | {text(found.get('full_throttle'))} | {analytic:.4g} | {text(found.get('rocking'))} |")
-    return lines
-
-
-def write_capability(docs: Path, results: dict[str, dict[str, Any]], transfers: dict[str, dict[str, Any]] | None, drawn: set[str],
-                     *, quick: bool, machine: str, seconds: float) -> Path:
-    """docs/CAPABILITY.md from the maps' results (``capability.capability``) and the transfer's."""
-    command = "selfrescue-mj capability --docs docs" + (" --quick" if quick else "")
-    made = (f"Made by `{command}` on {time.strftime('%Y-%m-%d')}, on {machine}; this invocation took {seconds / 60:.1f} minutes "
-            "(every result is kept as it comes, so a second run only redraws).")
-    docs.mkdir(parents=True, exist_ok=True)
-    path = docs / "CAPABILITY.md"
-    write_text_atomic(path, page_text(results, transfers, drawn, made))
-    return path
-
-
-def page_text(results: dict[str, dict[str, Any]], transfers: dict[str, dict[str, Any]] | None, drawn: set[str], made: str) -> str:
-    """CAPABILITY.md's text: ``made`` says what made the numbers."""
-    lines = ["# Where self-rescue works", "",
-             made + " The learners are the paper's Q-learner with the "
-             f"heuristic reward on its defaults, {next(iter(results.values()))['trials']} trials each; every policy is evaluated from the "
-             f"bottom at rest and from {next(iter(results.values()))['starts']} starts in [-0.6, -0.4] at rest (the same starts in every "
-             "cell). Policies: *full_throttle* drives straight out; *rocking* pushes along the motion, u = sign(v); *nominal* is "
-             "trained in the nominal pit; *randomized* is trained with `randomize` over the map's ranges; *scratch* is trained in the cell "
-             "itself. A cell reads success from the starts (mean over seeds) / median decisions from the bottom (never: some seed did "
-             "not get out within the step cap) / for scratch, the median trial of the first escape.", "",
-             bound_check(results), "",
-             "An escape window's edge is where one trajectory, from rest at the bottom, stops getting out; escaping is not monotone "
-             "along an axis, and an edge found by bisection is a knife edge, not a probability (perturbed copies per cell are for the "
-             "re-run).", ""]
-    for name, result in results.items():
-        grid = result["map"]
-        summaries = capability.cell_summaries(result, np.random.default_rng(SUMMARY_SEED))
-        lines += [f"## {grid.title}", "", f"`selfrescue-mj capability --map {name}` ({len(_cells(grid))} cells; "
-                  f"seeds: {result['seeds']} of the nominal and randomised learners, {result['scratch_seeds']} in each cell; "
-                  f"the learners' training and the scratch learners' evaluation took {result['learner_cpu_seconds'] / 60:.0f} "
-                  "CPU-minutes, as the sweep engine counts them, the other evaluations and the windows not counted).", ""]
-        figure = f"capability_{name}"
-        if figure in drawn:
-            lines += [f"![{grid.title}](figures/{figure}.png) ([SVG](figures/{figure}.svg))", ""]
-        lines += findings(result, summaries)
-        lines += ["", f"Escape windows from the bottom at rest, along {grid.boundary_axis} ({capability.SCAN_POINTS} values scanned, "
-                  "each edge bisected; the work-and-energy threshold assumes the tyres grip):", "", *window_lines(result)]
-        lines += capability.table(result, summaries)
-        lines.append("")
-    if transfers:
-        lines += ["## The nominal pit's policies elsewhere", "",
-                  "`selfrescue-mj capability --map transfer`: the first map's nominal and randomised learners, and rocking, at other pit "
-                  "sizes S (trained at S = 4) and with Gaussian sensor noise on the (x, v) they see, in cells of the 20 x 20 grid.", ""]
-        if "capability_transfer" in drawn:
-            lines += ["![transfer](figures/capability_transfer.png) ([SVG](figures/capability_transfer.svg))", ""]
-        for result in transfers.values():
-            summaries = capability.cell_summaries(result, np.random.default_rng(SUMMARY_SEED))
-            lines += [f"### {result['map'].title}", *capability.table(result, summaries, capability.TRANSFER_POLICIES), ""]
-    return "\n".join(lines) + "\n"
-
-
-# --- through docs/data ---------------------------------------------------------------------------
-ROW_COLUMNS = (*capability.EVALUATION_COLUMNS, "first_escape")
-RESULT_KEYS = ("trials", "starts", "max_steps", "seeds", "scratch_seeds", "learner_cpu_seconds")
-"""What a map keeps in its data beside its rows and windows."""
-
-
-def data_of(results: dict[str, dict[str, Any]], transfers: dict[str, dict[str, Any]] | None, *, quick: bool) -> dict[str, dict[str, Any]]:
-    """Each map (and transfer) as a study of docs/data: its rows, windows and sizes."""
-    command = "selfrescue-mj capability --docs docs" + (" --quick" if quick else "")
+def cell_stats(result: dict[str, Any]) -> dict[tuple[str, float, float], dict[str, Any]]:
+    """By (policy, row value, column value): escapes, flips and copies pooled over the policy's
+    training seeds, each seed's own, the median decisions to the escape over every copy (a copy
+    that did not get out is censored at the step cap) and, for scratch, the first escapes."""
+    cap = result["budget"]["max_steps"]
+    groups: dict[tuple[str, float, float], list[dict[str, Any]]] = {}
+    for row in result["rows"]:
+        groups.setdefault((row["policy"], float(row["row"]), float(row["column"])), []).append(row)
     out = {}
-    for name, result in {**results, **(transfers or {})}.items():
-        extra = {key: result.get(key, 0) for key in RESULT_KEYS}
-        out[f"capability_{name}"] = study(result["rows"], command=command, columns=ROW_COLUMNS, envs=[result["map"].env_id],
-                                          description=f"capability: {result['map'].title}",
-                                          extra={**extra, "windows": result["windows"], "quick": quick, "transfer": name in (transfers or {})})
+    for key, rows in groups.items():
+        steps = [s for r in rows for s in r["steps"]]
+        censored = [s is None for s in steps]
+        out[key] = {"n": len(steps), "escapes": sum(r["escapes"] for r in rows), "flips": sum(r["flips"] for r in rows),
+                    "seeds": {int(r["seed"]): (r["escapes"], len(r["steps"]), r["flips"]) for r in rows},
+                    "decisions": censored_median([cap if s is None else s for s in steps], censored),
+                    "first_escape": [r["first_escape"] for r in rows] if key[0] == "scratch" else None}
     return out
 
 
-def results_from_data(data: dict[str, dict[str, Any]]) -> tuple[dict[str, dict[str, Any]], dict[str, dict[str, Any]]]:
-    """The maps' and the transfers' results as ``capability.capability`` returns them, from the data."""
-    results, transfers = {}, {}
-    for name in capability.GRIDS:
+def _cells(result: dict[str, Any]) -> list[tuple[float, float]]:
+    grid = result["map"]
+    (_, rows), (_, columns) = grid.rows, grid.columns
+    return [(float(a), float(b)) for a in rows for b in columns]
+
+
+def _where(result: dict[str, Any], cell: tuple[float, float]) -> str:
+    (r, _), (c, _) = result["map"].rows, result["map"].columns
+    return f"{r} {cell[0]:g} / {c} {cell[1]:g}"
+
+
+def _policies(stats: dict) -> list[str]:
+    present = {key[0] for key in stats}
+    return [p for p in capability.POLICIES if p in present]
+
+
+def _decisions(value: tuple[float, bool]) -> str:
+    number, censored = value
+    return f"> {number:g}" if censored else f"{number:g}"
+
+
+def table(result: dict[str, Any], stats: dict) -> list[str]:
+    """A markdown table per policy: escape probability [Wilson interval] / median decisions / flips."""
+    grid, level = result["map"], result["confidence"]
+    (r, rows), (c, columns) = grid.rows, grid.columns
+    lines = []
+    for policy in _policies(stats):
+        seeds = max(len(s["seeds"]) for key, s in stats.items() if key[0] == policy)
+        pooled = f", pooled over its {seeds} trained policies" if policy in capability.LEARNED and seeds > 1 else ""
+        lines += ["", f"**{policy}**: escape probability over the copies{pooled} [{level:.0%} Wilson interval, %] / median decisions "
+                  f"to the escape over the copies (> {result['budget']['max_steps']}: the median copy did not get out) / flips, where any copy "
+                  "flipped" + (" / median trial of the first escape" if policy == "scratch" else ""), "",
+                  f"| {r} \\ {c} | " + " | ".join(f"{v:g}" for v in columns) + " |", "|---|" + "---|" * len(columns)]
+        for a in rows:
+            texts = []
+            for b in columns:
+                s = stats.get((policy, float(a), float(b)))
+                if s is None:
+                    texts.append("no data")
+                    continue
+                text = f"{_interval(s['escapes'], s['n'], level)} / {_decisions(s['decisions'])}"
+                if s["flips"]:
+                    text += f" / flips {_percent(s['flips'] / s['n'])}"
+                if policy == "scratch":
+                    text += " / " + _first_escapes(s["first_escape"], result["budget"]["trials"])
+                texts.append(text)
+            lines.append(f"| {a:g} | " + " | ".join(texts) + " |")
+    return lines
+
+
+def _first_escapes(firsts: list[int | None], trials: int) -> str:
+    value = censored_median([trials if f is None else f for f in firsts], [f is None for f in firsts])
+    return _decisions(value)
+
+
+# --- findings, each with its condition -------------------------------------------------------------
+def bound_lines(result: dict[str, Any], stats: dict) -> list[str]:
+    """Whether rocking bounds the learned policies: each trained policy against rocking, cell by
+    cell, on their copies (a learned policy's lower bound above rocking's upper bound is a cell
+    it beats rocking in)."""
+    level = result["confidence"]
+    beaten = []
+    for cell in _cells(result):
+        rock = stats.get(("rocking", *cell))
+        if rock is None:
+            continue
+        _, rock_high = wilson_interval(rock["escapes"], rock["n"], level)
+        for policy in capability.LEARNED:
+            s = stats.get((policy, *cell))
+            for seed, (k, n, _) in sorted((s or {"seeds": {}})["seeds"].items()):
+                if wilson_interval(k, n, level)[0] > rock_high:
+                    beaten.append(f"{policy} (seed {seed}) at {_where(result, cell)}: {_interval(k, n, level)} against rocking's "
+                                  f"{_interval(rock['escapes'], rock['n'], level)}")
+    argument = ("Pushing along the motion delivers, at each instant, the most power |F v| the motor can; the argument is pointwise, not a "
+                "proof for trajectories that differ, so the map checks it: each trained policy against rocking, cell by cell, on the same copies.")
+    if not beaten:
+        return [f"- **Rocking bounds every policy on this map**: in no cell is a trained policy's escape probability above rocking's with "
+                f"confidence (its {level:.0%} lower bound above rocking's upper bound). {argument}"]
+    return [f"- **Rocking does not bound every policy on this map**: in {len(beaten)} (policy, cell) pair(s) a trained policy escapes more "
+            f"often than rocking, its {level:.0%} lower bound above rocking's upper bound: " + "; ".join(beaten) + f". {argument}"]
+
+
+def ice_lines(result: dict[str, Any], stats: dict) -> list[str]:
+    """On the first map, whether anything gets out on ice (friction at most ``ICE_FRICTION``)."""
+    grid, level = result["map"], result["confidence"]
+    if grid.columns[0] != "friction":
+        return []
+    cells = [cell for cell in _cells(result) if cell[1] <= ICE_FRICTION]
+    if not cells:
+        return []
+    out = [(policy, cell, s) for cell in cells for policy in _policies(stats) if (s := stats.get((policy, *cell))) and s["escapes"]]
+    copies = sum(stats[(policy, *cell)]["n"] for cell in cells for policy in _policies(stats) if (policy, *cell) in stats)
+    if not out:
+        return [f"- **On ice (friction {ICE_FRICTION:g}) nothing gets out**: no copy of any policy in any of the {len(cells)} cells "
+                f"({copies} copies in all)."]
+    return [f"- **On ice (friction {ICE_FRICTION:g}) some copies get out** ({len(out)} of the {len(cells) * len(_policies(stats))} "
+            "(policy, cell) pairs): " + "; ".join(f"{policy} at {_where(result, cell)}: {_interval(s['escapes'], s['n'], level)}"
+                                                 for policy, cell, s in out) + "."]
+
+
+def flip_lines(result: dict[str, Any], stats: dict) -> list[str]:
+    """Where the rover turned over in the map's cells."""
+    flipped = [(policy, cell, s) for cell in _cells(result) for policy in _policies(stats)
+               if (s := stats.get((policy, *cell))) and s["flips"]]
+    if not flipped:
+        return ["- No copy of any policy flipped the rover over in the map's cells."]
+    return ["- **The rover flipped over** in " + "; ".join(f"{policy} at {_where(result, cell)} ({s['flips']} of {s['n']} copies)"
+                                                        for policy, cell, s in flipped) + "."]
+
+
+def count_lines(result: dict[str, Any], stats: dict) -> list[str]:
+    level = result["confidence"]
+    cells = _cells(result)
+    out, stuck = {}, {}
+    for policy in _policies(stats):
+        found = [stats[(policy, *c)] for c in cells if (policy, *c) in stats]
+        out[policy] = sum(s["escapes"] / s["n"] >= result["window_level"] for s in found)
+        stuck[policy] = sum(wilson_interval(s["escapes"], s["n"], level)[1] < 1 - result["window_level"] for s in found)
+    return [f"- Of {len(cells)} cells, the estimated escape probability is at least {result['window_level']:g} in: "
+            + "; ".join(f"{p} {n}" for p, n in out.items()) + f"; its upper bound is below {1 - result['window_level']:.2g} (the policy is "
+            "stuck there) in: " + "; ".join(f"{p} {n}" for p, n in stuck.items()) + "."]
+
+
+def seed_means(result: dict[str, Any], policy: str) -> np.ndarray:
+    """One number per training seed: the mean over the map's cells of that seed's escape probability."""
+    by_seed: dict[int, list[float]] = {}
+    for row in result["rows"]:
+        if row["policy"] == policy:
+            by_seed.setdefault(int(row["seed"]), []).append(row["escapes"] / len(row["steps"]))
+    return np.array([np.mean(v) for _, v in sorted(by_seed.items())])
+
+
+def comparison_lines(result: dict[str, Any]) -> list[str]:
+    """The learned policies against each other and against rocking, resampling training seeds
+    (each seed's policy is scored over every cell, so cells are not independent units)."""
+    rng = np.random.default_rng(SUMMARY_SEED)
+    level = result["confidence"]
+    lines = []
+    pairs = [("randomized", "nominal"), *((p, "rocking") for p in capability.LEARNED)]
+    for a, b in pairs:
+        ma, mb = seed_means(result, a), seed_means(result, b)
+        if not ma.size or not mb.size:
+            continue
+        diff, low, high = bootstrap_difference_ci(ma, mb, rng, level)
+        verdict = (f"{a} escapes more often than {b}" if low > 0 else f"{a} escapes less often than {b}" if high < 0
+                   else "no difference shown")
+        units = f"{ma.size} seeds against {mb.size}" if b != "rocking" else f"{ma.size} seeds against rocking, a rule"
+        crude = "; with so few seeds the interval is crude" if min(ma.size, mb.size if b != "rocking" else ma.size) < 5 else ""
+        lines.append(f"- **{a} against {b}**, mean escape probability over the {len(_cells(result))} cells, {a}'s less {b}'s: {diff:+.2f} "
+                     f"[{low:+.2f}, {high:+.2f}] ({level:.0%} bootstrap interval over training seeds, {units}{crude}): {verdict}.")
+    return lines
+
+
+def nominal_lines(result: dict[str, Any], stats: dict) -> list[str]:
+    from selfrescue_mj.training.config import env_class
+
+    grid, level = result["map"], result["confidence"]
+    options = env_class(grid.env_id).OPTIONS
+    cell = (float(options[grid.rows[0]][1]), float(options[grid.columns[0]][1]))
+    found = {p: stats[(p, *cell)] for p in _policies(stats) if (p, *cell) in stats}
+    if not found:
+        return []
+    return [f"- In the map's nominal cell ({_where(result, cell)}): " + "; ".join(
+        f"{p} {_interval(s['escapes'], s['n'], level)}, median {_decisions(s['decisions'])} decisions" for p, s in found.items()) + "."]
+
+
+def scratch_lines(result: dict[str, Any], stats: dict) -> list[str]:
+    firsts = [f for key, s in stats.items() if key[0] == "scratch" for f in s["first_escape"]]
+    if not firsts:
+        return []
+    trials = result["budget"]["trials"]
+    escaped = [f for f in firsts if f is not None]
+    text = f"- **scratch**: the learner trained in the cell first escaped within {trials} trials in {len(escaped)} of {len(firsts)} runs"
+    if escaped:
+        text += f", after a median of {np.median(escaped):g} trials among those (at most {max(escaped):g})"
+    return [text + "."]
+
+
+# --- windows ----------------------------------------------------------------------------------------
+def scan_series(result: dict[str, Any]) -> dict[tuple[str, float], list[dict[str, Any]]]:
+    """The window scans by (rule, other value), each sorted along the axis."""
+    out: dict[tuple[str, float], list[dict[str, Any]]] = {}
+    for point in result["scans"]:
+        out.setdefault((point["rule"], float(point["other"])), []).append(point)
+    return {key: sorted(points, key=lambda p: p["value"]) for key, points in sorted(out.items())}
+
+
+def runs_where(points: list[dict[str, Any]], test) -> list[tuple[int, int]]:
+    """Index ranges (first, last) of consecutive scanned values that pass ``test``."""
+    runs, start = [], None
+    for i, point in enumerate(points):
+        if test(point) and start is None:
+            start = i
+        if not test(point) and start is not None:
+            runs.append((start, i - 1))
+            start = None
+    if start is not None:
+        runs.append((start, len(points) - 1))
+    return runs
+
+
+def _copies(result: dict[str, Any]) -> int:
+    return len(result["copies"])
+
+
+def window_runs(result: dict[str, Any], points: list[dict[str, Any]]) -> list[tuple[int, int]]:
+    return runs_where(points, lambda p: p["escapes"] / _copies(result) >= result["window_level"])
+
+
+def flip_runs(points: list[dict[str, Any]]) -> list[tuple[int, int]]:
+    return runs_where(points, lambda p: p["flips"] > 0)
+
+
+def _span(points: list[dict[str, Any]], first: int, last: int) -> str:
+    def mark(i: int) -> str:
+        return f"{points[i]['value']:g}" + (" (the scan's first)" if i == 0 else "") + (" (the scan's last)" if i == len(points) - 1 else "")
+
+    return mark(first) if first == last else f"{mark(first)} to {mark(last)}"
+
+
+def window_text(result: dict[str, Any], points: list[dict[str, Any]]) -> str:
+    runs = window_runs(result, points)
+    if not runs:
+        return f"none of the {len(points)} values"
+    return "; ".join(_span(points, a, b) for a, b in runs)
+
+
+def flip_text(result: dict[str, Any], points: list[dict[str, Any]]) -> str:
+    runs = flip_runs(points)
+    if not runs:
+        return "none"
+    return "; ".join(f"{_span(points, a, b)} (up to {_percent(max(p['flips'] for p in points[a:b + 1]) / _copies(result))})"
+                     for a, b in runs)
+
+
+@functools.cache
+def _straight_out_thrust() -> float:
+    return terrain.straight_out_thrust()
+
+
+def straight_out(result: dict[str, Any]) -> float | None:
+    """The work-and-energy thrust of driving straight out where the map's axis is the motor (tyres gripping)."""
+    return _straight_out_thrust() if result["map"].boundary_axis == "thrust_to_weight" else None
+
+
+def window_lines(result: dict[str, Any]) -> list[str]:
+    """The windows' table: for each value of the other axis, each rule's window and flip band."""
+    grid = result["map"]
+    series = scan_series(result)
+    if not series:
+        return []
+    other, axis = grid.other_axis()[0], grid.boundary_axis
+    threshold = straight_out(result)
+    head = f"| {other} | full throttle's window | full throttle flips at |" + (" straight out by work and energy |" if threshold else "") \
+        + " rocking's window | rocking flips at |"
+    lines = [head, "|---|---|---|" + ("---|" if threshold else "") + "---|---|"]
+    for value in sorted({key[1] for key in series}):
+        texts = []
+        for rule in capability.FIXED:
+            points = series.get((rule, value), [])
+            texts += [window_text(result, points), flip_text(result, points)] if points else ["no data", "no data"]
+        if threshold:
+            texts.insert(2, f"{threshold:.4g}")
+        lines.append(f"| {value:g} | " + " | ".join(texts) + " |")
+    scanned = next(iter(series.values()))
+    step = scanned[1]["value"] - scanned[0]["value"] if len(scanned) > 1 else 0.0
+    return [f"Escape windows from the bottom along {axis}: {len(scanned)} values from {scanned[0]['value']:g} to {scanned[-1]['value']:g} "
+            f"({step:.3g} apart), each over the same {_copies(result)} perturbed copies; a window is the scanned values whose escape "
+            f"probability (the estimate: at least {int(np.ceil(result['window_level'] * _copies(result)))} of {_copies(result)} copies) is at least "
+            f"{result['window_level']:g}, so an edge is known to a scan step; flips: the values where any copy turned the rover over.", "",
+            *lines]
+
+
+def window_findings(result: dict[str, Any]) -> list[str]:
+    """What the scans show, each sentence from the points."""
+    grid = result["map"]
+    series = scan_series(result)
+    other, axis = grid.other_axis()[0], grid.boundary_axis
+    lines = []
+    threshold = straight_out(result)
+    for rule in capability.FIXED:
+        closed = [value for (r, value), points in series.items() if r == rule and not window_runs(result, points)]
+        if closed:
+            lines.append(f"- {rule.replace('_', ' ')}'s escape probability reaches {result['window_level']:g} at no scanned {axis} at {other} "
+                         + ", ".join(f"{v:g}" for v in closed) + ".")
+        several = [value for (r, value), points in series.items() if r == rule and len(window_runs(result, points)) > 1]
+        if several:
+            lines.append(f"- Escaping is not monotone along {axis}: {rule.replace('_', ' ')} has more than one window at {other} "
+                         + ", ".join(f"{v:g}" for v in several) + ".")
+        bounded = []
+        for (r, value), points in series.items():
+            if r != rule:
+                continue
+            for _, last in window_runs(result, points):
+                if last + 1 < len(points) and points[last + 1]["flips"]:
+                    bounded.append(f"{value:g} (after {points[last]['value']:g})")
+        if bounded:
+            lines.append(f"- {rule.replace('_', ' ')}'s window ends where the rover begins to flip over, at {other} " + ", ".join(bounded) + ".")
+    if threshold is not None:
+        agree, disagree = [], []
+        for (rule, value), points in series.items():
+            runs = window_runs(result, points)
+            if rule != "full_throttle" or not runs or runs[0][0] == 0:
+                continue
+            opens, before = points[runs[0][0]]["value"], points[runs[0][0] - 1]["value"]
+            (agree if before < threshold <= opens else disagree).append(f"{value:g} (opens at {opens:g})")
+        if agree:
+            lines.append(f"- Full throttle's window opens within a scan step of the work-and-energy threshold {threshold:.3f} at {other} "
+                         + ", ".join(agree) + ".")
+        if disagree:
+            lines.append(f"- Full throttle's window does not open within a scan step of the work-and-energy threshold {threshold:.3f} at "
+                         f"{other} " + ", ".join(disagree) + ".")
+    return lines
+
+
+# --- figures ------------------------------------------------------------------------------------------
+def draw(result: dict[str, Any], stats: dict, folder: Path) -> list[Path]:
+    """The map's figures: a heat map of the escape probability per policy (cells where the rover
+    flipped hatched), and the window scans; the paths written."""
+    return _draw_map(result, stats, folder) + _draw_scans(result, folder)
+
+
+def _draw_map(result: dict[str, Any], stats: dict, folder: Path) -> list[Path]:
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch, Rectangle
+
+    from selfrescue_mj.viz import figures
+
+    grid = result["map"]
+    (r, rows), (c, columns) = grid.rows, grid.columns
+    policies = _policies(stats)
+    with figures._style():
+        fig, axes = plt.subplots(1, len(policies), figsize=(2.9 * len(policies) + 0.8, 3.3), squeeze=False, sharey=True)
+        for ax, policy in zip(axes[0], policies, strict=True):
+            values = np.full((len(rows), len(columns)), np.nan)
+            for i, a in enumerate(rows):
+                for j, b in enumerate(columns):
+                    s = stats.get((policy, float(a), float(b)))
+                    if s is None:
+                        ax.text(j, i, "no data", ha="center", va="center", fontsize=6)
+                        continue
+                    values[i, j] = s["escapes"] / s["n"]
+                    label = f"{100 * values[i, j]:.0f}"
+                    if s["flips"]:
+                        label += f"\nf{100 * s['flips'] / s['n']:.0f}"
+                        ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, hatch="///", edgecolor="black", linewidth=0))
+                    ax.text(j, i, label, ha="center", va="center", fontsize=6.5)
+            image = ax.imshow(values, origin="lower", cmap="RdYlGn", vmin=0.0, vmax=1.0, aspect="auto")
+            ax.set_xticks(range(len(columns)), [f"{v:g}" for v in columns])
+            ax.set_yticks(range(len(rows)), [f"{v:g}" for v in rows])
+            ax.set(xlabel=c, title=policy)
+            ax.grid(False)
+        axes[0][0].set_ylabel(r)
+        handles = [Patch(facecolor="white", edgecolor="black", hatch="///", label="some copy flipped the rover (f: flip %)"),
+                   Patch(facecolor="white", edgecolor="0.5", label="number: escape %, over the copies (learned: pooled over seeds)")]
+        fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.02), ncol=2, fontsize=7, frameon=False)
+        fig.colorbar(image, ax=axes[0].tolist(), fraction=0.02, pad=0.01, label="escape probability")
+        fig.suptitle(f"Where it gets out: {grid.title}\n{_copies(result)} perturbed copies per policy and cell", y=1.08)
+    return figures.save(fig, folder, f"capability_{grid.name}")
+
+
+def _draw_scans(result: dict[str, Any], folder: Path) -> list[Path]:
+    import matplotlib.pyplot as plt
+
+    from selfrescue_mj.viz import figures
+
+    grid = result["map"]
+    series = scan_series(result)
+    if not series:
+        return []
+    others = sorted({key[1] for key in series})
+    colors = {"full_throttle": "black", "rocking": "#1f77b4"}
+    level, k = result["confidence"], _copies(result)
+    threshold = straight_out(result)
+    with figures._style():
+        fig, axes = plt.subplots(1, len(others), figsize=(2.6 * len(others) + 0.6, 3.0), squeeze=False, sharey=True)
+        for ax, other in zip(axes[0], others, strict=True):
+            for rule in capability.FIXED:
+                points = series.get((rule, other), [])
+                if not points:
+                    continue
+                xs = np.array([p["value"] for p in points])
+                step = (xs[1] - xs[0]) if xs.size > 1 else 1.0
+                p = np.array([pt["escapes"] / k for pt in points])
+                bounds = np.array([wilson_interval(pt["escapes"], k, level) for pt in points])
+                ax.errorbar(xs, p, yerr=[p - bounds[:, 0], bounds[:, 1] - p], color=colors[rule], marker="o", markersize=2.5, linewidth=1,
+                            capsize=1.5, label=f"{rule.replace('_', ' ')}: escape probability [{level:.0%} Wilson]")
+                flips = np.array([pt["flips"] / k for pt in points])
+                ax.plot(xs, flips, color=colors[rule], linestyle="--", linewidth=0.9, label=f"{rule.replace('_', ' ')}: flip probability")
+                for a, b in flip_runs(points):
+                    ax.axvspan(xs[a] - step / 2, xs[b] + step / 2, facecolor="none", edgecolor="red", hatch="///", linewidth=0,
+                               label="flip band (some copy flipped)")
+                for a, b in window_runs(result, points):
+                    ax.axvspan(xs[a] - step / 2, xs[b] + step / 2, color=colors[rule], alpha=0.08, linewidth=0,
+                               label=f"{rule.replace('_', ' ')}: window (escape >= {result['window_level']:g})")
+            ax.axhline(result["window_level"], color="0.5", linestyle=":", linewidth=0.8)
+            if threshold is not None:
+                ax.axvline(threshold, color="0.4", linestyle="-.", linewidth=0.8, label=f"straight out by work and energy ({threshold:.3f})")
+            ax.set(xlabel=grid.boundary_axis, title=f"{grid.other_axis()[0]} {other:g}", ylim=(-0.04, 1.04))
+        axes[0][0].set_ylabel("probability over the copies")
+        handles, names = [], []
+        for ax in axes[0]:
+            for handle, name in zip(*ax.get_legend_handles_labels(), strict=True):
+                if name not in names:
+                    handles.append(handle)
+                    names.append(name)
+        fig.legend(handles, names, loc="upper center", bbox_to_anchor=(0.5, -0.02), ncol=3, fontsize=7, frameon=False)
+        fig.suptitle(f"Escape windows of the rules: {grid.title} ({k} copies per value; dotted: {result['window_level']:g})", y=1.04)
+        fig.tight_layout()
+    return figures.save(fig, folder, f"capability_{grid.name}_windows")
+
+
+# --- the page -----------------------------------------------------------------------------------------
+def _cpu_minutes(result: dict[str, Any]) -> tuple[float, float, float]:
+    evaluation = sum(r.get("cpu_seconds") or 0.0 for r in result["rows"]) / 60
+    scans = sum(p.get("cpu_seconds") or 0.0 for p in result["scans"]) / 60
+    return result["training_cpu_seconds"] / 60, evaluation, scans
+
+
+def map_lines(result: dict[str, Any], drawn: set[str]) -> list[str]:
+    grid, budget = result["map"], result["budget"]
+    stats = cell_stats(result)
+    training, evaluation, scans = _cpu_minutes(result)
+    name = grid.name
+    options = "".join(f", {k}={v!r}" for k, v in grid.options.items())
+    lines = [f"## {grid.title}", "",
+             f"`selfrescue-mj capability --map {name}` ({len(_cells(result))} cells{options}; {budget['seeds']} training seeds of the nominal "
+             f"and randomised learners" + (f", {budget['scratch_seeds']} in each cell" if budget["scratch_seeds"] else "") + f", {budget['trials']} trials each; {_copies(result)} copies per "
+             f"policy and cell). CPU: training {training:.0f} minutes (the sweep engine's count), the cells' evaluations {evaluation:.0f}, "
+             f"the window scans {scans:.0f}; {training + evaluation + scans:.0f} CPU-minutes in all.", ""]
+    for figure in (f"capability_{name}", f"capability_{name}_windows"):
+        if figure in drawn:
+            lines += [f"![{grid.title}](figures/{figure}.png) ([SVG](figures/{figure}.svg))", ""]
+    lines += [*count_lines(result, stats), *bound_lines(result, stats), *ice_lines(result, stats), *flip_lines(result, stats),
+              *comparison_lines(result), *nominal_lines(result, stats), *scratch_lines(result, stats)]
+    scans_text = window_lines(result)
+    if scans_text:
+        lines += ["", *scans_text, "", *window_findings(result)]
+    lines += table(result, stats)
+    return [*lines, ""]
+
+
+def page_text(results: dict[str, dict[str, Any]], drawn: set[str], made: str) -> str:
+    """CAPABILITY.md's text: ``made`` says what made the numbers."""
+    first = next(iter(results.values()))
+    lines = ["# Where self-rescue works", "",
+             made + f" Every map is on {', '.join(sorted({r['map'].env_id for r in results.values()}))}. The learners are the paper's "
+             "Q-learner with the heuristic reward on its defaults. Each (policy, cell) runs over the same "
+             f"{_copies(first)} perturbed copies of the cell: a start at rest within {first['start_jitter'] * 1000:g} mm of the valley's bottom "
+             f"and each of the cell's two options times (1 + e), |e| within {first['option_jitter']:.1%} (drawn once, seed "
+             f"{first['perturbation_seed']}). A copy escapes, flips the rover over, or neither within the step cap of "
+             f"{first['budget']['max_steps']} decisions. Probabilities are the fraction of copies, with {first['confidence']:.0%} Wilson intervals; a "
+             "learned policy's cell pools its trained policies' copies (those policies given), and comparisons between learned policies "
+             "resample the training seeds, not the cells, which share them.", "",
+             "Policies: " + "; ".join(f"*{p}* {POLICY_WORDS[p]}" for p in capability.POLICIES
+                                      if any(row["policy"] == p for r in results.values() for row in r["rows"])) + ".", ""]
+    for result in results.values():
+        lines += map_lines(result, drawn)
+    return "\n".join(lines).rstrip("\n") + "\n"
+
+
+# --- through docs/data ----------------------------------------------------------------------------------
+def _order(row: dict[str, Any]) -> tuple:
+    return (capability.POLICIES.index(row["policy"]), int(row["seed"]), float(row["row"]), float(row["column"]))
+
+
+def data_of(results: dict[str, dict[str, Any]], *, quick: bool) -> dict[str, dict[str, Any]]:
+    """Each map as a study of docs/data: its rows, window scans, copies and sizes."""
+    command = COMMAND + (" --quick" if quick else "")
+    out = {}
+    for name, result in results.items():
+        scans = sorted(result["scans"], key=lambda p: (p["rule"], p["other"], p["value"]))
+        extra = {"map": name, "quick": quick, "budget": asdict(result["budget"]), "copies": result["copies"],
+                 "start_jitter": capability.START_JITTER, "option_jitter": capability.OPTION_JITTER,
+                 "perturbation_seed": capability.PERTURBATION_SEED, "confidence": capability.CONFIDENCE,
+                 "window_level": capability.LEVEL,
+                 "training_cpu_seconds": round(result["training_cpu_seconds"], 1),
+                 "scans": {"columns": list(capability.SCAN_COLUMNS), "rows": [[p[c] for c in capability.SCAN_COLUMNS] for p in scans]}}
+        out[f"capability_{name}"] = study(sorted(result["rows"], key=_order), command=command, columns=capability.ROW_COLUMNS,
+                                          envs=[result["map"].env_id], description=f"capability: {result['map'].title}", extra=extra)
+    return out
+
+
+def results_from_data(data: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """The maps' results as the page reads them, from the data (maps without data left out)."""
+    results = {}
+    for name in capability.MAPS:
         store = data.get(f"capability_{name}")
         if store is None:
             continue
         extra = store["extra"]
-        grid = capability.TRANSFERS[name] if extra["transfer"] else capability.map_of(name, extra["quick"])
-        result = {"map": grid, "rows": rows_of(store), "windows": extra["windows"], "provenance": store["provenance"],
-                  **{key: extra[key] for key in RESULT_KEYS}}
-        (transfers if extra["transfer"] else results)[name] = result
-    return results, transfers
+        scans = [dict(zip(extra["scans"]["columns"], values, strict=True)) for values in extra["scans"]["rows"]]
+        results[name] = {"map": capability.map_of(name, extra["quick"]), "rows": rows_of(store), "scans": scans,
+                         "provenance": store["provenance"], **{k: extra[k] for k in ("budget", "copies", "start_jitter", "option_jitter",
+                                                                                      "perturbation_seed", "confidence", "window_level",
+                                                                                      "training_cpu_seconds")}}
+    return results
 
 
 def write_capability_from_data(docs: Path, data: dict[str, dict[str, Any]]) -> list[Path]:
     """CAPABILITY.md and its figures from docs/data; the paths written (none without capability data)."""
-    results, transfers = results_from_data(data)
+    results = results_from_data(data)
     if not results:
         return []
     figdir = Path(docs) / "figures"
     paths: list[Path] = []
-    for name, result in results.items():
-        paths += capability.draw(result, capability.cell_summaries(result, np.random.default_rng(SUMMARY_SEED)), figdir)
-    if transfers:
-        paths += capability.draw_transfer(transfers, figdir)
+    for result in results.values():
+        paths += draw(result, cell_stats(result), figdir)
     made = ("Computed by `reproduce_from_data` from docs/data: " + "; ".join(
         f"[capability_{name}.json](data/capability_{name}.json) (`{r['provenance']['command']}`, code {r['provenance']['code']}, "
-        f"{r['provenance']['date']})" for name, r in {**results, **transfers}.items()) + ".")
+        f"{r['provenance']['date']})" for name, r in results.items()) + ".")
     absent = [name for name in capability.MAPS if name not in results]
     if absent:
         made += " Maps with no data in docs/data at this commit, so not on this page: " + ", ".join(absent) + "."
-    drawn = {f"capability_{name}" for name in results} | ({"capability_transfer"} if transfers else set())
+    drawn = {p.stem for p in paths}
     path = Path(docs) / "CAPABILITY.md"
-    write_text_atomic(path, page_text(results, transfers or None, drawn, made))
+    write_text_atomic(path, page_text(results, drawn, made))
     return [path, *paths]
 
 
-def write_from_results(docs: Path, results: dict[str, dict[str, Any]], transfers: dict[str, dict[str, Any]] | None, *,
-                       quick: bool) -> list[Path]:
-    """Keep the maps in docs/data, then write the page and figures from the data (the CLI's --docs)."""
-    for name, values in data_of(results, transfers, quick=quick).items():
+def write_from_results(docs: Path, results: dict[str, dict[str, Any]], *, quick: bool) -> list[Path]:
+    """Keep the maps in docs/data, then write the page and figures from all the data there (the CLI's --docs)."""
+    for name, values in data_of(results, quick=quick).items():
         write_study(docs, name, values)
     return write_capability_from_data(docs, load_data(docs))
