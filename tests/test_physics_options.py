@@ -20,7 +20,7 @@ from selfrescue_mj.core.grid import PaperGrid
 from selfrescue_mj.core.trajectory import TrajectoryRecorder
 from selfrescue_mj.envs import ROVER_ENV_ID, assets
 from selfrescue_mj.envs.pit_escape import NOISE_CELL, NUMERIC_OPTIONS, PitEscapeEnv
-from selfrescue_mj.experiments.capability import full_throttle_escape
+from selfrescue_mj.experiments.capability import full_throttle
 from selfrescue_mj.learners.rollout import run_episode
 from selfrescue_mj.training.config import TrainConfig
 from selfrescue_mj.training.policies import RockingPolicy
@@ -37,7 +37,13 @@ def make(**physics) -> PitEscapeEnv:
 
 def drives_out(**physics) -> bool:
     """Whether full throttle from rest at the bottom reaches the goal before the rover first rolls back."""
-    return full_throttle_escape(TrainConfig(env_id=ROVER_ENV_ID, env_kwargs=physics))[0]
+    config = TrainConfig(env_id=ROVER_ENV_ID, env_kwargs=physics)
+    env = config.make_env()
+    try:
+        env.reset(seed=config.seed)
+        return full_throttle(env, terrain.X_BOTTOM, config.max_steps)[0]
+    finally:
+        env.close()
 
 
 def flat_ground_run(seconds: float = 0.5, **physics) -> tuple[float, float]:
