@@ -188,12 +188,17 @@ def test_the_paper_models_constants_as_options_default_to_the_papers_and_are_che
 @pytest.mark.parametrize("gravity", [0.0025, 0.004])
 def test_full_throttle_drives_out_of_equation_1_just_above_the_work_energy_threshold(gravity):
     from selfrescue_mj.core import terrain
-    from selfrescue_mj.experiments.capability import full_throttle_escape
+    from selfrescue_mj.experiments.capability import full_throttle
     from selfrescue_mj.training.config import TrainConfig
 
     def drives_out(force: float) -> bool:  # full throttle from the bottom, given up when it rolls back
         config = TrainConfig(env_id="selfrescue_mj/PaperMountainCar-v0", env_kwargs={"force": force, "gravity": gravity})
-        return full_throttle_escape(config)[0]
+        env = config.make_env()
+        try:
+            env.reset(seed=config.seed)
+            return full_throttle(env, terrain.X_BOTTOM, config.max_steps)[0]
+        finally:
+            env.close()
 
     ratio = terrain.straight_out_thrust(paper=True)  # 0.725: along x, no plateau
     assert drives_out(1.03 * ratio * gravity) and not drives_out(0.97 * ratio * gravity)
