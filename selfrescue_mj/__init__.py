@@ -3,7 +3,7 @@
 import gymnasium
 
 from selfrescue_mj.core.terrain import V0_TRENCH_HALF_WIDTH
-from selfrescue_mj.envs import PAPER_ENV_ID, ROVER_ENV_ID, ROVER_V0_ID
+from selfrescue_mj.envs import PAPER_CONTINUOUS_ID, PAPER_ENV_ID, ROVER_CONTINUOUS_ID, ROVER_ENV_ID, ROVER_V0_ID
 
 __version__ = "0.1.0"
 
@@ -27,4 +27,15 @@ gymnasium.register(
     entry_point="selfrescue_mj.envs.pit_escape:PitEscapeEnv",
     max_episode_steps=MAX_EPISODE_STEPS,
     kwargs={"trench_half_width": V0_TRENCH_HALF_WIDTH},
+)
+# The continuous-throttle twins (issue 24): each discrete env with u in [-1, 1], its time limit.
+gymnasium.register(
+    id=PAPER_CONTINUOUS_ID,
+    entry_point="selfrescue_mj.envs.paper_mountain_car_continuous:PaperMountainCarContinuousEnv",
+    max_episode_steps=MAX_EPISODE_STEPS,
+)
+gymnasium.register(
+    id=ROVER_CONTINUOUS_ID,
+    entry_point="selfrescue_mj.envs.pit_escape_continuous:PitEscapeContinuousEnv",
+    max_episode_steps=MAX_EPISODE_STEPS,
 )

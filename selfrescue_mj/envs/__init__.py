@@ -20,18 +20,3 @@ CONTINUOUS_ENV_IDS = (ROVER_CONTINUOUS_ID, PAPER_CONTINUOUS_ID)
 """The envs whose action is a throttle u in [-1, 1] (``Box(-1, 1, (1,))``): for SAC, TD3 and PPO."""
 CONTINUOUS_TWINS = {ROVER_ENV_ID: ROVER_CONTINUOUS_ID, PAPER_ENV_ID: PAPER_CONTINUOUS_ID}
 """Each discrete env's continuous twin: the same physics, options and rewards."""
-_TWINS_STEP_CAP = 1000
-"""The continuous envs' time limit: their twins', ``selfrescue_mj.MAX_EPISODE_STEPS``, which the
-package's ``__init__`` sets only after importing this module (a test holds the two equal)."""
-
-
-def _register_continuous() -> None:
-    import gymnasium
-
-    for env_id, entry_point in ((PAPER_CONTINUOUS_ID, "paper_mountain_car_continuous:PaperMountainCarContinuousEnv"),
-                                (ROVER_CONTINUOUS_ID, "pit_escape_continuous:PitEscapeContinuousEnv")):
-        if env_id not in gymnasium.registry:  # a reload of the package registers nothing twice
-            gymnasium.register(id=env_id, entry_point=f"selfrescue_mj.envs.{entry_point}", max_episode_steps=_TWINS_STEP_CAP)
-
-
-_register_continuous()
