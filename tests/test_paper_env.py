@@ -188,15 +188,20 @@ def test_the_paper_models_constants_as_options_default_to_the_papers_and_are_che
 @pytest.mark.parametrize("gravity", [0.0025, 0.004])
 def test_full_throttle_drives_out_of_equation_1_just_above_the_work_energy_threshold(gravity):
     from selfrescue_mj.core import terrain
-    from selfrescue_mj.experiments.capability import full_throttle
     from selfrescue_mj.training.config import TrainConfig
 
     def drives_out(force: float) -> bool:  # full throttle from the bottom, given up when it rolls back
         config = TrainConfig(env_id="selfrescue_mj/PaperMountainCar-v0", env_kwargs={"force": force, "gravity": gravity})
-        env = config.make_env()
+        env = config.make_env().unwrapped
         try:
-            env.reset(seed=config.seed)
-            return full_throttle(env, terrain.X_BOTTOM, config.max_steps)[0]
+            env.reset(seed=config.seed, options={"x": terrain.X_BOTTOM, "v": 0.0})
+            for _ in range(config.max_steps):
+                _, terminated, info = env.advance(2)
+                if terminated:
+                    return bool(info["rescued"])
+                if env.paper_state()[1] < 0.0:
+                    return False
+            return False
         finally:
             env.close()
 
