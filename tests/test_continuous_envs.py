@@ -181,3 +181,33 @@ def test_the_paper_models_heuristic_reward_pays_a_weak_push_along_the_motion_as_
         env.reset(seed=0, options={"x": -0.3, "v": 0.02})  # moving right, v >= 0
         rewards_by_u[u] = env.step(np.array([u], np.float32))[1]
     assert rewards_by_u == {0.05: 2.0, 1.0: 2.0, -0.05: -1.0}
+
+
+def test_rocking_on_the_continuous_twin_is_the_discrete_rocking_and_a_recorded_throttle_keeps_its_value():
+    from selfrescue_mj.core.grid import PaperGrid
+    from selfrescue_mj.core.trajectory import TrajectoryRecorder
+    from selfrescue_mj.learners.rollout import run_episode
+    from selfrescue_mj.training.policies import RockingPolicy
+
+    steps = {}
+    for env_id in (PAPER_ENV_ID, PAPER_CONTINUOUS_ID):
+        env = gymnasium.make(env_id)
+        recorder = TrajectoryRecorder()
+        result = run_episode(env, PaperGrid(20), RockingPolicy(env), max_steps=1000, learn=False, options={"x": X_BOTTOM, "v": 0.0},
+                             recorder=recorder)
+        steps[env_id] = (result.steps, result.escaped, recorder.arrays()["u"].tolist())
+        env.close()
+    assert steps[PAPER_ENV_ID] == steps[PAPER_CONTINUOUS_ID]
+    assert steps[PAPER_ENV_ID][:2] == (119, True)  # rocking's escape on equation (1)
+    # A throttle between the actions is recorded as applied (clipped), with u = action - 1 as for the discrete ones.
+    env = gymnasium.make(PAPER_CONTINUOUS_ID)
+    env.reset(seed=0)
+    recorder = TrajectoryRecorder()
+    recorder.begin(env)
+    for u in (0.6, -0.25, 3.0):
+        _, reward, _, _, info = env.step(np.array([u], dtype=np.float32))
+        recorder.record(env, np.array([u], dtype=np.float32), reward, info)
+    arrays = recorder.arrays()
+    env.close()
+    np.testing.assert_allclose(arrays["u"], [0.6, -0.25, 1.0], rtol=1e-6)
+    np.testing.assert_allclose(arrays["action"] - 1, arrays["u"])

@@ -43,6 +43,7 @@ class TrajectoryRecorder:
         self._env = env.unwrapped  # looked up once: ``unwrapped`` walks every wrapper
         self._data = getattr(self._env, "data", None)
         self._dt = float(getattr(self._env, "dt", 1.0))
+        self._continuous = isinstance(self._env.action_space, gym.spaces.Box)
         physics = getattr(self._env, "episode_physics", None)
         self.physics = physics() if physics is not None else None
         """What the env's reset drew for this episode (randomised options, the bumps' seed), or None."""
@@ -71,7 +72,9 @@ class TrajectoryRecorder:
 
         ``time`` is the simulator's clock for a MuJoCo env, else the step index times the env's
         ``dt``; ``u = action - 1`` is the paper's control; each ``reward_<term>`` of ``info``
-        becomes an array of its own.
+        becomes an array of its own. On a continuous env (a Box action) ``action`` is the throttle
+        the env applied (clipped to [-1, 1]) plus 1, a float in [0, 2], so that ``u = action - 1``
+        holds there too and -1, 0, +1 are the discrete actions' 0, 1, 2.
         """
         states, steps = self._states, self._steps
         out = {
@@ -82,7 +85,10 @@ class TrajectoryRecorder:
             out["time"] = np.arange(len(states), dtype=np.float64) * self._dt
         else:
             out["time"] = np.fromiter((s[2] for s in states), np.float64, len(states))
-        action = np.fromiter((s[0] for s in steps), np.int64, len(steps))
+        if self._continuous:
+            action = np.clip(np.array([np.asarray(s[0], dtype=np.float64).reshape(-1)[0] for s in steps], dtype=np.float64), -1.0, 1.0) + 1.0
+        else:
+            action = np.fromiter((s[0] for s in steps), np.int64, len(steps))
         out["action"] = action
         out["u"] = action - 1
         out["reward"] = np.fromiter((s[1] for s in steps), np.float64, len(steps))

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 
 from selfrescue_mj.core.files import write_text_atomic
 from selfrescue_mj.training.config import ConfigError, TrainConfig
@@ -64,10 +65,13 @@ def is_policy_file(path: str | os.PathLike) -> bool:
 
 class RockingPolicy:
     """The hand-made reference: push along the motion, u = +1 if v >= 0 else -1 (119 steps from the
-    bottom on equation (1)). It reads the env's sensed state, not the grid."""
+    bottom on equation (1)). It reads the env's sensed state, not the grid. On a continuous env
+    (a Box action, envs.continuous) it gives u itself, the same full throttle as actions 0 and 2."""
 
     def __init__(self, env: gym.Env):
         self._sensed_state = env.unwrapped.sensed_state
+        continuous = isinstance(env.action_space, gym.spaces.Box)
+        self._actions = (np.array([-1.0], dtype=np.float32), np.array([1.0], dtype=np.float32)) if continuous else (0, 2)
 
-    def greedy(self, state: int) -> int:
-        return 2 if self._sensed_state()[1] >= 0.0 else 0
+    def greedy(self, state: int):
+        return self._actions[self._sensed_state()[1] >= 0.0]

@@ -335,8 +335,9 @@ class Overlay:
             status = f"{self.caption.outcome} ({seconds:.2f} s)"
         pen.text((x0 + m, y0 + m // 2 + line), status, font=self._font, fill=TEXT_RGB)
         if i < steps:  # the throttle of the decision under way, in its Rerun colour
-            action = int(arrays["action"][i])
-            words = f"throttle {THROTTLE[action]:+d}: {ACTION_WORDS[action]}"
+            u = float(arrays["u"][i])
+            action = int(np.rint(u)) + 1  # a continuous throttle in the colour of the nearest action
+            words = f"throttle {THROTTLE[action]:+d}: {ACTION_WORDS[action]}" if u == THROTTLE[action] else f"throttle {u:+.2f}"
             right = x1 - m - self._font.getlength(words)
             pen.text((right, y0 + m // 2 + line), words, font=self._font, fill=tuple(int(c) for c in ACTION_COLORS[action]))
 
