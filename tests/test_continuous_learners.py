@@ -113,9 +113,11 @@ def test_ppo_on_a_continuous_env_gets_the_zoos_continuous_entry_on_one_normalise
 # --- short real runs ------------------------------------------------------------------------------
 @pytest.mark.slow
 @pytest.mark.parametrize("learner", ["sac", "td3", "ppo"])
-def test_a_short_continuous_run_trains_its_budget_and_acts_with_a_throttle(learner):
+def test_a_short_continuous_run_trains_its_budget_and_acts_with_a_throttle(learner, tmp_path, monkeypatch):
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path / "sb3"))  # where SB3's default logger would make its folder
     config = TrainConfig(learner=learner, **TINY)
     policy, rows, greedy = learn(config, probe=True)
+    assert not (tmp_path / "sb3").exists()  # the learners log nowhere: the run folder keeps the metrics
     assert policy.timesteps == 64 and [r["steps"] for r in rows] == [32, 32]
     assert [r["env_steps"] for r in rows] == [32, 64]
     assert all(r["return"] <= 0.0 for r in rows)  # no goal in 32 decisions: only the -0.1 u^2 costs

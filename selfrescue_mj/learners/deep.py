@@ -100,13 +100,20 @@ def observation_env(config, **render):
 
 
 def _model(config, vec_env):
+    from stable_baselines3.common.logger import Logger
+
     sb3, torch = _sb3()
     torch.set_num_threads(1)  # one core per run: a sweep runs one per core
     if config.continuous:
-        return _continuous_model(sb3, config, vec_env)
-    if config.learner == "dqn":
-        return sb3.DQN("MlpPolicy", vec_env, seed=config.seed, device="cpu", verbose=0, **ZOO["dqn"])
-    return sb3.PPO("MlpPolicy", vec_env, seed=config.seed, device="cpu", verbose=0, **ZOO["ppo"])
+        model = _continuous_model(sb3, config, vec_env)
+    elif config.learner == "dqn":
+        model = sb3.DQN("MlpPolicy", vec_env, seed=config.seed, device="cpu", verbose=0, **ZOO["dqn"])
+    else:
+        model = sb3.PPO("MlpPolicy", vec_env, seed=config.seed, device="cpu", verbose=0, **ZOO["ppo"])
+    # A logger that writes nowhere: SB3's default makes an empty folder in the temporary
+    # directory at every learn() (one per run of a sweep), and the run folder holds the metrics.
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    return model
 
 
 def _continuous_model(sb3, config, vec_env):
