@@ -10,32 +10,18 @@ __version__ = "0.1.0"
 MAX_EPISODE_STEPS = 1000
 """The paper's step cap for one trial; ``gymnasium.make(..., max_episode_steps=N)`` overrides it."""
 
-gymnasium.register(
-    id=PAPER_ENV_ID,
-    entry_point="selfrescue_mj.envs.paper_mountain_car:PaperMountainCarEnv",
-    max_episode_steps=MAX_EPISODE_STEPS,
+_REGISTERED = (
+    (PAPER_ENV_ID, "paper_mountain_car:PaperMountainCarEnv", {}),
+    (ROVER_ENV_ID, "pit_escape:PitEscapeEnv", {}),
+    # v0 as it was, for its saved runs and figures: the wider trench in which the rover could turn
+    # sideways (terrain.TRENCH_HALF_WIDTH says why v1 narrowed it).
+    (ROVER_V0_ID, "pit_escape:PitEscapeEnv", {"trench_half_width": V0_TRENCH_HALF_WIDTH}),
+    # The continuous-throttle twins (issue 24): each discrete env with u in [-1, 1].
+    (PAPER_CONTINUOUS_ID, "paper_mountain_car_continuous:PaperMountainCarContinuousEnv", {}),
+    (ROVER_CONTINUOUS_ID, "pit_escape_continuous:PitEscapeContinuousEnv", {}),
 )
-gymnasium.register(
-    id=ROVER_ENV_ID,
-    entry_point="selfrescue_mj.envs.pit_escape:PitEscapeEnv",
-    max_episode_steps=MAX_EPISODE_STEPS,
-)
-# v0 as it was, for its saved runs and figures: the wider trench in which the rover could turn
-# sideways (terrain.TRENCH_HALF_WIDTH says why v1 narrowed it).
-gymnasium.register(
-    id=ROVER_V0_ID,
-    entry_point="selfrescue_mj.envs.pit_escape:PitEscapeEnv",
-    max_episode_steps=MAX_EPISODE_STEPS,
-    kwargs={"trench_half_width": V0_TRENCH_HALF_WIDTH},
-)
-# The continuous-throttle twins (issue 24): each discrete env with u in [-1, 1], its time limit.
-gymnasium.register(
-    id=PAPER_CONTINUOUS_ID,
-    entry_point="selfrescue_mj.envs.paper_mountain_car_continuous:PaperMountainCarContinuousEnv",
-    max_episode_steps=MAX_EPISODE_STEPS,
-)
-gymnasium.register(
-    id=ROVER_CONTINUOUS_ID,
-    entry_point="selfrescue_mj.envs.pit_escape_continuous:PitEscapeContinuousEnv",
-    max_episode_steps=MAX_EPISODE_STEPS,
-)
+"""Every env of the package: its id, its class under selfrescue_mj.envs, and the options it is registered with."""
+
+for _env_id, _entry_point, _kwargs in _REGISTERED:
+    gymnasium.register(id=_env_id, entry_point=f"selfrescue_mj.envs.{_entry_point}", max_episode_steps=MAX_EPISODE_STEPS, kwargs=_kwargs)
+del _env_id, _entry_point, _kwargs

@@ -37,12 +37,9 @@ class PitEscapeContinuousEnv(ContinuousThrottle, PitEscapeEnv):
     |-----|---------------------------------|------|-----|-------------------------|--------------------------|
     | 0   | throttle u (+ toward the goal)  | -1.0 | 1.0 | actuator ``throttle``   | -1.0: 0, 0.0: 1, 1.0: 2  |
 
-    A finite value outside [-1, 1] is clipped into it, as Gymnasium's MountainCarContinuous
-    clips it; an action that is not one finite float (NaN, an infinity, a bool, a string, an
-    array of two, an integer) raises ValueError naming it (``envs.continuous.throttle``). A
-    plain float is taken as well as an array of one. Integers are refused because they are most
-    likely discrete action indices, 0 meaning push left, that would here drive u = 0 and 1: a
-    discrete policy run on this env fails at its first step rather than driving it wrongly.
+    Clipped and checked as on PaperMountainCarContinuous-v0 (``envs.continuous.throttle``): a
+    finite value outside [-1, 1] is clipped into it, anything but one finite float raises
+    ValueError, an integer (likely a discrete index) included.
 
     ## Observation Space
 
