@@ -17,13 +17,20 @@ from typing import Any
 
 from selfrescue_mj.core.errors import SetupError
 from selfrescue_mj.core.rewards import REWARDS
-from selfrescue_mj.envs import ENV_IDS
-from selfrescue_mj.training.config import HYPERPARAMETERS, LEARNER_CONFIGS, LEARNERS, TrainConfig, env_options, learner_defaults
+from selfrescue_mj.training.config import (
+    HYPERPARAMETERS,
+    LEARNER_CONFIGS,
+    LEARNERS,
+    TRAINABLE_ENV_IDS,
+    TrainConfig,
+    env_options,
+    learner_defaults,
+)
 
 FLAG_NAMES = {"env_id": "env", "force": "motor_force"}
 """Fields whose flag is not their own name: ``--env`` reads better than ``--env-id``, and the
 paper model's ``force`` is ``--motor-force`` because ``--force`` lets a command overwrite a file."""
-CHOICES = {"env_id": ENV_IDS, "reward": tuple(REWARDS), "learner": LEARNERS}
+CHOICES = {"env_id": TRAINABLE_ENV_IDS, "reward": tuple(REWARDS), "learner": LEARNERS}
 """Fields whose help lists the valid values (the config itself checks them)."""
 ENV_KWARGS = "env_kwargs"
 """The field whose entries are flags of their own: one per env option (``--scale``)."""
