@@ -160,21 +160,22 @@ def flip_lines(result: dict[str, Any], stats: dict) -> list[str]:
                if (s := stats.get((policy, *cell))) and s["flips"]]
     if not flipped:
         return ["- No copy of any policy flipped the rover over in the map's cells."]
-    return ["- **The rover flipped over** in " + "; ".join(f"{policy} at {_where(result, cell)} ({s['flips']} of {s['n']} copies)"
-                                                        for policy, cell, s in flipped) + "."]
+    (r, _), (c, _) = result["map"].rows, result["map"].columns
+    groups = {policy: [(cell, s) for p, cell, s in flipped if p == policy] for policy in _policies(stats)}
+    return [f"- **The rover flipped over** (the fraction of copies, in each cell where any flipped; {r} / {c}): " + "; ".join(
+        f"{policy} in {len(found)} cell{'s' if len(found) > 1 else ''} (" + ", ".join(f"{a:g} / {b:g} {s['flips']} of {s['n']}" for (a, b), s in found) + ")"
+        for policy, found in groups.items() if found) + "."]
 
 
 def count_lines(result: dict[str, Any], stats: dict) -> list[str]:
-    level = result["confidence"]
     cells = _cells(result)
     out, stuck = {}, {}
     for policy in _policies(stats):
         found = [stats[(policy, *c)] for c in cells if (policy, *c) in stats]
         out[policy] = sum(s["escapes"] / s["n"] >= result["window_level"] for s in found)
-        stuck[policy] = sum(wilson_interval(s["escapes"], s["n"], level)[1] < 1 - result["window_level"] for s in found)
+        stuck[policy] = sum(s["escapes"] == 0 for s in found)
     return [f"- Of {len(cells)} cells, the estimated escape probability is at least {result['window_level']:g} in: "
-            + "; ".join(f"{p} {n}" for p, n in out.items()) + f"; its upper bound is below {1 - result['window_level']:.2g} (the policy is "
-            "stuck there) in: " + "; ".join(f"{p} {n}" for p, n in stuck.items()) + "."]
+            + "; ".join(f"{p} {n}" for p, n in out.items()) + "; no copy got out in: " + "; ".join(f"{p} {n}" for p, n in stuck.items()) + "."]
 
 
 def seed_means(result: dict[str, Any], policy: str) -> np.ndarray:
@@ -323,7 +324,9 @@ def window_lines(result: dict[str, Any]) -> list[str]:
     return [f"Escape windows from the bottom along {axis}: {len(scanned)} values from {scanned[0]['value']:g} to {scanned[-1]['value']:g} "
             f"({step:.3g} apart), each over the same {_copies(result)} perturbed copies; a window is the scanned values whose escape "
             f"probability (the estimate: at least {int(np.ceil(result['window_level'] * _copies(result)))} of {_copies(result)} copies) is at least "
-            f"{result['window_level']:g}, so an edge is known to a scan step; flips: the values where any copy turned the rover over.", "",
+            f"{result['window_level']:g} (the estimate's, not its lower bound: even {_copies(result)} of {_copies(result)} has a "
+            f"{result['confidence']:.0%} lower bound of {wilson_interval(_copies(result), _copies(result), result['confidence'])[0]:.2f}), so an "
+            "edge is known to a scan step; flips: the values where any copy turned the rover over.", "",
             *lines]
 
 
@@ -399,8 +402,9 @@ def _draw_map(result: dict[str, Any], stats: dict, folder: Path) -> list[Path]:
                     label = f"{100 * values[i, j]:.0f}"
                     if s["flips"]:
                         label += f"\nf{100 * s['flips'] / s['n']:.0f}"
-                        ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, hatch="///", edgecolor="black", linewidth=0))
-                    ax.text(j, i, label, ha="center", va="center", fontsize=6.5)
+                        ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, hatch="///", edgecolor="0.25", linewidth=0))
+                    ax.text(j, i, label, ha="center", va="center", fontsize=6.5,
+                            bbox=dict(facecolor="white", alpha=0.75, linewidth=0, boxstyle="round,pad=0.15"))
             image = ax.imshow(values, origin="lower", cmap="RdYlGn", vmin=0.0, vmax=1.0, aspect="auto")
             ax.set_xticks(range(len(columns)), [f"{v:g}" for v in columns])
             ax.set_yticks(range(len(rows)), [f"{v:g}" for v in rows])
@@ -426,6 +430,7 @@ def _draw_scans(result: dict[str, Any], folder: Path) -> list[Path]:
         return []
     others = sorted({key[1] for key in series})
     colors = {"full_throttle": "black", "rocking": "#1f77b4"}
+    flip_styles = {"full_throttle": ("red", "///"), "rocking": ("purple", "\\\\\\")}
     level, k = result["confidence"], _copies(result)
     threshold = straight_out(result)
     with figures._style():
@@ -444,8 +449,8 @@ def _draw_scans(result: dict[str, Any], folder: Path) -> list[Path]:
                 flips = np.array([pt["flips"] / k for pt in points])
                 ax.plot(xs, flips, color=colors[rule], linestyle="--", linewidth=0.9, label=f"{rule.replace('_', ' ')}: flip probability")
                 for a, b in flip_runs(points):
-                    ax.axvspan(xs[a] - step / 2, xs[b] + step / 2, facecolor="none", edgecolor="red", hatch="///", linewidth=0,
-                               label="flip band (some copy flipped)")
+                    ax.axvspan(xs[a] - step / 2, xs[b] + step / 2, facecolor="none", edgecolor=flip_styles[rule][0], hatch=flip_styles[rule][1],
+                               linewidth=0, label=f"{rule.replace('_', ' ')}: flip band (some copy flipped)")
                 for a, b in window_runs(result, points):
                     ax.axvspan(xs[a] - step / 2, xs[b] + step / 2, color=colors[rule], alpha=0.08, linewidth=0,
                                label=f"{rule.replace('_', ' ')}: window (escape >= {result['window_level']:g})")
