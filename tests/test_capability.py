@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
-
 import numpy as np
 import pytest
 
@@ -46,9 +44,13 @@ def test_full_throttle_gets_out_of_every_copy_above_the_work_energy_threshold_an
 
 
 @pytest.mark.slow
-def test_a_quick_map_measures_every_policy_in_every_cell_over_its_copies_resumes_and_regenerates_from_its_data(tmp_path):
-    from selfrescue_mj.reports.capability import write_capability_from_data, write_from_results
+def test_a_quick_map_measures_every_policy_in_every_cell_over_its_copies_resumes_and_regenerates_from_its_data(tmp_path, monkeypatch):
+    from selfrescue_mj.reports import capability as report
+    from selfrescue_mj.reports.capability import page_text, results_from_data, write_from_results
     from selfrescue_mj.reports.data import load_data
+
+    # The figures' names only (test_capability_page draws them; test_pages_from_data redraws the committed ones byte for byte).
+    monkeypatch.setattr(report, "draw", lambda r, stats, folder: [folder / f"capability_{r['map'].name}{end}.png" for end in ("", "_windows")])
 
     backend = LocalBackend(1)  # in this process: no workers to start
     result = capability.capability("resistance_motor", tmp_path, backend, quick=True, progress=False)
@@ -65,14 +67,14 @@ def test_a_quick_map_measures_every_policy_in_every_cell_over_its_copies_resumes
     again = capability.capability("resistance_motor", tmp_path, backend, quick=True, progress=False)
     assert {name: (folder / name).read_bytes() for name in kept} == kept  # nothing run twice
     assert again["rows"] == result["rows"]
-    # The page and its figures from the data alone, the same bytes a second time.
+    # The page from the data alone, and the same page again from the data read back.
     docs = tmp_path / "docs"
     written = write_from_results(docs, {"resistance_motor": result}, quick=True)
-    assert (docs / "data" / "capability_resistance_motor.json").is_file()
-    sums = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in written}
-    assert {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in write_capability_from_data(docs, load_data(docs))} == sums
-    assert "capability_resistance_motor_windows.png" in sums
+    assert (docs / "data" / "capability_resistance_motor.json").is_file() and written[0].name == "CAPABILITY.md"
     page = (docs / "CAPABILITY.md").read_text()
+    assert "figures/capability_resistance_motor_windows.png" in page
+    again = results_from_data(load_data(docs))
+    assert page_text(again, {p.stem for p in written[1:]}, page.split("\n")[2].split(" Every map is on")[0]) == page
     assert "## rolling resistance against a DC motor's free speed" in page and "| rolling_resistance \\ motor_free_speed | 60 | 100 |" in page
 
 

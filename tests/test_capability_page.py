@@ -128,3 +128,16 @@ def test_the_page_is_written_from_the_data_alone_the_same_twice_and_names_a_map_
     assert written == page.page_text({"motor_surface": page.results_from_data(load_data(tmp_path))["motor_surface"]},
                                      {"capability_motor_surface", "capability_motor_surface_windows"},
                                      written.split("\n")[2].split(" Every map is on")[0])
+
+
+@pytest.mark.slow
+def test_the_figures_are_drawn_with_flipped_cells_hatched_and_the_flip_band_in_the_legend(tmp_path):
+    r = result(flips=lambda p, s, a, b: 3 if p == "rocking" else 0, scans=lambda rule, other, i: (20 if i == 1 else 0, 5 if i == 2 else 0))
+    r = {**r, "rows": [row for row in r["rows"] if row["policy"] in capability.FIXED], "scans": [p for p in r["scans"] if p["other"] == 0.1]}
+    paths = page.draw(r, page.cell_stats(r), tmp_path)
+    assert [p.name for p in paths] == ["capability_motor_surface.png", "capability_motor_surface.svg",
+                                       "capability_motor_surface_windows.png", "capability_motor_surface_windows.svg"]
+    assert paths[0].read_bytes()[:4] == b"\x89PNG"
+    windows = paths[3].read_text()
+    assert "rocking: flip band (some copy flipped)" in windows and "straight out by work and energy (0.575)" in windows
+    assert "some copy flipped the rover" in paths[1].read_text()

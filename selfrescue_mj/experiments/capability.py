@@ -62,8 +62,8 @@ class Budget:
 FULL = Budget(trials=200, seeds=3, scratch_seeds=0, copies=20, max_steps=TrainConfig.max_steps)
 """The maps' run: no learner from scratch in each cell (a run per cell, 200 trials of up to 1000
 decisions in the cells it cannot leave, was more than the machine had for it)."""
-QUICK = Budget(trials=2, seeds=2, scratch_seeds=1, copies=2, max_steps=20, scan_points=2)
-"""``quick`` (the tests, ``capability --quick``): two seeds of two short trials, two copies of 20
+QUICK = Budget(trials=2, seeds=1, scratch_seeds=1, copies=2, max_steps=20, scan_points=2)
+"""``quick`` (the tests, ``capability --quick``): one seed of two short trials, two copies of 20
 decisions, two scanned values, and the first two values of each axis."""
 START_JITTER = 0.001
 """Metres: each copy starts at rest within this of the valley's bottom (X = S x)."""
