@@ -87,3 +87,18 @@ def test_the_command_refuses_a_bad_jobs_count_in_one_line_before_running(tmp_pat
     assert out.returncode != 0 and "Traceback" not in out.stderr
     assert out.stderr.strip().splitlines()[-1].endswith("--jobs must be a whole number of at least 1, got 0")
     assert not (tmp_path / "maps").exists()
+
+
+def test_a_map_folder_held_by_another_run_is_refused_before_anything_runs(tmp_path):
+    from selfrescue_mj.core.files import lock_folder
+    from selfrescue_mj.experiments.sweeps.engine import SweepError
+
+    held = lock_folder(tmp_path / "motor_surface", capability.LOCK_FILE)
+    try:
+        with pytest.raises(SweepError, match="in use by another capability run"):
+            capability.capability("motor_surface", tmp_path, LocalBackend(1), quick=True, progress=False)
+    finally:
+        import os
+
+        os.close(held)
+    assert sorted(p.name for p in (tmp_path / "motor_surface").iterdir()) == [capability.LOCK_FILE]

@@ -26,6 +26,7 @@ edge (at friction 0.2 a thrust of 0.40625 does not escape where 0.40624999999999
 from __future__ import annotations
 
 import json
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,10 +34,10 @@ from typing import Any
 
 import numpy as np
 
-from selfrescue_mj.core.files import append_synced
+from selfrescue_mj.core.files import append_synced, lock_or_raise
 from selfrescue_mj.core.terrain import DEFAULT_SCALE, X_BOTTOM
 from selfrescue_mj.envs import ROVER_ENV_ID
-from selfrescue_mj.experiments.sweeps.engine import run_sweep
+from selfrescue_mj.experiments.sweeps.engine import SweepError, run_sweep
 from selfrescue_mj.experiments.sweeps.spec import SweepSpec
 from selfrescue_mj.training.config import TrainConfig
 
@@ -75,6 +76,8 @@ LEVEL = 0.95
 """A window: the scanned values whose estimated escape probability is at least this."""
 CONFIDENCE = 0.95
 """Every interval's level (Wilson's for a probability)."""
+LOCK_FILE = ".capability.pid"
+"""In a map's folder while a run holds it: two runs would evaluate the same cells twice."""
 
 
 @dataclass(frozen=True)
@@ -301,9 +304,18 @@ def capability(name: str, out: Path, backend, *, quick: bool = False, progress: 
     """Run (or resume) one map under ``out``/name: the learners' sweeps, every policy in every
     cell over the copies, the window scans. Returns what the page is written from."""
     grid, budget = map_of(name, quick), budget_of(quick)
-    copies = perturbations(np.random.default_rng(PERTURBATION_SEED), budget.copies)
     folder = Path(out) / grid.name
     folder.mkdir(parents=True, exist_ok=True)
+    lock = lock_or_raise(folder, LOCK_FILE, SweepError, f"{folder} is in use by another capability run (pid {{holder}}); wait for it "
+                         "or choose another --out")
+    try:
+        return _capability(grid, budget, quick, folder, backend, progress)
+    finally:
+        os.close(lock)
+
+
+def _capability(grid: CapabilityMap, budget: Budget, quick: bool, folder: Path, backend, progress: bool) -> dict[str, Any]:
+    copies = perturbations(np.random.default_rng(PERTURBATION_SEED), budget.copies)
     sweeps = {kind: run_sweep(spec, folder / kind, backend, progress=progress) for kind, spec in learner_specs(grid, budget).items()}
     (r, _), (c, _) = grid.rows, grid.columns
     shared = {kind: {int(row["seed"]): str(folder / kind / "runs" / row["task"]) for row in sweeps[kind]} for kind in ("nominal", "randomized")}
