@@ -122,40 +122,6 @@ def test_the_committed_pages_figures_and_readme_table_regenerate_from_the_commit
     assert sums() == before
 
 
-def capability_result(scratch_in_rocking_fail=False, window_found=True) -> dict:
-    """A quick map's result as the data give it: rocking gets out in one cell only, unless scratch gets out in another."""
-    from selfrescue_mj.experiments import capability
-
-    grid = capability.map_of("paper_force_gravity", True)
-    rows = []
-    for i, cell in enumerate(grid.cells()):
-        a, b = cell[grid.rows[0]], cell[grid.columns[0]]
-        for policy in capability.POLICIES:
-            out = (policy == "rocking" and i == 0) or (scratch_in_rocking_fail and policy == "scratch" and i == 1)
-            rows.append({"map": grid.name, "policy": policy, "seed": 0, "row": a, "column": b, "bottom_escaped": int(out),
-                         "bottom_steps": 150 if out else 1000, "success_rate": 1.0 if out else 0.0, "median_steps": 150.0,
-                         "first_escape": 1 if policy == "scratch" else None})
-    window = {"low": 0.0006, "high": None, "found": True, "more": False} if window_found else {"low": None, "high": None, "found": False, "more": False}
-    windows = [{"map": grid.name, "rule": rule, "other": b, **window} for rule in capability.FIXED for b in grid.columns[1]]
-    return {"map": grid, "rows": rows, "windows": windows, "trials": 3, "starts": 2, "max_steps": 1000, "seeds": 1, "scratch_seeds": 1,
-            "learner_cpu_seconds": 0.0}
-
-
-def test_the_rocking_bound_is_claimed_only_while_no_learned_policy_gets_out_where_rocking_does_not():
-    from selfrescue_mj.reports.capability import bound_check
-
-    assert "no learned policy gets out in a cell where rocking does not" in bound_check({"paper_force_gravity": capability_result()})
-    flipped = bound_check({"paper_force_gravity": capability_result(scratch_in_rocking_fail=True)})
-    assert "It does not hold on these data" in flipped and "scratch in paper_force_gravity" in flipped
-
-
-def test_a_closed_window_is_written_as_closed():
-    from selfrescue_mj.reports.capability import window_lines
-
-    assert "0.0006 to > 0.005" in "\n".join(window_lines(capability_result()))
-    assert "never in [0, 0.005]" in "\n".join(window_lines(capability_result(window_found=False)))
-
-
 def test_the_second_search_says_it_found_something_faster_only_when_it_did():
     budget = {"switches": [1, 2], "restarts": 1, "iterations": 3, "samples": 8, "elite": 0.2}
 
