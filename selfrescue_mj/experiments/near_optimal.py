@@ -62,8 +62,10 @@ EARLIER_LOOKS = (
 )
 """When seeds FIRST_SEED on were looked at while the method changed (git log of docs/NEAR_OPTIMAL.md):
 commit, date, what was run. The final look's page lists them."""
-QUICK = {"seeds": 2, "episodes": 6, "max_steps": 300, "starts": 3, "select_every": 2}
-"""What ``quick`` keeps (the tests): a few short runs of each method."""
+QUICK = {"seeds": 2, "episodes": 4, "max_steps": 200, "starts": 3, "select_every": 2}
+"""What ``quick`` keeps (the tests): a few short runs of each method (each run then held against
+the 21 reference starts, every failure there at the cost of the step cap: on the rover 210
+greedy attempts)."""
 RATIOS_FILE = "per_start.json"
 """Each kept run's escapes against the reference starts, by task key, with the minimum times they
 were held against."""
