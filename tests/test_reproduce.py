@@ -47,9 +47,9 @@ def test_reproduce_quick_writes_every_figure_and_table_and_resumes(tmp_path):
     mtime = first.stat().st_mtime
     results = {p: p.read_bytes() for p in out.rglob("results.csv")}
     searches = {p: p.read_bytes() for p in out.glob("min_time_*.json")}
-    # ten sections (the claim, gamma, matched budget, Fig. 3, single life on two envs, Fig. 4 on two and its >= cells), the
+    # eleven sections (the claim, gamma, matched budget; Fig. 3, single life, Fig. 4 and its >= cells on two envs), the
     # learners' comparison and single life, tabular and deep, on two envs; the two searches and their cross-entropy checks
-    assert len(results) == 10 + 2 * 4 and len(searches) == 4
+    assert len(results) == 3 + 4 * 2 + 2 * 4 and len(searches) == 4
     proc = run_script("reproduce.py", "--quick", "--docs", docs, "--out", out, "--quiet", timeout=600)
     assert first.stat().st_mtime > mtime and "wrote" in proc.stdout  # redrawn ...
     assert {p: p.read_bytes() for p in out.rglob("results.csv")} == results  # ... from the same runs, none trained again

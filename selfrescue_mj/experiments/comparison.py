@@ -54,8 +54,10 @@ not get out. (It was set when PitEscape-v0's rover turned sideways in long lives
 terrain.TRENCH_HALF_WIDTH.) On the paper's model every life uses reproduce's cap."""
 CURVE_START = 100
 """The first environment step count of the learning curves (their axis is logarithmic)."""
-QUICK = {"trials": 6, "seeds": 2, "starts": 3, "timesteps": 4000, "max_steps": 200}
-"""What ``quick`` (the tests, reproduce --quick) keeps: a few short runs of each method."""
+QUICK = {"trials": 6, "seeds": 2, "starts": 3, "timesteps": 2560, "max_steps": 150}
+"""What ``quick`` (the tests, reproduce --quick) keeps: a few short runs of each method. The deep
+learners' 2,560 steps are ten of PPO's rollouts of 16 x 16, so each of its 16 envs ends at least
+one trial of 150."""
 
 
 def methods(env_id: str, deep: bool, full: bool = False) -> tuple[dict[str, Any], ...]:

@@ -28,6 +28,9 @@ class Budget:
 QUICK = Budget(switches=(1, 2), restarts=1, iterations=3, samples=8)
 ROVER = Budget(switches=(1, 2), restarts=1, iterations=6, samples=20)
 """The rover's budget: a decision there costs a hundred times one of equation (1)."""
+QUICK_ROVER = Budget(switches=(2,), restarts=1, iterations=2, samples=3)
+"""The rover's budget under ``quick`` (reproduce --quick, from the bottom only): twelve controls,
+each up to 1,000 rover decisions when it fails, where QUICK's 96 per start took minutes."""
 STARTS = (0, 2, 11, 20)
 """Indices into optimal.REFERENCE_STARTS: the bottom and three starts at rest across Gymnasium's
 range, each with its reference time in minimum_times.json."""

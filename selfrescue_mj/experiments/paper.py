@@ -27,7 +27,7 @@ from selfrescue_mj.training import run_folder as runs
 from selfrescue_mj.training.optimal import BangBang, escape_decisions, fastest_bang_bang, minimum_time_escape
 from selfrescue_mj.training.policies import RockingPolicy
 
-SEEDS, QUICK_SEEDS = 20, 3
+SEEDS, QUICK_SEEDS = 20, 2
 FIG3_TRIALS = 200
 """Trials before Fig. 3's greedy policies are drawn: the copy's "around 200"."""
 CLAIM_TRIALS = 300
@@ -37,8 +37,8 @@ SINGLE_LIFE_CAP = {PAPER_ENV_ID: 1_000_000, ROVER_ENV_ID: 200_000}
 simulated for the rover)."""
 FIG4_QUICK_GRID = {"bins": (5, 10), "alpha": (0.3, 0.5), "epsilon": (0.1, 0.3)}
 """The grids and values Fig. 4 keeps under ``quick``."""
-QUICK_ROVER = {"episodes": 8, "max_steps": 300}
-"""Under ``quick`` the rover's trials are few and short."""
+QUICK_ROVER = {"episodes": 5, "max_steps": 200}
+"""Under ``quick`` the rover's trials are few and short (a rocking escape from the bottom takes 138 decisions)."""
 READINGS = ("heuristic", "heuristic_geq")
 """Equation (4) under both readings of its lost signs: strict "> 0" and ">= 0" (PAPER.md)."""
 CLAIM_REWARDS = ("heuristic", "heuristic_geq", "standard", "energy", "energy_progress")

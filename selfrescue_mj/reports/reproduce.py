@@ -59,8 +59,12 @@ def _min_time_check(out: Path, env: str, quick: bool) -> dict[str, Any]:
     path = out / f"min_time_check_{env}{'_quick' if quick else ''}.json"
     if path.is_file():
         return json.loads(path.read_text())
-    budget = min_time_check.QUICK if quick else min_time_check.Budget() if env == "paper" else min_time_check.ROVER
-    starts = min_time_check.STARTS[:2] if quick else min_time_check.STARTS
+    if quick:
+        budget = min_time_check.QUICK if env == "paper" else min_time_check.QUICK_ROVER
+        starts = min_time_check.STARTS[:2] if env == "paper" else min_time_check.STARTS[:1]
+    else:
+        budget = min_time_check.Budget() if env == "paper" else min_time_check.ROVER
+        starts = min_time_check.STARTS
     found = {"rows": min_time_check.check(SHORT_NAMES[env], budget, starts=starts), "budget": budget.__dict__}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(found, indent=1) + "\n")
