@@ -335,7 +335,7 @@ class Overlay:
             status = f"{self.caption.outcome} ({seconds:.2f} s)"
         pen.text((x0 + m, y0 + m // 2 + line), status, font=self._font, fill=TEXT_RGB)
         if i < steps:  # the throttle of the decision under way, in its Rerun colour
-            u = float(arrays["u"][i])
+            u = float(arrays["action"][i]) - 1.0  # u = action - 1 (core.trajectory), for either kind of action
             action = int(np.rint(u)) + 1  # a continuous throttle in the colour of the nearest action
             words = f"throttle {THROTTLE[action]:+d}: {ACTION_WORDS[action]}" if u == THROTTLE[action] else f"throttle {u:+.2f}"
             right = x1 - m - self._font.getlength(words)
