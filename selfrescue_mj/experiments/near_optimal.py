@@ -198,10 +198,15 @@ def minimum_from_bottom(env_id: str) -> int:
     return int(reference["decisions"][0])
 
 
+def seed_span(first: int, count: int) -> str:
+    """``count`` seeds from ``first`` as the pages write them: "1000-1039"."""
+    return f"{first}-{first + count - 1}"
+
+
 def table(result: dict[str, Any]) -> list[str]:
     """The figure of merit as a Markdown table (against ``result``'s reference times where it carries them)."""
     minimum = result["reference"]["decisions"][0] if "reference" in result else minimum_from_bottom(result["env_id"])
-    seeds = f"seeds {result['first_seed']}-{result['first_seed'] + result['seeds'] - 1}"
+    seeds = f"seeds {seed_span(result['first_seed'], result['seeds'])}"
     lines = [f"| method ({seeds}) | trial of 1st escape (in trial 1) | greedy from the bottom (min {minimum}) | over minimum "
              f"(goal <= {GOALS['bottom_ratio']:.2f}) | success from {STARTS} starts: lowest seed (seeds >= {GOALS['success']:.0%}) | "
              f"mean per-start ratio (goal <= {GOALS['mean_ratio']:.2f}) | trials, decisions | CPU s per run |",

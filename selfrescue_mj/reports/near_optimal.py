@@ -78,9 +78,8 @@ def final_look(result: dict[str, Any] | None, env: str) -> list[str]:
     earlier looks at the development seeds; or how to make it, where there is none yet."""
     if result is None:
         return [f"*No final look on {SHORT_NAMES[env]} yet: `selfrescue-mj near-optimal --final --env {env} --docs docs` makes it, "
-                f"once, on seeds {near_optimal.FINAL['first_seed']}-{near_optimal.FINAL['first_seed'] + near_optimal.FINAL['seeds'][env] - 1}.*", ""]
-    last = result["first_seed"] + result["seeds"] - 1
-    lines = [f"### The final look: seeds {result['first_seed']}-{last}, never used before, evaluated once", "",
+                f"once, on seeds {near_optimal.seed_span(near_optimal.FINAL['first_seed'], near_optimal.FINAL['seeds'][env])}.*", ""]
+    lines = [f"### The final look: seeds {near_optimal.seed_span(result['first_seed'], result['seeds'])}, never used before, evaluated once", "",
              f"`{result['provenance']['command']}`, code {result['provenance']['code']}, {result['provenance']['date']}"
              + (" (**a --quick run: not the figures**)" if result["quick"] else "") + ".", "", *near_optimal.table(result), ""]
     for name in near_optimal.GRADED:
@@ -130,13 +129,12 @@ def page(data: dict[str, dict[str, Any]]) -> str:
     for env in SHORT_NAMES:
         words = "equation (1), the paper's model" if env == "paper" else "the MuJoCo rover"
         lines += [f"## {words} ({SHORT_NAMES[env]})", "", *final_look(finals.get(env), env)]
-        if env in results:
-            lines += [f"### The development seeds {results[env]['first_seed']}-{results[env]['first_seed'] + results[env]['seeds'] - 1}", ""]
         if env not in results:
             lines += [f"*No {SHORT_NAMES[env]} data in docs/data at this commit: `selfrescue-mj near-optimal --env {env}` measures it.*", ""]
             continue
         result = results[env]
-        lines += [*near_optimal.table(result), ""]
+        lines += [f"### The development seeds {near_optimal.seed_span(result['first_seed'], result['seeds'])}", "",
+                  *near_optimal.table(result), ""]
         for name in near_optimal.GRADED:
             lines += [f"{name} against the goals:", "", *(f"- {v}" for v in near_optimal.verdicts(result, name)), ""]
         lines += ["Where the time goes, start by start (the bottom and the 20 reference starts):", "",
@@ -158,10 +156,9 @@ def readme_lines(data: dict[str, dict[str, Any]]) -> list[str]:
         preset, paper = by.get("near_optimal"), by.get("heuristic (paper)")
         if preset is None:
             continue
-        last = result["first_seed"] + result["seeds"] - 1
         verdict = goal_verdict(preset["bottom_ratio"][1:], near_optimal.GOALS["bottom_ratio"])
         lines += ["", f"Beyond the paper, the `near_optimal` preset on {result['seeds']} fresh seeds of {SHORT_NAMES[env].split('/')[-1]} "
-                  f"({result['first_seed']}-{last}, looked at once; [docs/NEAR_OPTIMAL.md](docs/NEAR_OPTIMAL.md)): its greedy escape from "
+                  f"({near_optimal.seed_span(result['first_seed'], result['seeds'])}, looked at once; [docs/NEAR_OPTIMAL.md](docs/NEAR_OPTIMAL.md)): its greedy escape from "
                   f"the bottom takes {format_ci(preset['bottom_ratio'], 3)} times the minimum time found, {verdict} against the goal of "
                   f"{near_optimal.GOALS['bottom_ratio']:.2f}"
                   + (f"; the paper's learner takes {format_ci(paper['bottom_ratio'], 3)}." if paper else ".")]
