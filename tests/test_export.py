@@ -26,19 +26,39 @@ TRIALS = {PAPER: 200, ROVER: 200}
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
 
 
+@pytest.fixture(scope="module")
+def export_of(tmp_path_factory):
+    """``export_of(env_id)``: a trained run of the env, its C and JSON exports, and the compiled C
+    as a ctypes library, built once per env for the module."""
+    built = {}
+
+    def make(env_id: str) -> dict:
+        if env_id not in built:
+            folder = tmp_path_factory.mktemp("export")
+            run_dir = folder / "run"
+            train(TrainConfig(env_id=env_id, episodes=TRIALS[env_id], seed=0), run_dir, progress=False)
+            export.export_run(run_dir, folder / "policy.c", "c")
+            export.export_run(run_dir, folder / "policy.json", "json")
+            subprocess.run([*GCC, "-o", str(folder / "policy.so"), str(folder / "policy.c")], check=True, capture_output=True)
+            lib = ctypes.CDLL(str(folder / "policy.so"))
+            for name in ("selfrescue_action", "selfrescue_cell"):
+                getattr(lib, name).argtypes, getattr(lib, name).restype = (ctypes.c_float, ctypes.c_float), ctypes.c_int
+            built[env_id] = {"run_dir": run_dir, "folder": folder, "lib": lib, "table": export.load(folder / "policy.json")}
+        return built[env_id]
+
+    return make
+
+
 @pytest.fixture(scope="module", params=[PAPER, pytest.param(ROVER, marks=pytest.mark.slow)], ids=["paper", "rover"])
-def exported(request, tmp_path_factory):
-    """A trained run of the env, its C and JSON exports, and the compiled C as a ctypes library."""
-    folder = tmp_path_factory.mktemp("export")
-    run_dir = folder / "run"
-    train(TrainConfig(env_id=request.param, episodes=TRIALS[request.param], seed=0), run_dir, progress=False)
-    export.export_run(run_dir, folder / "policy.c", "c")
-    export.export_run(run_dir, folder / "policy.json", "json")
-    subprocess.run([*GCC, "-o", str(folder / "policy.so"), str(folder / "policy.c")], check=True, capture_output=True)
-    lib = ctypes.CDLL(str(folder / "policy.so"))
-    for name in ("selfrescue_action", "selfrescue_cell"):
-        getattr(lib, name).argtypes, getattr(lib, name).restype = (ctypes.c_float, ctypes.c_float), ctypes.c_int
-    return {"run_dir": run_dir, "folder": folder, "lib": lib, "table": export.load(folder / "policy.json")}
+def exported(request, export_of):
+    """The export of each env, for the checks that depend on the env and its table."""
+    return export_of(request.param)
+
+
+@pytest.fixture(scope="module")
+def paper_exported(export_of):
+    """The paper model's export (the same as ``exported``'s), for the checks that do not depend on the env."""
+    return export_of(PAPER)
 
 
 def hard_states(grid: PaperGrid, rng: np.random.Generator) -> list[tuple[float, float]]:
@@ -145,10 +165,8 @@ def test_the_json_export_says_its_rule_its_grid_and_its_run(exported):
 
 
 @pytest.mark.slow
-def test_export_refuses_to_overwrite_and_never_writes_a_run_file(script, exported, tmp_path):
-    run_dir = exported["run_dir"]
-    if runs.load_config(run_dir).env_id != PAPER:
-        pytest.skip("the command's checks do not depend on the env: once is enough")
+def test_export_refuses_to_overwrite_and_never_writes_a_run_file(script, paper_exported, tmp_path):
+    run_dir = paper_exported["run_dir"]
     out = tmp_path / "p.c"
     script("export.py", run_dir, "--out", out)
     assert "552 bytes of table" in script("export.py", run_dir, "--out", out, "--force").stdout
@@ -176,16 +194,14 @@ def c_reading(r):
 
 
 @pytest.mark.slow
-def test_the_onboard_c_controller_turns_readings_into_the_python_estimators_state_and_action(exported, rover_env):
+def test_the_onboard_c_controller_turns_readings_into_the_python_estimators_state_and_action(paper_exported, rover_env):
     from selfrescue_mj.envs import sensing
 
-    if runs.load_config(exported["run_dir"]).env_id != PAPER:
-        pytest.skip("the estimator does not depend on the table: once is enough")
-    table = exported["table"]
+    table = paper_exported["table"]
     onboard = sensing.Onboard(rover_env, sensing.SensorOptions(), np.random.default_rng(0))
     onboard.reset(options={"x": -0.6, "v": 0.0})
     source = export.onboard_c_source(table, onboard.estimator)
-    folder = exported["folder"]
+    folder = paper_exported["folder"]
     (folder / "onboard.c").write_text(source)
     subprocess.run([*GCC, "-o", str(folder / "onboard.so"), str(folder / "onboard.c"), "-lm"], check=True, capture_output=True)
     lib = ctypes.CDLL(str(folder / "onboard.so"))
@@ -215,14 +231,12 @@ def test_the_onboard_c_controller_turns_readings_into_the_python_estimators_stat
     assert worst < 1e-12, worst
 
 
-def test_an_exported_json_evaluates_as_the_robot_would_run_it(exported):
-    config = runs.load_config(exported["run_dir"])
-    if config.env_id != PAPER:
-        pytest.skip("once is enough")
-    report = export.evaluate_exported(exported["folder"] / "policy.json", starts=5)
+def test_an_exported_json_evaluates_as_the_robot_would_run_it(paper_exported):
+    config = runs.load_config(paper_exported["run_dir"])
+    report = export.evaluate_exported(paper_exported["folder"] / "policy.json", starts=5)
     env, grid = config.make_env(), config.grid()
     try:
-        bottom = run_episode(env, grid, export.ExportedPolicy(exported["table"]), max_steps=config.max_steps, learn=False,
+        bottom = run_episode(env, grid, export.ExportedPolicy(paper_exported["table"]), max_steps=config.max_steps, learn=False,
                              options={"x": X_BOTTOM, "v": 0.0})
     finally:
         env.close()
