@@ -62,6 +62,23 @@ def test_an_option_the_learner_cannot_use_is_refused(options, words):
         TrainConfig(**options)
 
 
+@pytest.mark.parametrize(("flags", "words"), [
+    (["--learner", "sarsa_lambda", "--bins", "20"], "bins does not apply"),
+    (["--lam", "0.9"], "q_learning has no traces"),
+    (["--learner", "dqn", "--bins", "20", "20"], "not bins"),
+])
+def test_a_flag_the_learner_cannot_use_is_refused_even_at_its_default_value(flags, words):
+    import argparse
+
+    from selfrescue_mj.cli.options import add_config_arguments, config_from_args
+
+    parser = argparse.ArgumentParser()
+    add_config_arguments(parser)
+    with pytest.raises(ConfigError, match=words):
+        config_from_args(parser.parse_args(flags))
+    assert config_from_args(parser.parse_args(["--learner", "sarsa_lambda", "--lam", "0.9"])).lam == 0.9  # its own option passes
+
+
 def test_train_help_shows_each_learners_defaults():
     import argparse
 

@@ -25,6 +25,8 @@ from selfrescue_mj.training.config import (
     TrainConfig,
     env_options,
     learner_defaults,
+    refuse_unused,
+    unused_options,
 )
 
 FLAG_NAMES = {"env_id": "env", "force": "motor_force"}
@@ -155,7 +157,10 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
     defaults (``--bins`` n or nx nv)."""
     from selfrescue_mj.training.config import PRESETS
 
-    given = {**PRESETS.get(getattr(args, "preset", None) or "", {}), **given_options(args)}
+    typed = given_options(args)
+    given = {**PRESETS.get(getattr(args, "preset", None) or "", {}), **typed}
+    learner = given.get("learner", TrainConfig.learner)
+    refuse_unused(learner, [name for name in unused_options(learner) if name in typed])  # a flag typed at its default value too
     if "bins" in given and not isinstance(given["bins"], tuple):
         bins = given["bins"]
         if len(bins) not in (1, 2):

@@ -106,6 +106,25 @@ def learner_defaults(learner: str) -> dict[str, float]:
     return values
 
 
+def unused_options(learner: str) -> tuple[str, ...]:
+    """The training options ``learner`` has no use for: a config that sets them is refused, so
+    its config.json never claims them."""
+    if learner in DEEP_LEARNERS:
+        return TABULAR_OPTIONS
+    return {"q_learning": ("lam",), "sarsa_lambda": ("bins",)}.get(learner, ())
+
+
+def refuse_unused(learner: str, names: list[str]) -> None:
+    """ConfigError naming what of ``names`` (options ``learner`` does not use) was set, and why."""
+    if not names:
+        return
+    if learner in DEEP_LEARNERS:
+        raise ConfigError(f"{learner} takes the RL Zoo's hyperparameters (selfrescue_mj.learners.deep), not {', '.join(names)}")
+    if learner == "q_learning":
+        raise ConfigError("lam is Sarsa(lambda)'s trace decay: q_learning has no traces")
+    raise ConfigError("sarsa_lambda learns on its tile coding (8 tilings of 8 x 8), not on a grid: bins does not apply")
+
+
 def _whole(name: str, value, low: int, high: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
         raise ConfigError(f"{name} must be a whole number in [{low:,}, {high:,}], got {value!r}")
@@ -218,11 +237,9 @@ class TrainConfig:
         """Options that the learner would ignore are refused, so a config.json never claims them."""
         if self.observation not in ("paper_state", "full"):
             raise ConfigError(f"unknown observation {self.observation!r}; choose paper_state or full")
+        defaults = {**{f.name: f.default for f in fields(TrainConfig)}, **learner_defaults(self.learner)}
+        refuse_unused(self.learner, [name for name in unused_options(self.learner) if getattr(self, name) != defaults[name]])
         if self.learner in DEEP_LEARNERS:
-            defaults = {**{f.name: f.default for f in fields(TrainConfig)}, **learner_defaults(self.learner)}
-            given = [name for name in TABULAR_OPTIONS if getattr(self, name) != defaults[name]]
-            if given:
-                raise ConfigError(f"{self.learner} takes the RL Zoo's hyperparameters (selfrescue_mj.learners.deep), not {', '.join(given)}")
             if self.observation == "full" and self.env_id in PAPER_MODEL_IDS:
                 raise ConfigError("observation full is the rover's own observation; the paper's car has only (x, v)")
             _whole("timesteps", self.timesteps, 0, MAX_EPISODES * 100)
@@ -233,10 +250,6 @@ class TrainConfig:
                 raise ConfigError(f"{self.learner} trains for --episodes trials: timesteps is for dqn and ppo (and sac and td3)")
             if self.select_every and self.learner != "q_learning":
                 raise ConfigError(f"select_every keeps a Q-table of q_learning, not a {self.learner} learner's")
-            if self.learner == "q_learning" and self.lam != ADDED_FIELDS["lam"]:
-                raise ConfigError("lam is Sarsa(lambda)'s trace decay: q_learning has no traces")
-            if self.learner == "sarsa_lambda" and self.bins != PaperGrid(TrainConfig.bins).shape:
-                raise ConfigError("sarsa_lambda learns on its tile coding (8 tilings of 8 x 8), not on a grid: bins does not apply")
         self._check_sensing()
         if not isinstance(self.select_from, str) or self.select_from not in SELECT_STARTS:
             raise ConfigError(f"unknown select_from {self.select_from!r}; choose one of: {', '.join(SELECT_STARTS)}")
