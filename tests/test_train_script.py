@@ -265,6 +265,8 @@ def test_resume_refuses_settings_that_differ_from_the_run_and_changes_nothing(sc
     assert "reward: 'heuristic' -> 'standard'" in proc.stderr and "alpha: 0.5 -> 0.3" in proc.stderr
     proc = script("train.py", "--resume", out, "--episodes", 5, check=False)
     assert_one_line_error(proc, "has 12 episodes done; 5 would shorten it")
+    proc = script("train.py", "--resume", out, "--lam", "0.9", "--episodes", 20, check=False)  # Sarsa's default, which q_learning never used
+    assert_one_line_error(proc, "q_learning has no traces")
     assert {p.name: p.read_bytes() for p in out.iterdir() if p.name != ".lock"} == before
     proc = script("train.py", "--resume", out, "--reward", "heuristic", "--episodes", 14, "--quiet")  # the same settings are fine
     assert "done: 14 episodes" in proc.stdout

@@ -154,13 +154,26 @@ def add_preset_argument(parser: argparse.ArgumentParser) -> None:
 
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
     """The TrainConfig of one run: the given options over the preset's (``--preset``) over the
-    defaults (``--bins`` n or nx nv)."""
+    defaults (``--bins`` n or nx nv). A flag the chosen learner has no use for is refused even at
+    its default value, where the config alone could not tell it was typed."""
     from selfrescue_mj.training.config import PRESETS
 
     typed = given_options(args)
-    given = {**PRESETS.get(getattr(args, "preset", None) or "", {}), **typed}
-    learner = given.get("learner", TrainConfig.learner)
-    refuse_unused(learner, [name for name in unused_options(learner) if name in typed])  # a flag typed at its default value too
+    preset = getattr(args, "preset", None)
+    refuse_typed({**PRESETS.get(preset or "", {}), **typed}.get("learner", TrainConfig.learner), typed)
+    return config_from_options(typed, preset)
+
+
+def refuse_typed(learner: str, typed: dict[str, Any]) -> None:
+    """ConfigError if ``typed`` (the options given on the command line) holds one ``learner`` does not use."""
+    refuse_unused(learner, [name for name in unused_options(learner) if name in typed])
+
+
+def config_from_options(given: dict[str, Any], preset: str | None = None) -> TrainConfig:
+    """The TrainConfig of options by field name (``bins`` as one or two numbers) over a preset's."""
+    from selfrescue_mj.training.config import PRESETS
+
+    given = {**PRESETS.get(preset or "", {}), **given}
     if "bins" in given and not isinstance(given["bins"], tuple):
         bins = given["bins"]
         if len(bins) not in (1, 2):

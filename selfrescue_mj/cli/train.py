@@ -12,7 +12,14 @@ import shlex
 from dataclasses import replace
 from pathlib import Path
 
-from selfrescue_mj.cli.options import add_config_arguments, add_preset_argument, config_from_args, given_options
+from selfrescue_mj.cli.options import (
+    add_config_arguments,
+    add_preset_argument,
+    config_from_args,
+    config_from_options,
+    given_options,
+    refuse_typed,
+)
 
 SUMMARY = "train the Q-learner (the rover by default), with checkpoints and resume"
 RERUN_EVERY = 10
@@ -58,8 +65,9 @@ def _resumed(args: argparse.Namespace):
     if config.learner in DEEP_LEARNERS:  # before anything else is said about it
         raise ValueError(f"{args.resume}: a {config.learner} run cannot be resumed (its replay buffer and optimiser are not saved); start it anew")
     given = given_options(args)
+    refuse_typed(config.learner, given)
     episodes = given.pop("episodes", config.episodes)
-    asked = config_from_args(argparse.Namespace(**{**_as_flags(config), **given}))
+    asked = config_from_options({**_as_flags(config), **given})
     conflicts = config.differences(replace(asked, episodes=config.episodes))
     if conflicts:
         raise ValueError(f"{args.resume} was started with other settings; --resume continues it as it was ({'; '.join(conflicts)})")
