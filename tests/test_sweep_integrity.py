@@ -319,6 +319,27 @@ def test_a_worker_killed_mid_sweep_is_one_error_and_the_resume_ends_as_an_undist
     assert without_timing(rows) == without_timing(reference)
 
 
+@pytest.mark.slow
+def test_one_backends_sweeps_share_their_workers_and_an_interrupted_one_stops_them(tmp_path, reference):
+    def workers() -> set[int]:
+        return {p for p in child_pids(os.getpid()) if "spawn_main" in _cmdline(p)}
+
+    with LocalBackend(2) as backend:
+        rows = engine.run_sweep(tiny_spec(), tmp_path / "a", backend, progress=False)
+        first = workers()
+        assert first and without_timing(rows) == without_timing(reference)
+        engine.run_sweep(tiny_spec(seeds=1, first_seed=7), tmp_path / "b", backend, progress=False)
+        assert workers() == first  # the second sweep started none
+        outcomes = backend.run(engine.batches(tiny_spec(seeds=4, first_seed=20).tasks(), 2), str(tmp_path / "c"), engine.code_version())
+        next(outcomes)
+        outcomes.close()  # as Ctrl-C leaves the sweep's loop
+        assert all(gone_within(pid, 30) for pid in first)
+        engine.run_sweep(tiny_spec(seeds=1, first_seed=9), tmp_path / "d", backend, progress=False)  # a new pool after it
+        second = workers()
+        assert second and not second & first
+    assert all(gone_within(pid, 30) for pid in second)  # closed with the backend
+
+
 # --- case 8: a SIGKILLed sweep takes its workers with it -----------------------------------------------
 @pytest.mark.slow
 @pytest.mark.subprocess

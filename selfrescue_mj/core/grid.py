@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import bisect
+import functools
 
 import numpy as np
 
@@ -39,6 +40,15 @@ def _bins_pair(bins) -> tuple[int, int]:
     return nx, nv
 
 
+@functools.lru_cache(maxsize=64)
+def _edges(shape: tuple[int, int]) -> tuple[tuple[np.ndarray, np.ndarray], tuple[float, ...], tuple[float, ...]]:
+    """DiscretizeObservation's own edges of a grid (linspace of the float32 bounds, interior ones
+    only) and their float thresholds: kept per shape, since every TrainConfig builds its grid and a
+    sweep's spec builds thousands of configs."""
+    edges = tuple(np.linspace(PAPER_LOW[i], PAPER_HIGH[i], shape[i] + 1)[1:-1] for i in range(2))
+    return edges, *(tuple(_float32_threshold(e) for e in axis) for axis in edges)
+
+
 class PaperGrid:
     """n x n cells (or nx x nv) over the paper's box: dx = 1.7/nx, dv = 0.14/nv.
 
@@ -54,10 +64,9 @@ class PaperGrid:
         """(nx, nv): the cells per dimension."""
         self.n = self.shape[0] * self.shape[1]
         """The number of cells."""
-        # DiscretizeObservation's own edges: linspace of the float32 bounds, interior ones only.
-        self.edges = tuple(np.linspace(PAPER_LOW[i], PAPER_HIGH[i], self.shape[i] + 1)[1:-1] for i in range(2))
+        edges, self._x_thresholds, self._v_thresholds = _edges(self.shape)
+        self.edges = tuple(e.copy() for e in edges)
         """The float32 interior edges along x and along v."""
-        self._x_thresholds, self._v_thresholds = ([_float32_threshold(e) for e in edges] for edges in self.edges)
         self._nv = self.shape[1]
 
     def cell(self, x: float, v: float) -> int:

@@ -197,9 +197,8 @@ def run_tasks(tasks, jobs: int) -> tuple[float, int]:
     from selfrescue_mj.experiments.sweeps.backends import LocalBackend
     from selfrescue_mj.experiments.sweeps.engine import batches, code_version
 
-    backend = LocalBackend(jobs)
     decisions = 0
-    with tempfile.TemporaryDirectory() as tmp:
+    with LocalBackend(jobs) as backend, tempfile.TemporaryDirectory() as tmp:  # fresh workers: their start is part of the cost
         t0 = time.perf_counter()
         for outcomes in backend.run(batches(list(tasks), jobs), tmp, code_version()):
             decisions += sum(o.row["steps"] for o in outcomes)

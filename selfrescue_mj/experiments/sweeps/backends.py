@@ -41,13 +41,19 @@ def _exit_when_orphaned(parent: int) -> None:
 
 
 class LocalBackend:
-    """``jobs`` worker processes (default: every core); 1 runs the tasks in this process."""
+    """``jobs`` worker processes (default: every core); 1 runs the tasks in this process.
+
+    The workers outlive a sweep: the next sweep of the same backend (reproduce runs a score of
+    them) reuses them, where fresh ones would each import the package, MuJoCo and torch again.
+    An interrupted sweep stops them, and ``close`` ends them.
+    """
 
     def __init__(self, jobs: int | None = None):
         jobs = (os.cpu_count() or 1) if jobs is None else jobs
         if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
             raise ValueError(f"--jobs must be a whole number of at least 1, got {jobs!r}")
         self.jobs = jobs
+        self._pool: ProcessPoolExecutor | None = None
 
     def run(self, batches: list[list[Task]], out_dir: str, version: str) -> Iterator[list[Outcome]]:
         """Each batch's outcomes as soon as it is done (in the order they finish)."""
@@ -60,25 +66,42 @@ class LocalBackend:
             for item in items:
                 yield function(item)
             return
-        # Fresh interpreters, not forks: no copy of the parent's threads (tqdm's monitor) or locks.
-        context = multiprocessing.get_context("spawn")
-        pool = ProcessPoolExecutor(max_workers=min(self.jobs, max(1, len(items))), mp_context=context, initializer=_die_with_parent,
-                                   initargs=(os.getpid(),))
+        if self._pool is None:
+            # Fresh interpreters, not forks: no copy of the parent's threads (tqdm's monitor) or
+            # locks. The pool starts a worker only when a task waits for one.
+            self._pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=multiprocessing.get_context("spawn"),
+                                             initializer=_die_with_parent, initargs=(os.getpid(),))
+        finished_all = False
         try:
-            waiting: set[Future] = {pool.submit(function, item) for item in items}
+            waiting: set[Future] = {self._pool.submit(function, item) for item in items}
             while waiting:
                 finished, waiting = wait(waiting, return_when=FIRST_COMPLETED)
                 for future in finished:
                     yield _result(future)
+            finished_all = True
         except BrokenProcessPool:  # a worker died before every item was submitted: submit itself says so
             raise SweepError(WORKER_DIED) from None
         finally:
             # On Ctrl-C or an error: no new item starts, and running ones are stopped; what was
             # appended stands and a re-run resumes from it.
-            for process in list(getattr(pool, "_processes", {}).values()):
-                if process.is_alive():
-                    process.terminate()
-            pool.shutdown(wait=True, cancel_futures=True)
+            if not finished_all:
+                self.close()
+
+    def __enter__(self) -> LocalBackend:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """End the workers, and any task still running on them."""
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        for process in list((getattr(pool, "_processes", None) or {}).values()):
+            if process.is_alive():
+                process.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 WORKER_DIED = ("a worker process of the sweep died (killed, or out of memory?); the runs finished before it are kept: "
