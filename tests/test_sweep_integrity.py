@@ -395,26 +395,6 @@ def test_a_torn_or_damaged_trials_file_is_read_to_its_last_whole_line_or_named_b
 
 
 @pytest.mark.slow
-def test_a_refused_run_folder_on_ray_is_the_same_one_line_error_as_on_local_processes(tmp_path, victim):
-    from selfrescue_mj.experiments.sweeps.backends import RayBackend
-
-    spec = tiny_spec(seeds=1, save_runs=True)
-    out = tmp_path / "sweep"
-    engine.SweepFolder(out, spec).close()
-    (out / engine.RUNS_DIR).mkdir()
-    (out / engine.RUNS_DIR / spec.tasks()[0].key).symlink_to(victim)
-    before = snapshot(victim)
-    backend = RayBackend(jobs=1)
-    try:
-        with pytest.raises(ValueError) as err:
-            engine.run_sweep(spec, out, backend, progress=False)
-    finally:
-        backend.close()
-    assert "is a symbolic link; refusing to follow it" in str(err.value) and len(str(err.value).splitlines()) == 1
-    assert snapshot(victim) == before
-
-
-@pytest.mark.slow
 def test_a_sweep_over_an_option_results_csv_has_no_column_for_prints_its_table(tmp_path):
     spec = SweepSpec(base={"env_id": PAPER, "learner": "sarsa_lambda", "reward": "standard", "episodes": 5},
                      grid=({"lam": (0.5, 0.9)},), seeds=2)

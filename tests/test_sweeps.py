@@ -159,15 +159,24 @@ def test_two_sweeps_on_one_folder_one_runs_the_other_is_refused(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_tiny_sweep_gives_the_same_rows_on_ray_as_on_local_processes(tmp_path):
+def test_a_tiny_sweep_gives_the_same_rows_on_ray_as_on_local_processes_and_the_same_one_line_refusal(tmp_path):
     from selfrescue_mj.experiments.sweeps.backends import RayBackend
 
     spec = tiny_spec(grid=({"reward": ("standard", "heuristic"), "bins": (10,)},), seeds=2, starts=3,
                      base={"env_id": PAPER, "episodes": 15})
     rover = SweepSpec(base={"env_id": ROVER, "episodes": 1, "max_steps": 120}, seeds=2)
-    local = engine.run_sweep(spec, tmp_path / "local", LocalBackend(2), progress=False)
-    local_rover = engine.run_sweep(rover, tmp_path / "local_rover", LocalBackend(2), progress=False)
-    backend = RayBackend(jobs=2)
+    with LocalBackend(2) as backend:
+        local = engine.run_sweep(spec, tmp_path / "local", backend, progress=False)
+        local_rover = engine.run_sweep(rover, tmp_path / "local_rover", backend, progress=False)
+    # A run folder planted as a symbolic link to another run: refused, the other run untouched.
+    refused = tiny_spec(seeds=1, save_runs=True)
+    victim, planted = tmp_path / "victim", tmp_path / "planted"
+    train(refused.tasks()[0].config, victim, progress=False)
+    before = {p.name: p.read_bytes() for p in victim.iterdir()}
+    engine.SweepFolder(planted, refused).close()
+    (planted / engine.RUNS_DIR).mkdir()
+    (planted / engine.RUNS_DIR / refused.tasks()[0].key).symlink_to(victim)
+    backend = RayBackend(jobs=2)  # one Ray instance for the three sweeps: starting one takes seconds
     try:
         on_ray = engine.run_sweep(spec, tmp_path / "ray", backend, progress=False)
         on_ray_rover = engine.run_sweep(rover, tmp_path / "ray_rover", backend, progress=False)
@@ -175,10 +184,14 @@ def test_a_tiny_sweep_gives_the_same_rows_on_ray_as_on_local_processes(tmp_path)
         sockets = listening(descendants(os.getpid()))
         assert len(sockets) >= 4
         assert all(address in ("127.0.0.1", "0000000000000000FFFF00000100007F") for _, address, _ in sockets), sockets
+        with pytest.raises(ValueError) as err:
+            engine.run_sweep(refused, planted, backend, progress=False)
     finally:
         backend.close()
     assert without_timing(on_ray) == without_timing(local) and len(local) == 4
     assert without_timing(on_ray_rover) == without_timing(local_rover) and len(local_rover) == 2
+    assert "is a symbolic link; refusing to follow it" in str(err.value) and len(str(err.value).splitlines()) == 1
+    assert {p.name: p.read_bytes() for p in victim.iterdir()} == before  # the lock file included: the sweep never took it
 
 
 # --- the commands ----------------------------------------------------------------------------------
