@@ -103,13 +103,12 @@ def method_of(env: str, *, quick: bool = False, seeds: int | None = None, final:
             for task in spec(env, quick=quick, seeds=seeds, methods=(name,), final=final).tasks()}
 
 
-def per_start(folder: Path, rows: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+def per_start(folder: Path, rows: Sequence[dict[str, Any]], backend) -> dict[str, dict[str, Any]]:
     """Each run's greedy policy from the reference starts against their minimum times
-    (``evaluation.against_minimum_time``), computed once per kept run and cached in ``folder``."""
+    (``evaluation.against_minimum_time``), computed once per kept run, on ``backend``'s workers,
+    and cached in ``folder``."""
     from selfrescue_mj.core.files import write_text_atomic
     from selfrescue_mj.experiments.sweeps.engine import RUNS_DIR
-    from selfrescue_mj.training import run_folder as runs
-    from selfrescue_mj.training.evaluation import against_minimum_time
     from selfrescue_mj.training.optimal import reference_times
 
     path = folder / RATIOS_FILE
@@ -120,22 +119,29 @@ def per_start(folder: Path, rows: Sequence[dict[str, Any]]) -> dict[str, dict[st
         saved = {}  # a cache: a torn or foreign file is measured again
     # Measured against other minimum times (minimum_times.json searched again): measured again.
     cached = saved.get("runs", {}) if isinstance(saved, dict) and reference and saved.get("reference") == reference["decisions"] else {}
-    missing = [row for row in rows if row["task"] not in cached]
-    for row in missing:
-        run_dir = folder / RUNS_DIR / row["task"]
-        config = runs.load_config(run_dir)
-        learner, _ = runs.load_table(run_dir, config)
-        learner.rng = np.random.default_rng(config.seed)  # ties seeded as evaluate_run seeds them
-        env, grid = config.make_env(), config.grid()
-        try:
-            report = against_minimum_time(env, grid, learner, config)
-        finally:
-            env.close()
-        cached[row["task"]] = {"ratios": report["ratios"], "mean_ratio": report["mean_ratio"], "bottom_ratio": report["bottom_ratio"],
-                               "escaped": report["escaped"], "starts": report["starts"]}
+    missing = [row["task"] for row in rows if row["task"] not in cached]
+    for task, report in backend.map(against_minimum, [(task, str(folder / RUNS_DIR / task)) for task in missing]):
+        cached[task] = report
     if missing:
         write_text_atomic(path, json.dumps({"reference": reference["decisions"], "runs": cached}, indent=1) + "\n")
     return cached
+
+
+def against_minimum(item: tuple[str, str]) -> tuple[str, dict[str, Any]]:
+    """One kept run (task key, run folder) against the per-start minimum times: what ``per_start`` keeps of it."""
+    from selfrescue_mj.training import run_folder as runs
+    from selfrescue_mj.training.evaluation import against_minimum_time
+
+    task, run_dir = item
+    config = runs.load_config(run_dir)
+    learner, _ = runs.load_table(run_dir, config)
+    learner.rng = np.random.default_rng(config.seed)  # ties seeded as evaluate_run seeds them
+    env, grid = config.make_env(), config.grid()
+    try:
+        report = against_minimum_time(env, grid, learner, config)
+    finally:
+        env.close()
+    return task, {key: report[key] for key in ("ratios", "mean_ratio", "bottom_ratio", "escaped", "starts")}
 
 
 def figure_of_merit(env: str, out: Path, backend, *, quick: bool = False, progress: bool = True,
@@ -150,7 +156,7 @@ def figure_of_merit(env: str, out: Path, backend, *, quick: bool = False, progre
     folder = out / "final" / env if final else out / env
     rows = typed(run_sweep(sweep, folder, backend, progress=progress))
     names = method_of(env, quick=quick, seeds=seeds, final=final)
-    ratios = per_start(folder, rows)
+    ratios = per_start(folder, rows, backend)
     records = []
     for row in rows:
         ratio = ratios[row["task"]]
