@@ -152,3 +152,40 @@ def test_sac_trains_on_the_rovers_continuous_twin_on_its_full_observation():
     u = policy.greedy(policy.observe_env(env.unwrapped))  # on the rover's 7 numbers, not (x, v)
     assert isinstance(u, float) and -1.0 <= u <= 1.0
     env.close()
+
+
+# --- against bang-bang -----------------------------------------------------------------------------
+def _throttle_store(u_of_seed, escaped=True):
+    """A learners data file as reproduce writes it, with SAC's throttles (one run per seed) only."""
+    rows = [{"env_id": PAPER_CONTINUOUS_ID, "learner": "sac", "reward": "continuous", "observation": "paper_state", "seed": seed,
+             "bottom_escaped": escaped, "bottom_steps": len(u) if escaped else 1000} for seed, u in u_of_seed.items()]
+    throttles = [{"method": "SAC", "seed": seed, "u": list(u)} for seed, u in u_of_seed.items()]
+    return rows, {"minimum_time": 103, "throttles": throttles, "bang_bang_u": [1] * 40 + [-1] * 40 + [1] * 23}
+
+
+@pytest.mark.parametrize(("level", "share", "verdict"), [(1.0, "100%", "its control is bang-bang"), (0.94, "0%", "its control is not bang-bang")])
+def test_the_page_says_whether_the_throttle_is_bang_bang_as_its_data_say(level, share, verdict):
+    from selfrescue_mj.reports.learners_data import throttle_lines
+
+    rng = np.random.default_rng(0)
+    rows, extra = _throttle_store({seed: level * np.sign(rng.normal(size=110)) for seed in range(5)})
+    text = "\n".join(throttle_lines("paper", "the paper's model", {"extra": extra}, rows))
+    assert f"SAC: full throttle in {share} [{share}, {share}] of its greedy decisions, so {verdict}" in text
+    assert "| SAC | 5 | " in text and "5 of 5 greedy policies escape" in text
+
+
+def test_a_share_whose_interval_crosses_the_line_is_undecided_and_a_failure_is_censored():
+    from selfrescue_mj.reports.learners_data import throttle_lines
+
+    shares = {0: 0.7, 1: 0.8, 2: 0.9, 3: 1.0, 4: 1.0}
+    rows, extra = _throttle_store({seed: [1.0] * round(100 * share) + [0.2] * round(100 * (1 - share)) for seed, share in shares.items()},
+                                  escaped=False)
+    text = "\n".join(throttle_lines("paper", "the paper's model", {"extra": extra}, rows))
+    assert "is undecided" in text and "0 of 5 greedy policies escape" in text
+    assert "> 9.71" in text  # the failures' decisions over the minimum, censored at the cap (1000 / 103)
+
+
+def test_without_throttle_data_the_page_says_how_to_measure_it():
+    from selfrescue_mj.reports.learners_data import throttle_lines
+
+    assert "`selfrescue-mj learners --continuous`" in throttle_lines("rover", "the MuJoCo rover", {"extra": {"minimum_time": 104}}, [])[0]

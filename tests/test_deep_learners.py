@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from conftest import PAPER, ROVER, assert_one_line_error
 
+from selfrescue_mj.envs import PAPER_CONTINUOUS_ID
 from selfrescue_mj.experiments.sweeps import engine
 from selfrescue_mj.experiments.sweeps.backends import LocalBackend
 from selfrescue_mj.experiments.sweeps.spec import SweepSpec
@@ -142,23 +143,34 @@ def test_a_damaged_network_file_and_a_resume_are_one_line_each(script, tmp_path)
 @pytest.mark.subprocess
 @pytest.mark.slow
 def test_the_comparison_command_puts_every_learner_in_one_table(script, tmp_path):
-    from selfrescue_mj.experiments.comparison import DEEP, TABULAR
+    from selfrescue_mj.experiments.comparison import CONTINUOUS, DEEP, TABULAR
 
-    proc = script("learners.py", "--env", "paper", "--quick", "--out", tmp_path / "cmp", "--json", tmp_path / "cmp.json",
+    proc = script("learners.py", "--env", "paper", "--quick", "--continuous", "--out", tmp_path / "cmp", "--json", tmp_path / "cmp.json",
                   "--figures", tmp_path / "fig", "--jobs", "1", "--quiet")
     comparison, life = proc.stdout.split("single life")
     table = [line for line in comparison.splitlines() if line.startswith("| ") and not line.startswith("| method")]
-    assert len(table) == len(TABULAR) + len(DEEP)
+    assert len(table) == len(TABULAR) + len(DEEP) + len(CONTINUOUS)
     lives = [line for line in life.splitlines() if line.startswith("| ") and not line.startswith("| method")]
-    assert [line.split(" | ")[0] for line in lives] == [line.split(" | ")[0] for line in table if not line.startswith("| PPO")]
+    assert [line.split(" | ")[0] for line in lives] == [line.split(" | ")[0] for line in table if line.split(" | ")[0][2:] not in
+                                                        ("PPO", "SAC", "TD3", "PPO, throttle")]
     assert all(line.split(" | ")[1] == "2" for line in lives)  # two seeds of each, as asked
-    assert {line.split(" | ")[0][2:].split(",")[0] for line in table} == {"Q-learning", "Sarsa(lambda)", "DQN", "PPO"}
+    assert {line.split(" | ")[0][2:].split(",")[0] for line in table} == {"Q-learning", "Sarsa(lambda)", "DQN", "PPO", "SAC", "TD3"}
+    assert "| PPO, throttle | 2 | " in comparison  # one env, so its trials come one after another
     summary = json.loads((tmp_path / "cmp.json").read_text())
     assert summary["minimum_time"] == 103 and len(summary["summaries"]) == len(table)
-    assert (tmp_path / "fig" / "learners_paper.png").stat().st_size > 10_000
-    assert {p.parent.name for p in (tmp_path / "cmp").rglob("results.csv")} == {"tabular", "deep", "single_life_tabular", "single_life_deep"}
+    for name in ("learners_paper", "learners_throttle_paper"):
+        assert (tmp_path / "fig" / f"{name}.png").stat().st_size > 10_000
+    assert {p.parent.name for p in (tmp_path / "cmp").rglob("results.csv")} == {"tabular", "deep", "continuous", "single_life_tabular",
+                                                                              "single_life_deep"}
     rows = typed(engine.read_results(tmp_path / "cmp" / "deep"))
     assert {r["engine"] for r in rows} == {"sb3"} and all(r["probe"] == 1 for r in rows)
+    # The throttle learners: on the continuous twin, each run's greedy throttle from the bottom kept, as long as its attempt.
+    rows = typed(engine.read_results(tmp_path / "cmp" / "continuous"))
+    kept = engine.read_trials(tmp_path / "cmp" / "continuous")
+    assert {r["env_id"] for r in rows} == {PAPER_CONTINUOUS_ID} and {r["reward"] for r in rows} == {"continuous"}
+    assert all(len(kept[r["task"]]["greedy_u"]) == r["bottom_steps"] and max(map(abs, kept[r["task"]]["greedy_u"])) <= 1 for r in rows)
+    findings = proc.stdout.split("against bang-bang")[1].splitlines()[1:]
+    assert [line.split(":")[0].strip() for line in findings] == ["SAC", "TD3", "PPO, throttle"]
 
 
 def test_without_the_extra_a_deep_run_says_in_one_line_what_to_install(monkeypatch, tmp_path):

@@ -20,10 +20,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_experiment_arguments(p, quick="a few seeds, two grids, short rover trials: every figure and table, small",
                              out="where the experiments' sweeps go (default: logs/reproduce, or logs/reproduce_quick)",
                              docs="where RESULTS.md and figures/ are written", docs_default=Path("docs"))
-    p.add_argument("--skip-rover-fig4", action="store_true", help="leave out the rover's Fig. 4 (1.9 of the full version's 4.2 CPU-hours)")
+    p.add_argument("--skip-rover-fig4", action="store_true", help="leave out the rover's Fig. 4 (1,400 rover trainings, the longest study)")
     p.add_argument("--skip-learners", action="store_true", help="leave out the comparison of the field's learners (DQN and PPO the longest part)")
     p.add_argument("--skip-rover", action="store_true", help="leave out every study of the rover (its data files, if any, stay as they are)")
-    p.add_argument("--skip-deep", action="store_true", help="leave DQN and PPO out of the learners' comparison")
+    p.add_argument("--skip-deep", action="store_true", help="leave DQN and PPO out of the learners' comparison (and the throttle's learners)")
+    p.add_argument("--skip-continuous", action="store_true",
+                   help="leave SAC, TD3 and PPO on the throttle out of the learners' comparison (--quick always does)")
     p.add_argument("--from-data", action="store_true", help="rewrite every page and figure (and the README's results table) from DOCS/data alone: no training")
 
 
@@ -42,5 +44,6 @@ def run(args: argparse.Namespace) -> int:
     with experiment_backend(args) as backend:
         reproduce(out, args.docs, backend, quick=args.quick, progress=not args.quiet, rover_fig4=not args.skip_rover_fig4,
                   learners=not args.skip_learners, rover=not args.skip_rover, deep=False if args.skip_deep else None,
+                  continuous=not args.skip_continuous,
                   log=lambda line: print(line, flush=True))
     return 0

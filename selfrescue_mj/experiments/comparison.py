@@ -19,9 +19,9 @@ from typing import Any
 import numpy as np
 
 from selfrescue_mj.core.stats import format_ci, median_ci
-from selfrescue_mj.envs import ROVER_ENV_ID
+from selfrescue_mj.envs import CONTINUOUS_ENV_IDS, CONTINUOUS_TWINS, ROVER_ENV_ID
 from selfrescue_mj.experiments.sweeps.spec import SweepSpec
-from selfrescue_mj.learners.deep import PPO_ENVS  # a constant: the module imports no torch until asked to train
+from selfrescue_mj.learners.deep import PPO_ENVS, ZOO_CONTINUOUS_TIMESTEPS  # constants: the module imports no torch until asked to train
 from selfrescue_mj.training.config import PRESETS
 
 TRIALS = 200
@@ -41,12 +41,28 @@ DEEP = ({"learner": "dqn", "reward": "standard"}, {"learner": "ppo", "reward": "
 """The deep methods, on the -1 reward their RL Zoo hyperparameters were tuned for."""
 ROVER_FULL = tuple({**method, "observation": "full"} for method in DEEP)
 """On the rover the deep learners also see its whole observation, not only the paper's (x, v)."""
+CONTINUOUS = ({"learner": "sac", "reward": "continuous"}, {"learner": "td3", "reward": "continuous"},
+              {"learner": "ppo", "reward": "continuous"})
+"""The learners of a throttle u in [-1, 1], on each env's continuous twin (envs.CONTINUOUS_TWINS),
+on Gymnasium's continuous reward (-0.1 u^2 a step, +100 out), the one their RL Zoo
+hyperparameters were tuned for."""
+CONTINUOUS_SEEDS = 5
+CONTINUOUS_BUDGET = 50_000
+"""The continuous learners' environment steps: the RL Zoo's budget (learners.deep.ZOO_CONTINUOUS_TIMESTEPS)
+up to this, SAC's own. TD3's Zoo budget, 300,000, would cost 2.7 CPU-hours a run on this machine
+(32 ms a step: a gradient step of three 400 x 300 networks per environment step), so TD3 runs a
+sixth of it; PPO's is 20,000."""
+FULL_THROTTLE = 0.95
+"""A decision whose |u| is at least this counts as bang-bang's full throttle."""
+BANG_BANG_SHARE = 0.9
+"""A policy whose greedy decisions are at full throttle this often or more is called bang-bang."""
 DEEP_LIFE = DEEP[:1]
 """The deep methods with a single life: DQN. PPO learns from its 16 envs at once (the RL Zoo's
 setting), 16 robots and not one, so a single life is not its measure."""
 PARALLEL = ("ppo",)
-"""Learners whose trials run side by side, so that "the trial of the first escape" is only the
-order in which trials ended: the table leaves it out for them."""
+"""Learners whose trials run side by side (on the three actions; on the throttle the Zoo gives PPO
+one env), so that "the trial of the first escape" is only the order in which trials ended: the
+table leaves it out for them (``in_parallel``)."""
 LIFE_CAP_ROVER = 30_000
 """The learners' single lives on the rover end here (958 simulated s, 16 minutes), not at the
 reproduce section's 200,000, which would cost 200 CPU-seconds a life of every learner that does
@@ -54,35 +70,45 @@ not get out. (It was set when PitEscape-v0's rover turned sideways in long lives
 terrain.TRENCH_HALF_WIDTH.) On the paper's model every life uses reproduce's cap."""
 CURVE_START = 100
 """The first environment step count of the learning curves (their axis is logarithmic)."""
-QUICK = {"trials": 6, "seeds": 2, "starts": 3, "timesteps": 2560, "max_steps": 150}
+QUICK = {"trials": 6, "seeds": 2, "starts": 3, "timesteps": 2560, "max_steps": 150, "continuous_timesteps": 200}
 """What ``quick`` (the tests, reproduce --quick) keeps: a few short runs of each method. The deep
 learners' 2,560 steps are ten of PPO's rollouts of 16 x 16, so each of its 16 envs ends at least
-one trial of 150."""
+one trial of 150; the continuous learners' 200 are a hundred gradient steps of TD3's (after its
+100 of random actions)."""
 
 
-def methods(env_id: str, deep: bool, full: bool = False) -> tuple[dict[str, Any], ...]:
-    """The methods of one of the two sweeps on ``env_id``; with ``full``, on the rover, the deep
-    learners on its full observation too (twice the deep runs' cost, so asked for)."""
-    if not deep:
+KINDS = ("tabular", "deep", "continuous")
+"""The comparison's sweeps, each in a folder of its name: they differ in seeds and in cost."""
+
+
+def methods(env_id: str, kind: str, full: bool = False) -> tuple[dict[str, Any], ...]:
+    """The methods of one of the sweeps (``kind``, one of KINDS) on ``env_id``; with ``full``, on
+    the rover, the deep learners on its full observation too (twice the deep runs' cost, so asked for)."""
+    if kind == "tabular":
         return TABULAR
+    if kind == "continuous":
+        return CONTINUOUS
     return DEEP + (ROVER_FULL if full and env_id == ROVER_ENV_ID else ())
 
 
-def spec(env_id: str, deep: bool, *, quick: bool = False, seeds: int | None = None, full: bool = False) -> SweepSpec:
-    """The sweep of the tabular (``deep`` False) or the deep methods on ``env_id``: each method a
-    grid of its own, so that a method's options do not cross with another's."""
-    base: dict[str, Any] = {"env_id": env_id, "episodes": QUICK["trials"] if quick else TRIALS}
+def spec(env_id: str, kind: str, *, quick: bool = False, seeds: int | None = None, full: bool = False) -> SweepSpec:
+    """The sweep of ``kind``'s methods on ``env_id`` (the continuous ones on its continuous twin):
+    each method a grid of its own, so that a method's options do not cross with another's."""
+    base: dict[str, Any] = {"env_id": CONTINUOUS_TWINS[env_id] if kind == "continuous" else env_id,
+                            "episodes": QUICK["trials"] if quick else TRIALS}
     if quick:
         base["max_steps"] = QUICK["max_steps"]
     grid = []
-    for method in methods(env_id, deep, full):
+    for method in methods(env_id, kind, full):
         point = {name: (value,) for name, value in method.items()}
-        if deep and quick:
+        if kind == "continuous":
+            point["timesteps"] = (QUICK["continuous_timesteps"] if quick else min(ZOO_CONTINUOUS_TIMESTEPS[method["learner"]], CONTINUOUS_BUDGET),)
+        elif kind == "deep" and quick:
             point["timesteps"] = (QUICK["timesteps"],)
         grid.append(point)
-    count = seeds if seeds is not None else QUICK["seeds"] if quick else DEEP_SEEDS if deep else TABULAR_SEEDS
+    count = seeds if seeds is not None else QUICK["seeds"] if quick else {"tabular": TABULAR_SEEDS, "deep": DEEP_SEEDS}.get(kind, CONTINUOUS_SEEDS)
     return SweepSpec(base=base, grid=tuple(grid), seeds=count, starts=QUICK["starts"] if quick else STARTS, probe=True, keep_trials=True,
-                     description=f"the field's learners on {env_id}: {'deep' if deep else 'tabular'}")
+                     description=f"the field's learners on {base['env_id']}: {kind}")
 
 
 def single_life_spec(env_id: str, deep: bool, *, quick: bool = False, seeds: int | None = None) -> SweepSpec:
@@ -120,9 +146,21 @@ def single_life(rows: Sequence[dict[str, Any]], dt: float | None, rng: np.random
     return lines
 
 
+def in_parallel(row: dict[str, Any]) -> bool:
+    """Whether the run's trials ran side by side (PARALLEL)."""
+    return row["learner"] in PARALLEL and row["env_id"] not in CONTINUOUS_ENV_IDS
+
+
+def ordered_names() -> list[str]:
+    """Every method's name, in the order of TABULAR, DEEP, ROVER_FULL and CONTINUOUS."""
+    methods = [{"observation": "paper_state", "env_id": "", **m} for m in TABULAR + DEEP + ROVER_FULL]
+    methods += [{"observation": "paper_state", "env_id": CONTINUOUS_ENV_IDS[0], **m} for m in CONTINUOUS]
+    return [method_name(m) for m in methods]
+
+
 def _by_method(rows: Sequence[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
-    """Runs by method, in the order of TABULAR, DEEP and ROVER_FULL (not the order they finished)."""
-    order = {method_name({"observation": "paper_state", **m}): i for i, m in enumerate(TABULAR + DEEP + ROVER_FULL)}
+    """Runs by method, in the order of TABULAR, DEEP, ROVER_FULL and CONTINUOUS (not the order they finished)."""
+    order = {name: i for i, name in enumerate(ordered_names())}
     groups: dict[str, list[dict[str, Any]]] = {}
     for row in rows:
         groups.setdefault(method_name(row), []).append(row)
@@ -131,9 +169,11 @@ def _by_method(rows: Sequence[dict[str, Any]]) -> dict[str, list[dict[str, Any]]
 
 def method_name(row: dict[str, Any]) -> str:
     """How a table names a run's method: learner, reward when it is a choice, observation when full."""
-    name = {"q_learning": "Q-learning", "sarsa_lambda": "Sarsa(lambda)", "dqn": "DQN", "ppo": "PPO"}[row["learner"]]
+    name = {"q_learning": "Q-learning", "sarsa_lambda": "Sarsa(lambda)", "dqn": "DQN", "ppo": "PPO", "sac": "SAC", "td3": "TD3"}[row["learner"]]
     if row["learner"] == "q_learning":
         name += f", {row['reward']}"
+    if row["learner"] == "ppo" and row.get("env_id") in CONTINUOUS_ENV_IDS:
+        name += ", throttle"
     if row.get("observation") == "full":
         name += ", full obs."
     return name
@@ -156,7 +196,7 @@ def summarise(rows: Sequence[dict[str, Any]], minimum_time: int | None, rng: np.
         distinct = len({(r["steps"], r["first_escape_steps"], r["greedy_escape_steps"], r["bottom_steps"]) for r in runs})
         summary = {
             "method": name, "runs": len(runs), "distinct_runs": distinct, "starts": runs[0]["starts"], "trials": runs[0]["episodes"],
-            "trials_to_first_escape": None if runs[0]["learner"] in PARALLEL else median_ci(first, rng),
+            "trials_to_first_escape": None if in_parallel(runs[0]) else median_ci(first, rng),
             "never_escaped": sum(r["first_escape"] is None for r in runs),
             "steps_to_first_escape": median_ci(first_steps, rng),
             "steps_until_greedy_escapes": median_ci(greedy, rng), "greedy_never": sum(r["greedy_escape_steps"] is None for r in runs),
@@ -169,6 +209,42 @@ def summarise(rows: Sequence[dict[str, Any]], minimum_time: int | None, rng: np.
             summary["over_minimum"] = summary["greedy_bottom_steps"][0] / minimum_time - 1.0
         out.append(summary)
     return out
+
+
+def bang_bang(throttles: Sequence[dict[str, Any]], rows: Sequence[dict[str, Any]], minimum_time: int,
+              rng: np.random.Generator) -> list[dict[str, Any]]:
+    """The continuous policies against bang-bang control, per method (in ``_by_method``'s order):
+    each run's share of greedy decisions from the bottom at full throttle (|u| >= FULL_THROTTLE),
+    their median with its 95% bootstrap interval (``share``), the runs at BANG_BANG_SHARE or more,
+    the runs whose greedy policy escapes from the bottom, and its decisions over ``minimum_time``
+    (a failure censored at its step cap), and ``verdict``: "bang-bang" where the whole interval
+    of the share is at BANG_BANG_SHARE or more, "not bang-bang" where it is below, else "undecided"."""
+    from selfrescue_mj.core.stats import censored_median_ci
+
+    by_run = {(t["method"], int(t["seed"])): t["u"] for t in throttles}
+    out = []
+    for name, runs in _by_method([r for r in rows if (method_name(r), int(r["seed"])) in by_run]).items():
+        shares = [float(np.mean(np.abs(np.asarray(by_run[name, int(r["seed"])], dtype=float)) >= FULL_THROTTLE)) for r in runs]
+        failed = [not r["bottom_escaped"] for r in runs]
+        share = median_ci(shares, rng)
+        verdict = "bang-bang" if share[1] >= BANG_BANG_SHARE else "not bang-bang" if share[2] < BANG_BANG_SHARE else "undecided"
+        out.append({"method": name, "runs": len(runs), "share": share, "bang_bang_runs": sum(v >= BANG_BANG_SHARE for v in shares),
+                    "escapes": len(runs) - sum(failed), "verdict": verdict,
+                    "over_minimum": censored_median_ci([r["bottom_steps"] / minimum_time for r in runs], failed, rng)})
+    return out
+
+
+def throttle_figure(throttles: Sequence[dict[str, Any]], bang_bang_u: Sequence[float], words: str):
+    """The throttle learners' greedy control from the bottom, a panel per method in ``_by_method``'s
+    order and a line per run in seed order, over the bang-bang control of the fastest escape found."""
+    from selfrescue_mj.viz import figures
+
+    panels: dict[str, list[np.ndarray]] = {}
+    for run in sorted(throttles, key=lambda t: int(t["seed"])):
+        panels.setdefault(run["method"], []).append(np.asarray(run["u"], dtype=float))
+    ordered = {name: panels[name] for name in ordered_names() if name in panels}
+    return figures.throttles(ordered, np.asarray(bang_bang_u, dtype=float), f"The throttle learners on the {words}: greedy control from the bottom",
+                             FULL_THROTTLE)
 
 
 def table(summaries: Sequence[dict[str, Any]], minimum_time: int | None) -> list[str]:
@@ -212,14 +288,16 @@ def learning_curves(rows: Sequence[dict[str, Any]], trials: dict[str, dict[str, 
 
 
 
-def compare(env: str, out: Path, backend, *, quick: bool = False, deep: bool = True, progress: bool = True,
-            figures_dir: Path | None = None, seeds: dict[str, int] | None = None, minimum_time: int | None = None,
+def compare(env: str, out: Path, backend, *, quick: bool = False, deep: bool = True, continuous: bool = False, progress: bool = True,
+            figures_dir: Path | None = None, seeds: dict[str, int] | None = None, minimum_actions: Sequence[int] | None = None,
             full_observation: bool = False) -> dict[str, Any]:
-    """Run (or resume) both sweeps of ``env`` ("paper" or "rover") into ``out``/tabular and
-    ``out``/deep; the summaries, the Markdown table, the learning curves and, with
-    ``figures_dir``, the figure drawn there. ``minimum_time`` (decisions from the bottom) is
-    searched, and kept in ``out``, when not given. ``full_observation`` adds the deep learners
-    on the rover's full observation to the comparison (not to the single lives)."""
+    """Run (or resume) the sweeps of ``env`` ("paper" or "rover") into ``out``/tabular,
+    ``out``/deep and, with ``continuous``, ``out``/continuous (SAC, TD3 and PPO on the
+    continuous twin); the summaries, the Markdown table, the learning curves and, with
+    ``figures_dir``, the figure drawn there. ``minimum_actions`` (the fastest escape from the
+    bottom found, as actions) is searched, and kept in ``out``, when not given: bang-bang
+    control, which that search is over, is time-optimal for the throttle too. ``full_observation`` adds the deep learners on the
+    rover's full observation to the comparison (not to the single lives)."""
     from selfrescue_mj.core.terrain import decision_period
     from selfrescue_mj.envs import SHORT_NAMES
     from selfrescue_mj.experiments.paper import cached_minimum_time
@@ -228,8 +306,8 @@ def compare(env: str, out: Path, backend, *, quick: bool = False, deep: bool = T
 
     env_id = SHORT_NAMES[env]
     rows, trials, seconds = [], {}, {}
-    for kind in ("tabular", "deep") if deep else ("tabular",):
-        sweep = spec(env_id, kind == "deep", quick=quick, seeds=(seeds or {}).get(kind), full=full_observation)
+    for kind in ("tabular", *(("deep",) if deep else ()), *(("continuous",) if continuous else ())):
+        sweep = spec(env_id, kind, quick=quick, seeds=(seeds or {}).get(kind), full=full_observation)
         t0 = time.perf_counter()
         rows += typed(run_sweep(sweep, out / kind, backend, progress=progress))
         seconds[kind] = time.perf_counter() - t0
@@ -240,11 +318,15 @@ def compare(env: str, out: Path, backend, *, quick: bool = False, deep: bool = T
         t0 = time.perf_counter()
         life_rows += typed(run_sweep(sweep, out / f"single_life_{kind}", backend, progress=progress))
         seconds[f"single_life_{kind}"] = time.perf_counter() - t0
-    minimum = minimum_time or len(cached_minimum_time(out / f"min_time_{env}.json", env_id, quick)[0])
+    actions = list(minimum_actions or cached_minimum_time(out / f"min_time_{env}.json", env_id, quick)[0])
+    minimum = len(actions)
     summaries = summarise(rows, minimum, np.random.default_rng(SUMMARY_SEED))
     curves = learning_curves(rows, trials)
+    throttles = [{"method": method_name(row), "seed": row["seed"], "u": trials[row["task"]]["greedy_u"]}
+                 for row in rows if "greedy_u" in trials.get(row["task"], {})]
     result = {"env": env, "env_id": env_id, "minimum_time": minimum, "summaries": summaries, "table": table(summaries, minimum),
-              "curves": curves, "seconds": seconds, "quick": quick, "deep": deep, "rows": rows + life_rows,
+              "curves": curves, "seconds": seconds, "quick": quick, "deep": deep, "rows": rows + life_rows, "throttles": throttles,
+              "bang_bang_u": [a - 1 for a in actions],
               "single_life": single_life(life_rows, decision_period() if env == "rover" else None, np.random.default_rng(SUMMARY_SEED))}
     if figures_dir is not None:
         from selfrescue_mj.viz import figures
@@ -253,4 +335,7 @@ def compare(env: str, out: Path, backend, *, quick: bool = False, deep: bool = T
         words = "paper's model" if env == "paper" else "MuJoCo rover"
         result["figure"] = figures.save(figures.learning_by_steps(curves, f"The field's learners on the {words}: learning curves", cap),
                                         figures_dir, f"learners_{env}")
+        if throttles:
+            result["throttle_figure"] = figures.save(throttle_figure(throttles, result["bang_bang_u"], words), figures_dir,
+                                                     f"learners_throttle_{env}")
     return result

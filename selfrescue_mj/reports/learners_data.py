@@ -17,8 +17,13 @@ ENV_WORDS = {"paper": "the paper's model (PaperMountainCar-v0)", "rover": "the M
 
 
 def learners_studies(out: Path, backend, *, quick: bool, progress: bool, envs: Sequence[str], command: str,
-                     log: Callable[[str], None], minimum: dict[str, int], deep: bool | None = None) -> dict[str, dict[str, Any]]:
-    """Run (or resume) the comparison on each env; its data (runs, single lives, learning curves) by file name."""
+                     log: Callable[[str], None], deep: bool | None = None, continuous: bool = False) -> dict[str, dict[str, Any]]:
+    """Run (or resume) the comparison on each env, against the fastest escape reproduce found (kept
+    in ``out``); its data (runs, single lives, learning curves, with ``continuous`` the throttles
+    beside bang-bang's) by file name."""
+    from selfrescue_mj.envs import SHORT_NAMES
+    from selfrescue_mj.experiments.paper import cached_minimum_time
+
     if deep is None:
         from selfrescue_mj.core.errors import SetupError
 
@@ -33,11 +38,15 @@ def learners_studies(out: Path, backend, *, quick: bool, progress: bool, envs: S
     data = {}
     for env in envs:
         log(f"the field's learners ({env})")
-        result = comparison.compare(env, out / f"learners_{env}", backend, quick=quick, deep=deep, progress=progress,
-                                    minimum_time=minimum.get(env), full_observation=env == "rover")
+        minimum = cached_minimum_time(out / f"min_time_{env}.json", SHORT_NAMES[env], quick)[0]
+        result = comparison.compare(env, out / f"learners_{env}", backend, quick=quick, deep=deep, continuous=continuous and deep,
+                                    progress=progress, minimum_actions=minimum, full_observation=env == "rover")
         curves = {name: {k: np.asarray(v).tolist() for k, v in c.items()} for name, c in result["curves"].items()}
+        extra = {"curves": curves, "minimum_time": result["minimum_time"], "deep": deep}
+        if result["throttles"]:  # only where the continuous learners ran: the data of earlier runs stay as they were
+            extra.update(throttles=result["throttles"], bang_bang_u=result["bang_bang_u"])
         data[f"learners_{env}"] = study(result["rows"], command=command, description="the field's learners and their single lives",
-                                        extra={"curves": curves, "minimum_time": result["minimum_time"], "deep": deep})
+                                        extra=extra)
     return data
 
 
@@ -68,7 +77,7 @@ def _row(name: str, runs: Sequence[dict[str, Any]]) -> str:
     bottom = [r["bottom_steps"] for r in runs]
     failed = [not r["bottom_escaped"] for r in runs]
     success = median_ci([r["success_rate"] for r in runs], np.random.default_rng(SUMMARY_SEED))
-    first = "- (16 envs at once)" if runs[0]["learner"] in comparison.PARALLEL else _censored(trials, never)
+    first = "- (16 envs at once)" if comparison.in_parallel(runs[0]) else _censored(trials, never)
     return (f"| {name} | {len(runs)} | {first} | {_censored(steps, never)} | {_censored(greedy, greedy_never)} | "
             f"{_censored(bottom, failed)}; {len(runs) - sum(failed)}/{len(runs)} escape | {success[0]:.2f} [{success[1]:.2f}, {success[2]:.2f}] | "
             f"{np.median([r['cpu_seconds'] for r in runs]):,.2f} |")
@@ -97,6 +106,7 @@ def learners_section(data: dict[str, dict[str, Any]]) -> list[str]:
         lines += ["", f"![Learning curves of the field's learners on {words}](figures/learners_{env}.png) ([SVG](figures/learners_{env}.svg))", ""]
         if not store["extra"].get("deep", True):
             lines += ["The deep learners (DQN, PPO) have no data here: this run left them out.", ""]
+        lines += throttle_lines(env, words, store, rows)
         lines += ["Single life, each method learning from scratch in one unbroken attempt:", "",
                   "| method | lives | decisions to get out: median [95% CI] | never got out |", "|---|---|---|---|"]
         for name, runs in _by_method(lives).items():
@@ -105,6 +115,42 @@ def learners_section(data: dict[str, dict[str, Any]]) -> list[str]:
             lines.append(f"| {name} | {len(runs)} | {_censored(values, never)} | {sum(never)} |")
         lines.append("")
     return lines
+
+
+def throttle_lines(env: str, words: str, store: dict[str, Any], rows: Sequence[dict[str, Any]]) -> list[str]:
+    """The continuous learners against bang-bang control (``comparison.bang_bang``): a table, a
+    sentence per method and the figure; a note where they did not run."""
+    extra = store["extra"]
+    if "throttles" not in extra:
+        return ["SAC, TD3 and PPO on the throttle have no data here: `selfrescue-mj learners --continuous` (or `reproduce`) runs them.", ""]
+    minimum = extra["minimum_time"]
+    found = comparison.bang_bang(extra["throttles"], rows, minimum, np.random.default_rng(SUMMARY_SEED))
+    full, share = comparison.FULL_THROTTLE, comparison.BANG_BANG_SHARE
+    lines = [f"Bang-bang control is time-optimal for a throttle bounded in [-1, 1], and the fastest escape found is bang-bang. "
+             f"How the throttle learners' greedy control from the bottom compares (full throttle: |u| >= {full}; a policy is called "
+             f"bang-bang when the 95% interval of its median share of such decisions is at {share:.0%} or more):", "",
+             "| method | runs | decisions at full throttle: median [95% CI] | runs at "
+             f"{share:.0%} or more | greedy escapes from the bottom | greedy decisions over the fastest found ({minimum}) |",
+             "|---|---|---|---|---|---|"]
+    for f in found:
+        lines.append(f"| {f['method']} | {f['runs']} | {_percent_ci(f['share'])} | {f['bang_bang_runs']} | {f['escapes']} of {f['runs']} | "
+                     f"{format_censored_ci(f['over_minimum'], 2)} |")
+    lines += ["", *(f"- {line}" for line in throttle_findings(found))]
+    lines += ["", f"![The throttle learners' control against bang-bang on {words}](figures/learners_throttle_{env}.png) "
+              f"([SVG](figures/learners_throttle_{env}.svg))", ""]
+    return lines
+
+
+def throttle_findings(found: Sequence[dict[str, Any]]) -> list[str]:
+    """A sentence per method of ``comparison.bang_bang``'s findings: its share at full throttle and what it makes of it."""
+    words_of = {"bang-bang": "its control is bang-bang", "not bang-bang": "its control is not bang-bang",
+                "undecided": "whether its control is bang-bang is undecided (the interval crosses the line)"}
+    return [f"{f['method']}: full throttle in {_percent_ci(f['share'])} of its greedy decisions, so {words_of[f['verdict']]}; "
+            f"{f['escapes']} of {f['runs']} greedy policies escape from the bottom." for f in found]
+
+
+def _percent_ci(value: tuple[float, float, float]) -> str:
+    return f"{value[0]:.0%} [{value[1]:.0%}, {value[2]:.0%}]"
 
 
 def draw_learners(data: dict[str, dict[str, Any]], figdir: Path) -> dict[str, list[Path]]:
@@ -121,4 +167,7 @@ def draw_learners(data: dict[str, dict[str, Any]], figdir: Path) -> dict[str, li
         words = "paper's model" if env == "paper" else "MuJoCo rover"
         drawn[f"learners_{env}"] = figures.save(figures.learning_by_steps(curves, f"The field's learners on the {words}: learning curves", cap),
                                                 figdir, f"learners_{env}")
+        if "throttles" in store["extra"]:
+            figure = comparison.throttle_figure(store["extra"]["throttles"], store["extra"]["bang_bang_u"], words)
+            drawn[f"learners_throttle_{env}"] = figures.save(figure, figdir, f"learners_throttle_{env}")
     return drawn

@@ -89,8 +89,10 @@ def _grid(spec) -> list[dict[str, list]]:
 
 
 def run_studies(out: Path, backend, *, quick: bool, progress: bool, envs: tuple[str, ...], rover_fig4: bool,
-                learners: bool, log: Callable[[str], None], deep: bool | None = None) -> dict[str, dict[str, Any]]:
-    """Run (or resume) every study into ``out``; each one's data, by the name of its file in docs/data."""
+                learners: bool, log: Callable[[str], None], deep: bool | None = None, continuous: bool = True) -> dict[str, dict[str, Any]]:
+    """Run (or resume) every study into ``out``; each one's data, by the name of its file in docs/data.
+    ``continuous`` puts SAC, TD3 and PPO on the throttle in the learners' comparison (never with
+    ``quick``: a hundred of their gradient steps cost more than the rest of a quick run's learners)."""
     command = _command(quick)
     data: dict[str, dict[str, Any]] = {}
 
@@ -137,19 +139,21 @@ def run_studies(out: Path, backend, *, quick: bool, progress: bool, envs: tuple[
     if learners:
 
         data.update(learners_studies(out, backend, quick=quick, progress=progress, envs=envs, command=command, log=log, deep=deep,
-                                     minimum={env: data[f"minimum_{env}"]["extra"]["steps"] for env in envs}))
+                                     continuous=continuous and not quick))
     return data
 
 
 def reproduce(out: Path, docs: Path, backend, *, quick: bool = False, progress: bool = True, rover: bool = True,
-              rover_fig4: bool = True, learners: bool = True, deep: bool | None = None, log: Callable[[str], None] = print) -> Path:
+              rover_fig4: bool = True, learners: bool = True, deep: bool | None = None, continuous: bool = True,
+              log: Callable[[str], None] = print) -> Path:
     """Run (or resume) every experiment into ``out``, keep their data in ``docs/data`` and write
     ``docs/RESULTS.md`` and its figures from that data (``reproduce_from_data``); the page's path.
     ``rover`` False leaves the rover out (its data files, if any, stay as they were); ``deep``
-    False leaves DQN and PPO out of the learners (None: in where their extra is installed)."""
+    False leaves DQN and PPO out of the learners (None: in where their extra is installed), and
+    ``continuous`` False SAC, TD3 and PPO on the throttle."""
     envs = tuple(env for env in SHORT_NAMES if env == "paper" or rover)
     data = run_studies(out, backend, quick=quick, progress=progress, envs=envs, rover_fig4=rover_fig4, learners=learners, log=log,
-                       deep=deep)
+                       deep=deep, continuous=continuous)
     for name, values in data.items():
         write_study(docs, name, values)
     log(f"wrote {len(data)} data files in {docs / 'data'}")

@@ -63,6 +63,20 @@ def against_minimum_time(env, grid, policy, config: TrainConfig) -> dict[str, An
             "bottom_ratio": ratios[0], "how": reference["how"]}
 
 
+def greedy_throttle(config: TrainConfig, policy) -> list[float]:
+    """The throttle u in [-1, 1] the greedy ``policy`` applies at each decision from the bottom at
+    rest, until it escapes or reaches the step cap: what a continuous policy's control looks like
+    beside bang-bang's."""
+    from selfrescue_mj.core.trajectory import TrajectoryRecorder
+
+    env, grid, recorder = config.make_env(), config.grid(), TrajectoryRecorder()
+    try:
+        run_episode(env, grid, policy, max_steps=config.max_steps, learn=False, options={"x": X_BOTTOM, "v": 0.0}, recorder=recorder)
+    finally:
+        env.close()
+    return [round(float(u), 6) for u in recorder.arrays()["u"]]
+
+
 def evaluate_policy(config: TrainConfig, policy, *, starts: int = 100, seed: int = 0, start_range=START_RANGE,
                     rocking: bool = True, reference: bool = False) -> dict[str, Any]:
     """The greedy ``policy`` (a QLearner, or None for rocking alone) of ``config``'s env, grid and

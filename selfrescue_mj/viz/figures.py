@@ -125,6 +125,28 @@ def learning_by_steps(curves: dict[str, dict[str, np.ndarray]], title: str, cap:
     return fig
 
 
+def throttles(panels: dict[str, list[np.ndarray]], bang_bang: np.ndarray, title: str, full: float) -> plt.Figure:
+    """The continuous policies' throttle against bang-bang control: one panel per method, each
+    run's greedy u from the bottom at rest against the decision (a thin line each), over the
+    fastest escape found (dashed), with the full-throttle band |u| >= ``full`` shaded."""
+    with _style():
+        fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.0), squeeze=False, sharey=True)
+        for ax, (name, runs) in zip(axes[0], panels.items(), strict=True):
+            for u in runs:
+                ax.plot(np.arange(len(u)), u, color="#1f77b4", linewidth=0.8, alpha=0.7)
+            ax.step(np.arange(len(bang_bang)), bang_bang, where="post", label="fastest escape found (bang-bang)",
+                    **REFERENCE_STYLES["fastest escape found"])
+            for edge in (full, -full):
+                ax.axhspan(edge, np.sign(edge) * 1.05, color="0.85", linewidth=0, zorder=0)
+            ax.set(xlabel="decision", title=f"{name} ({len(runs)} runs)", ylim=(-1.1, 1.1))
+        axes[0][0].set_ylabel("throttle u")
+        axes[0][0].plot([], [], color="#1f77b4", linewidth=0.8, label="greedy policy, one line per run")
+        fig.suptitle(title)
+        fig.legend(*axes[0][0].get_legend_handles_labels(), loc="lower center", ncol=2, fontsize=7, bbox_to_anchor=(0.5, -0.02))
+        fig.tight_layout(rect=(0, 0.08, 1, 1))  # the legend below the panels, outside the data
+    return fig
+
+
 def _n_positions(ns: Sequence[int]) -> dict[int, float]:
     return {n: float(i) for i, n in enumerate(sorted(ns))}
 

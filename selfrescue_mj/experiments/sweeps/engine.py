@@ -146,6 +146,10 @@ def run_task(task: Task, out_dir: Path, version: str) -> Outcome:
                   "return": [r["return"] for r in rows]}
         if rows and "env_steps" in rows[0]:  # PPO's trials run side by side: when each ended
             trials["env_steps"] = [r["env_steps"] for r in rows]
+        if task.config.continuous:  # its control from the bottom, to set beside bang-bang's
+            from selfrescue_mj.training.evaluation import greedy_throttle
+
+            trials["greedy_u"] = greedy_throttle(task.config, learner())
     return Outcome(row, trials)
 
 
