@@ -293,13 +293,26 @@ def test_sarsa_lambda_trains_through_the_same_command_and_resumes_to_the_same_we
 @pytest.mark.slow
 def test_the_near_optimal_preset_settles_within_five_percent_of_minimum_time_on_a_held_out_seed(script, tmp_path):
     # Seed 100, held out from the tuning on seeds 0-19, against the minimum 103 (seeds 100-139:
-    # docs/NEAR_OPTIMAL.md).
+    # docs/NEAR_OPTIMAL.md). The command runs the preset for 300 trials (its Python loop takes 25 s for
+    # the 6,000); the 6,000 run in the compiled learner, the same runs to the bit (test_compiled_options).
+    from selfrescue_mj.training import compiled
+    from selfrescue_mj.training.config import PRESETS, TrainConfig
+    from selfrescue_mj.training.evaluation import evaluate_policy
+
     out = tmp_path / "near"
-    script("train.py", "--env", PAPER, "--preset", "near_optimal", "--seed", 100, "--out", out, "--quiet")
+    script("train.py", "--env", PAPER, "--preset", "near_optimal", "--seed", 100, "--episodes", 300, "--out", out, "--quiet")
     config = json.loads((out / "config.json").read_text())["config"]
     assert (config["reward"], config["alpha"], config["epsilon"], config["episodes"], config["select_every"]) == (
-        "energy", 0.3, 0.05, 6000, 100)
+        "energy", 0.3, 0.05, 300, 100)
     report = json.loads(script("evaluate.py", out, "--json", "-").stdout)
-    assert report["bottom_escaped"] and report["bottom_steps"] <= 1.05 * 103
     assert report["minimum_time"]["bottom_ratio"] == report["bottom_steps"] / 103
     assert json.loads((out / "metrics.csv").read_text().splitlines()[1].split(",")[2]) == 1  # escaped in the first trial
+    preset = TrainConfig(env_id=PAPER, seed=100, **PRESETS["near_optimal"])
+    assert preset.episodes == 6000
+    (result,) = compiled.train_runs([preset])
+    policy = result.learner()
+    policy.rng = np.random.default_rng(preset.seed)  # ties seeded as evaluate_run seeds them
+    settled = evaluate_policy(preset, policy, starts=10, rocking=False)
+    assert settled["bottom_escaped"] and settled["bottom_steps"] <= 1.05 * 103
+
+
