@@ -1,4 +1,4 @@
-"""reproduce --quick makes every figure of docs/RESULTS.md, as PNG and SVG, and every table with its rows; a second run only redraws."""
+"""reproduce --quick makes every figure of docs/RESULTS.md, as PNG and SVG, and every table with its rows; a second run only redraws them, the same bytes."""
 
 from __future__ import annotations
 
@@ -36,13 +36,9 @@ def test_reproduce_quick_writes_every_figure_and_table_and_resumes(tmp_path):
     # The learners' tables: four tabular methods and two deep ones on each env, two more on the rover's full observation.
     methods = re.findall(r"^\| (Q-learning, \w+|Sarsa\(lambda\)|DQN|PPO)(, full obs\.)? \| 2 \|", text, re.M)
     assert len(methods) == 2 * (6 + 5) + 2  # the comparison and the single life (PPO has none), on both envs
-    # Every page and figure is a function of docs/data: written again from it alone, the same bytes.
-    sums = {p: hashlib.sha256(p.read_bytes()).hexdigest() for p in docs.rglob("*") if p.is_file()}
-    for p in (docs / "figures").iterdir():
-        p.unlink()
-    (docs / "RESULTS.md").unlink()
-    run_script("reproduce.py", "--from-data", "--docs", docs)
-    assert {p: hashlib.sha256(p.read_bytes()).hexdigest() for p in docs.rglob("*") if p.is_file()} == sums
+    # reproduce writes every page and figure from docs/data alone (reproduce_from_data), and again
+    # from it the same bytes: tests/test_pages_from_data.py checks that on the committed data.
+    sums = {p: hashlib.sha256(p.read_bytes()).hexdigest() for p in (docs / "figures").iterdir()}  # (the pages carry the date)
     first = docs / "figures" / "fig4_paper.png"
     mtime = first.stat().st_mtime
     results = {p: p.read_bytes() for p in out.rglob("results.csv")}
@@ -54,3 +50,4 @@ def test_reproduce_quick_writes_every_figure_and_table_and_resumes(tmp_path):
     assert first.stat().st_mtime > mtime and "wrote" in proc.stdout  # redrawn ...
     assert {p: p.read_bytes() for p in out.rglob("results.csv")} == results  # ... from the same runs, none trained again
     assert {p: p.read_bytes() for p in out.glob("min_time_*.json")} == searches
+    assert {p: hashlib.sha256(p.read_bytes()).hexdigest() for p in (docs / "figures").iterdir()} == sums  # the same figures
