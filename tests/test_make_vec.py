@@ -94,8 +94,8 @@ def _trained_on_four(vec_env_cls, **vec_kwargs):
 
     from selfrescue_mj.learners.deep import ZOO_CONTINUOUS
 
-    # make_vec_env asks for render_mode="rgb_array" unless told otherwise; the paper's car has no renderer and refuses it
-    vec = make_vec_env(PAPER_CONTINUOUS_ID, n_envs=4, seed=SEED, vec_env_cls=vec_env_cls, env_kwargs={"render_mode": None}, **vec_kwargs)
+    # make_vec_env asks for render_mode="rgb_array" unless told otherwise, as a researcher's script would leave it
+    vec = make_vec_env(PAPER_CONTINUOUS_ID, n_envs=4, seed=SEED, vec_env_cls=vec_env_cls, **vec_kwargs)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # the Zoo's batch of 256 over a rollout of 4 x 8

@@ -219,3 +219,22 @@ def test_randomised_constants_are_drawn_per_reset_from_the_seed_and_reported():
     assert env.reset(seed=4)[1]["physics"] != drawn
     with pytest.raises(ValueError, match="cannot draw 'friction'"):
         gym.make("selfrescue_mj/PaperMountainCar-v0", randomize="friction=1:2")
+
+
+def test_rgb_array_frames_show_the_car_where_it_is_and_another_mode_is_refused():
+    from selfrescue_mj.envs.paper_mountain_car import FRAME
+
+    env = gym.make(ENV_ID, render_mode="rgb_array")
+    red = []
+    for x in (-1.0, X_BOTTOM, 0.3):
+        env.reset(seed=0, options={"x": x, "v": 0.0})
+        frame = env.render()
+        assert frame.shape == (*FRAME, 3) and frame.dtype == np.uint8
+        red.append(np.argwhere((frame[..., 0] > 150) & (frame[..., 1] < 80)).mean(axis=0))  # the car's pixels
+    assert red[0][1] < red[1][1] < red[2][1]  # left to right as x grows
+    assert red[1][0] > red[0][0] and red[1][0] > red[2][0]  # and lowest at the bottom of the hill
+    plain = gym.make(ENV_ID)
+    plain.reset(seed=0)
+    assert plain.render() is None
+    with pytest.raises(ValueError, match="renders only rgb_array"):
+        gym.make(ENV_ID, render_mode="ansi")  # ("human" Gymnasium serves itself, from rgb_array)

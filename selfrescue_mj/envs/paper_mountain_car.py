@@ -10,7 +10,7 @@ from gymnasium import spaces
 
 from selfrescue_mj.core.dynamics import paper_step
 from selfrescue_mj.core.rewards import get_reward
-from selfrescue_mj.core.terrain import FORCE, GRAVITY, V_MAX, X_GOAL, X_MIN, decision_period
+from selfrescue_mj.core.terrain import FORCE, GRAVITY, V_MAX, X_GOAL, X_MIN, along, decision_period, height
 from selfrescue_mj.envs import randomize
 from selfrescue_mj.envs.actions import THROTTLE, throttle
 from selfrescue_mj.envs.starts import start_state
@@ -20,6 +20,35 @@ PHYSICS_OPTIONS = {
     "gravity": ((0.0005, 0.01), GRAVITY, "PaperMountainCar: gravity's change of v per step per unit of slope"),
 }
 """Equation (1)'s two constants as options: (closed range, default, help)."""
+
+
+FRAME = (400, 600)
+"""Height and width of a rendered frame, in pixels: Gymnasium's MountainCar's."""
+_SKY, _HILL, _CAR, _FLAG = (255, 255, 255), (40, 40, 40), (200, 30, 30), (30, 140, 30)
+
+
+def draw_frame(x: float) -> np.ndarray:
+    """The hill height(x) over [X_MIN, X_GOAL + 0.1], the goal's flag and the car, a disc on the
+    hill at ``x``: one frame as an RGB array of shape FRAME + (3,)."""
+    rows, cols = FRAME
+    low, high = X_MIN, X_GOAL + 0.1
+
+    def column(value):
+        return (value - low) / (high - low) * (cols - 1)
+
+    def row(h):  # the hill's heights, [-1/3, 1/3], with a margin above and below
+        return (1.0 - (h + 0.45) / 0.9) * (rows - 1)
+
+    frame = np.full((rows, cols, 3), _SKY, dtype=np.uint8)
+    hill = np.rint(row(along(height, low + (high - low) * np.arange(cols) / (cols - 1)))).astype(int)
+    for thickness in range(3):
+        frame[np.clip(hill + thickness, 0, rows - 1), np.arange(cols)] = _HILL
+    flag, top = round(column(X_GOAL)), round(row(height(X_GOAL)))
+    frame[max(top - 40, 0):top, flag] = _FLAG
+    frame[max(top - 40, 0):max(top - 28, 0), flag:flag + 18] = _FLAG
+    r, c = np.mgrid[0:rows, 0:cols]
+    frame[(r - (row(height(x)) - 10)) ** 2 + (c - column(x)) ** 2 <= 9 ** 2] = _CAR
+    return frame
 
 
 class PaperMountainCarEnv(gym.Env):
@@ -103,13 +132,16 @@ class PaperMountainCarEnv(gym.Env):
     ``randomize="force=LOW:HIGH,gravity=LOW:HIGH"`` (or a mapping ``{name: (low, high)}``, each
     range a pair of finite numbers, each name once) draws them anew at every
     reset from the env's generator; ``info["physics"]`` of the reset says what was drawn.
+    ``render_mode="rgb_array"`` makes ``render()`` return the hill and the car, 600 x 400, as
+    Gymnasium's MountainCar frames them (``draw_frame``, numpy only: no pygame); SB3's
+    ``make_vec_env`` asks for it by default. Rendering changes nothing of the dynamics.
 
     ## Version History
 
     * v0: first version (``force`` and ``gravity`` added as options, their defaults unchanged).
     """
 
-    metadata = {"render_modes": [], "render_fps": 30}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
     _throttle = staticmethod(throttle)
     """The throttle u of an action (ValueError unless it is 0, 1 or 2): the continuous twin's
     (``paper_mountain_car_continuous``) reads a u in [-1, 1] instead, and shares the rest."""
@@ -117,8 +149,8 @@ class PaperMountainCarEnv(gym.Env):
     """The reward of a name: the continuous twin's also knows Gymnasium's continuous reward."""
 
     def __init__(self, reward: str = "standard", render_mode: str | None = None, **physics):
-        if render_mode is not None:
-            raise ValueError(f"PaperMountainCar-v0 has no render modes, got render_mode={render_mode!r}")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"PaperMountainCar-v0 renders only rgb_array, got render_mode={render_mode!r}")
         checked = self.check_options(physics)
         self.nominal = {"force": checked.get("force", FORCE), "gravity": checked.get("gravity", GRAVITY)}
         self.ranges: dict[str, list[float]] = checked.get("randomize", {})
@@ -139,6 +171,13 @@ class PaperMountainCarEnv(gym.Env):
     def paper_state(self) -> tuple[float, float]:
         """The current (x, v) in paper units."""
         return self._x, self._v
+
+    def render(self) -> np.ndarray | None:
+        """With ``render_mode="rgb_array"``, the hill and the car as Gymnasium's MountainCar frames
+        them (600 x 400 RGB, uint8), drawn with numpy alone; else None."""
+        if self.render_mode is None:
+            return None
+        return draw_frame(self._x)
 
     def sensed_state(self) -> tuple[float, float]:
         """What the learner observes: the state itself (the model has no sensors to be noisy)."""
