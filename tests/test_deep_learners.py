@@ -81,7 +81,7 @@ def test_a_deep_learner_trains_on_the_paper_model_and_its_saved_network_acts_the
     from selfrescue_mj.training.evaluation import evaluate_run
     from selfrescue_mj.training.run import train
 
-    budget = 4000 if learner == "dqn" else 6000  # PPO steps 16 envs at once: each needs a whole trial within its share
+    budget = 2000 if learner == "dqn" else 6000  # past DQN's 1,000 of learning_starts; PPO steps 16 envs at once: each needs a whole trial within its share
     config = TrainConfig(env_id=PAPER, learner=learner, reward="standard", timesteps=budget, max_steps=300, seed=1)
     result = train(config, tmp_path / "run", progress=False)
     assert result.rows and all(1 <= r["steps"] <= 300 for r in result.rows)
