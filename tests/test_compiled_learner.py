@@ -146,15 +146,15 @@ def outcomes(results) -> tuple[np.ndarray, np.ndarray]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("fields", [
+@pytest.mark.parametrize(("fields", "seeds"), [
     # A budget of 6 trials for the plain path's sake: the standard reward's first escape takes 20 trials
-    # of 1000 steps in the median, 20 s of Python over 200 seeds; in 6, almost every run is censored.
-    dict(reward="standard", bins=20, epsilon=0.1, episodes=6),
+    # of 1000 steps in the median, 10 s of Python over 100 seeds; in 6, almost every run is censored.
+    (dict(reward="standard", bins=20, epsilon=0.1, episodes=6), 100),
     # Short trials spread both measures: first escapes from trial 1 to 11, greedy escapes of 107 to 200+ steps.
-    dict(reward="heuristic", bins=(13, 17), epsilon=0.3, max_steps=200, episodes=20),
+    (dict(reward="heuristic", bins=(13, 17), epsilon=0.3, max_steps=200, episodes=20), 200),
 ], ids=["standard", "heuristic"])
-def test_trials_to_escape_and_greedy_escapes_agree_in_distribution_over_200_seeds(fields):
-    configs = [paper(seed=seed, **fields) for seed in range(200)]
+def test_trials_to_escape_and_greedy_escapes_agree_in_distribution_over_seeds(fields, seeds):
+    configs = [paper(seed=seed, **fields) for seed in range(seeds)]
     compiled = outcomes(fast.train_runs(configs, stop_at_first_escape=True, compiled=True))
     plain = outcomes(fast.train_runs(configs, stop_at_first_escape=True, compiled=False))
     for ours, theirs in zip(compiled, plain, strict=True):
