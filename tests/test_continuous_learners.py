@@ -172,6 +172,9 @@ def test_the_page_says_whether_the_throttle_is_bang_bang_as_its_data_say(level, 
     text = "\n".join(throttle_lines("paper", "the paper's model", {"extra": extra}, rows))
     assert f"SAC: full throttle in {share} [{share}, {share}] of its greedy decisions, so {verdict}" in text
     assert "| SAC | 5 | " in text and "5 of 5 greedy policies escape" in text
+    assert "the fastest escape found is bang-bang." in text
+    extra["bang_bang_u"][40:43] = [0, 0, 0]
+    assert "is bang-bang but for 3 decisions of coasting (u = 0)" in "\n".join(throttle_lines("paper", "the paper's model", {"extra": extra}, rows))
 
 
 def test_a_share_whose_interval_crosses_the_line_is_undecided_and_a_failure_is_censored():

@@ -294,10 +294,12 @@ def compare(env: str, out: Path, backend, *, quick: bool = False, deep: bool = T
     """Run (or resume) the sweeps of ``env`` ("paper" or "rover") into ``out``/tabular,
     ``out``/deep and, with ``continuous``, ``out``/continuous (SAC, TD3 and PPO on the
     continuous twin); the summaries, the Markdown table, the learning curves and, with
-    ``figures_dir``, the figure drawn there. ``minimum_actions`` (the fastest escape from the
-    bottom found, as actions) is searched, and kept in ``out``, when not given: bang-bang
-    control, which that search is over, is time-optimal for the throttle too. ``full_observation`` adds the deep learners on the
-    rover's full observation to the comparison (not to the single lives)."""
+    ``figures_dir``, the figures drawn there. ``minimum_actions`` (the fastest escape from the
+    bottom found, as actions) is searched, and kept in ``out``, when not given; its actions -1,
+    0 and +1 hold the bang-bang controls, which are time-optimal for a throttle bounded in
+    [-1, 1] wherever the optimum is not singular, so it is the throttle's reference too.
+    ``full_observation`` adds the deep learners on the rover's full observation to the
+    comparison (not to the single lives)."""
     from selfrescue_mj.core.terrain import decision_period
     from selfrescue_mj.envs import SHORT_NAMES
     from selfrescue_mj.experiments.paper import cached_minimum_time
@@ -306,7 +308,8 @@ def compare(env: str, out: Path, backend, *, quick: bool = False, deep: bool = T
 
     env_id = SHORT_NAMES[env]
     rows, trials, seconds = [], {}, {}
-    for kind in ("tabular", *(("deep",) if deep else ()), *(("continuous",) if continuous else ())):
+    chosen = {"tabular": True, "deep": deep, "continuous": continuous}
+    for kind in (kind for kind in KINDS if chosen[kind]):
         sweep = spec(env_id, kind, quick=quick, seeds=(seeds or {}).get(kind), full=full_observation)
         t0 = time.perf_counter()
         rows += typed(run_sweep(sweep, out / kind, backend, progress=progress))

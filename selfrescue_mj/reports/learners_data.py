@@ -126,7 +126,10 @@ def throttle_lines(env: str, words: str, store: dict[str, Any], rows: Sequence[d
     minimum = extra["minimum_time"]
     found = comparison.bang_bang(extra["throttles"], rows, minimum, np.random.default_rng(SUMMARY_SEED))
     full, share = comparison.FULL_THROTTLE, comparison.BANG_BANG_SHARE
-    lines = [f"Bang-bang control is time-optimal for a throttle bounded in [-1, 1], and the fastest escape found is bang-bang. "
+    coasting = sum(u == 0 for u in extra["bang_bang_u"])
+    found_is = "bang-bang" if not coasting else f"bang-bang but for {coasting} decision{'s' if coasting > 1 else ''} of coasting (u = 0)"
+    lines = [f"For a throttle bounded in [-1, 1] the time-optimal control is bang-bang wherever it is not singular (Pontryagin's "
+             f"principle), and the fastest escape found is {found_is}. "
              f"How the throttle learners' greedy control from the bottom compares (full throttle: |u| >= {full}; a policy is called "
              f"bang-bang when the 95% interval of its median share of such decisions is at {share:.0%} or more):", "",
              "| method | runs | decisions at full throttle: median [95% CI] | runs at "

@@ -134,7 +134,7 @@ def throttles(panels: dict[str, list[np.ndarray]], bang_bang: np.ndarray, title:
         for ax, (name, runs) in zip(axes[0], panels.items(), strict=True):
             for u in runs:
                 ax.plot(np.arange(len(u)), u, color="#1f77b4", linewidth=0.8, alpha=0.7)
-            ax.step(np.arange(len(bang_bang)), bang_bang, where="post", label="fastest escape found (bang-bang)",
+            ax.step(np.arange(len(bang_bang)), bang_bang, where="post", label="fastest escape found",
                     **REFERENCE_STYLES["fastest escape found"])
             for edge in (full, -full):
                 ax.axhspan(edge, np.sign(edge) * 1.05, color="0.85", linewidth=0, zorder=0)
