@@ -70,11 +70,12 @@ not get out. (It was set when PitEscape-v0's rover turned sideways in long lives
 terrain.TRENCH_HALF_WIDTH.) On the paper's model every life uses reproduce's cap."""
 CURVE_START = 100
 """The first environment step count of the learning curves (their axis is logarithmic)."""
-QUICK = {"trials": 6, "seeds": 2, "starts": 3, "timesteps": 2560, "max_steps": 150, "continuous_timesteps": 200}
-"""What ``quick`` (the tests, reproduce --quick) keeps: a few short runs of each method. The deep
-learners' 2,560 steps are ten of PPO's rollouts of 16 x 16, so each of its 16 envs ends at least
-one trial of 150; the continuous learners' 200 are a hundred gradient steps of TD3's (after its
-100 of random actions)."""
+QUICK = {"trials": 6, "seeds": 2, "starts": 3, "timesteps": {"dqn": 1200, "ppo": 2560}, "continuous_timesteps": 128, "max_steps": 150}
+"""What ``quick`` (the tests, reproduce --quick) keeps: a few short runs of each method. PPO's
+2,560 environment steps are ten of its rollouts of 16 x 16, so each of its 16 envs ends at least
+one trial of 150; DQN's 1,200 train 100 gradient steps after its 1,000 of random actions. The
+throttle's learners take 128: 28 gradient steps of TD3's after its 100 random ones, four of SAC's
+updates, sixteen of PPO's rollouts of 8."""
 
 
 KINDS = ("tabular", "deep", "continuous")
@@ -104,7 +105,7 @@ def spec(env_id: str, kind: str, *, quick: bool = False, seeds: int | None = Non
         if kind == "continuous":
             point["timesteps"] = (QUICK["continuous_timesteps"] if quick else min(ZOO_CONTINUOUS_TIMESTEPS[method["learner"]], CONTINUOUS_BUDGET),)
         elif kind == "deep" and quick:
-            point["timesteps"] = (QUICK["timesteps"],)
+            point["timesteps"] = (QUICK["timesteps"][method["learner"]],)
         grid.append(point)
     count = seeds if seeds is not None else QUICK["seeds"] if quick else {"tabular": TABULAR_SEEDS, "deep": DEEP_SEEDS}.get(kind, CONTINUOUS_SEEDS)
     return SweepSpec(base=base, grid=tuple(grid), seeds=count, starts=QUICK["starts"] if quick else STARTS, probe=True, keep_trials=True,
@@ -123,7 +124,7 @@ def single_life_spec(env_id: str, deep: bool, *, quick: bool = False, seeds: int
     for method in DEEP_LIFE if deep else TABULAR:
         point = {name: (value,) for name, value in method.items()}
         if deep:
-            point["timesteps"] = (min(cap, QUICK["timesteps"] if quick else DEFAULT_TIMESTEPS),)
+            point["timesteps"] = (min(cap, QUICK["timesteps"][method["learner"]] if quick else DEFAULT_TIMESTEPS),)
         grid.append(point)
     count = seeds if seeds is not None else QUICK["seeds"] if quick else DEEP_SEEDS if deep else TABULAR_SEEDS
     return SweepSpec(base={"env_id": env_id, "episodes": 1, "max_steps": cap}, grid=tuple(grid), seeds=count,
