@@ -8,6 +8,7 @@ import pytest
 
 from selfrescue_mj import cli
 from selfrescue_mj.cli.options import config_from_args
+from selfrescue_mj.training.config import ConfigError
 
 EXPERIMENTS = ("capability", "near-optimal", "learners", "reproduce", "sweep", "compare")
 SHARED = ("--quick", "--out", "--docs", "--jobs", "--backend", "--address", "--quiet")
@@ -68,6 +69,16 @@ def test_force_lets_a_file_be_overwritten_and_motor_force_is_the_paper_models_op
     assert args.overwrite is True
     assert config_from_args(args).env_kwargs == {"force": 0.002}
     assert parser_of("train").parse_args(["--motor-force", "0"]).force == 0.0
+
+
+def test_env_takes_the_short_names_the_experiment_commands_use():
+    from selfrescue_mj.cli.options import given_options
+    from selfrescue_mj.envs import PAPER_ENV_ID, ROVER_ENV_ID
+
+    assert config_from_args(parser_of("train").parse_args(["--env", "paper"])).env_id == PAPER_ENV_ID
+    assert given_options(parser_of("sweep").parse_args(["--env", "paper", "rover"]))["env_id"] == [PAPER_ENV_ID, ROVER_ENV_ID]
+    with pytest.raises(ConfigError, match="unknown env 'papr'"):
+        config_from_args(parser_of("train").parse_args(["--env", "papr"]))
 
 
 def test_a_command_run_from_python_leaves_the_callers_ctrl_c_alone():

@@ -72,6 +72,10 @@ def option_specs() -> list[tuple[str, type, Any, str]]:
         text = docs[f.name]
         if f.name in CHOICES:
             text += f" One of: {', '.join(CHOICES[f.name])}."
+        if f.name == "env_id":
+            from selfrescue_mj.envs import SHORT_NAMES
+
+            text += f" ({' and '.join(SHORT_NAMES)} name {' and '.join(SHORT_NAMES.values())}.)"
         specs.append((f.name, element, getattr(defaults, f.name), text))
     return specs
 
@@ -130,12 +134,16 @@ def _flag_type(kind):
 def given_options(args: argparse.Namespace) -> dict[str, Any]:
     """The training options the user gave, by TrainConfig field name (env options gathered into
     ``env_kwargs``); single values as given, lists under ``many``."""
+    from selfrescue_mj.envs import SHORT_NAMES
+
     env_names = set(env_options())
     given: dict[str, Any] = {}
     for name, _, _, _ in option_specs():
         if name not in vars(args):
             continue
         value = getattr(args, name)
+        if name == "env_id":  # --env paper or rover, as the experiment commands take it, names the env's id
+            value = [SHORT_NAMES.get(v, v) for v in value] if isinstance(value, list) else SHORT_NAMES.get(value, value)
         if name in env_names:
             given.setdefault(ENV_KWARGS, {})[name] = value
         else:
