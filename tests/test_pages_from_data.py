@@ -152,3 +152,33 @@ def test_near_optimal_calls_a_goal_met_only_when_its_interval_is_within_it():
     assert crossing[1].startswith("undecided: median escape from the bottom 1.048")
     assert near_optimal.verdicts(result((1.02, 1.015, 1.029)))[1].startswith("met:")
     assert near_optimal.verdicts(result((1.2, 1.1, 1.3)))[1].startswith("missed:")
+
+
+def rover_runs(strict_first=1, geq_escapes=False, standard_first=37) -> list[dict]:
+    """Fig. 3-style rover runs: 20 seeds of each reward, 200 trials."""
+    from selfrescue_mj.envs import ROVER_ENV_ID
+
+    rows = []
+    for s in range(SEEDS):
+        rows.append(run("heuristic", s, strict_first + (s % 2 if strict_first > 1 else 0), steps=144, env_id=ROVER_ENV_ID, episodes=200))
+        rows.append(run("heuristic_geq", s, 1 + s % 2, escaped=geq_escapes or s > 2, steps=268, env_id=ROVER_ENV_ID, episodes=200))
+        rows.append(run("standard", s, standard_first + s % 7, escaped=s % 2 == 0, steps=800, env_id=ROVER_ENV_ID, episodes=200))
+    return rows
+
+
+def rover_findings(text: str) -> dict[str, tuple[str, str]]:
+    table = text.split("| finding on the MuJoCo rover (PitEscape-v1) |")[1].split("\n\n")[0]
+    return {cells[1].strip(): (cells[2].strip(), cells[3].strip()) for cells in (line.split("|") for line in table.splitlines()[2:])}
+
+
+def test_the_rovers_findings_under_each_reading_follow_its_data():
+    found = rover_findings(page({"fig3_rover": study(rover_runs(), command="test", description="Fig. 3")}))
+    assert found["every seed's first escape in trial 1 (Fig. 3 runs)"] == ("yes", "no")
+    assert found["fewer trials to the first escape than the standard reward, the 95% intervals apart (Fig. 3 runs)"] == ("yes", "yes")
+    assert found["every greedy policy gets out from the bottom (Fig. 3 runs)"] == ("yes", "no")
+    flipped = rover_findings(page({"fig3_rover": study(rover_runs(strict_first=36, geq_escapes=True, standard_first=30), command="test",
+                                                       description="Fig. 3")}))
+    assert flipped["every seed's first escape in trial 1 (Fig. 3 runs)"] == ("no", "no")
+    assert flipped["fewer trials to the first escape than the standard reward, the 95% intervals apart (Fig. 3 runs)"] == ("no", "yes")
+    assert flipped["every greedy policy gets out from the bottom (Fig. 3 runs)"] == ("yes", "yes")
+    assert "finding on the MuJoCo rover" not in page({"claim_paper": claim()})  # no rover data, no rover table

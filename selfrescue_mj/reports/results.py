@@ -500,6 +500,12 @@ def _grid_analysis(study: dict[str, Any]) -> list[str]:
     return lines
 
 
+def life_decisions(runs: Sequence[dict[str, Any]]) -> tuple[np.ndarray, np.ndarray]:
+    """A single life's decisions to get out and which never did (censored at the life's cap)."""
+    never = np.array([r["first_escape"] is None for r in runs], dtype=bool)
+    return np.array([r["max_steps"] if r["first_escape"] is None else r["steps"] for r in runs], dtype=float), never
+
+
 def _single_life(study: dict[str, Any]) -> list[str]:
     runs = rows_of(study)
     cap = runs[0]["max_steps"]
@@ -509,8 +515,7 @@ def _single_life(study: dict[str, Any]) -> list[str]:
         mine = _by(runs, reward=reward)
         if not mine:
             continue
-        never = np.array([r["first_escape"] is None for r in mine])
-        values = np.array([cap if r["first_escape"] is None else r["steps"] for r in mine], dtype=float)
+        values, never = life_decisions(mine)
         lines.append(f"| {_reward_name(reward)} | {_ci(values, never)} | {int(never.sum())} of {len(mine)} |")
         words.append(f"{_reward_name(reward)} {format_censored(censored_median(values, never))}")
     return [*lines, "", f"In a single life (no reset, at most {cap:,} decisions) the median decisions to get out: " + "; ".join(words) + "."]
@@ -538,7 +543,51 @@ def _summary(data: dict[str, dict[str, Any]], tests: Tests) -> list[str]:
         lambda r: (not greedy_bottom(_by(credit, reward=r, gamma=0.0))[1].any()) if _by(credit, reward=r, gamma=0.0) else None)
     if "fig4_paper" in data:
         add("below the standard reward's median in every Fig. 4 cell", lambda r: (lambda w: w[0] == w[1] if w[1] else None)(heuristic_wins(data["fig4_paper"], r)))
-    return ["| finding on the paper's model | " + " | ".join(f"{READING_WORDS[r]}" for r in READINGS) + " |", "|---|---|---|", *rows]
+    header = " | ".join(f"{READING_WORDS[r]}" for r in READINGS)
+    lines = ["| finding on the paper's model | " + header + " |", "|---|---|---|", *rows]
+    rover = _rover_findings(data)
+    if rover:
+        lines += ["", "| finding on the MuJoCo rover (PitEscape-v1) | " + header + " |", "|---|---|---|",
+                  *(f"| {what} | " + " | ".join(yes(flag) for flag in flags) + " |" for what, flags in rover)]
+    return lines
+
+
+def _rover_findings(data: dict[str, dict[str, Any]]) -> list[tuple[str, list[bool | None]]]:
+    """The rover's findings per reading, from its Fig. 3 runs, single lives and Fig. 4 where they
+    are in the data: "fewer than the standard reward" holds only where the whole 95% interval of
+    the reading's median is below the whole interval of the standard reward's (no test, so the
+    page's family of tests stays the paper model's)."""
+    fig3 = rows_of(data["fig3_rover"]) if "fig3_rover" in data else []
+    life = rows_of(data["single_life_rover"]) if "single_life_rover" in data else []
+    found: list[tuple[str, list[bool | None]]] = []
+
+    def below(rows, measure) -> list[bool | None]:
+        theirs = _by(rows, reward="standard")
+        return [_interval_below(measure(_by(rows, reward=r)), measure(theirs)) if _by(rows, reward=r) and theirs else None for r in READINGS]
+
+    if fig3:
+        found.append(("every seed's first escape in trial 1 (Fig. 3 runs)",
+                      [bool(np.all(first_escapes(_by(fig3, reward=r))[0] == 1)) if _by(fig3, reward=r) else None for r in READINGS]))
+        found.append(("fewer trials to the first escape than the standard reward, the 95% intervals apart (Fig. 3 runs)",
+                      below(fig3, first_escapes)))
+        found.append(("every greedy policy gets out from the bottom (Fig. 3 runs)",
+                      [(not greedy_bottom(_by(fig3, reward=r))[1].any()) if _by(fig3, reward=r) else None for r in READINGS]))
+    if life:
+        found.append(("fewer decisions to get out in a single life than the standard reward, the 95% intervals apart",
+                      below(life, life_decisions)))
+    if "fig4_rover" in data:
+        found.append(("below the standard reward's median in every Fig. 4 cell",
+                      [(lambda w: w[0] == w[1] if w[1] else None)(heuristic_wins(data["fig4_rover"], r)) for r in READINGS]))
+    return found
+
+
+def _interval_below(ours: tuple[np.ndarray, np.ndarray], theirs: tuple[np.ndarray, np.ndarray]) -> bool:
+    """Whether the 95% interval of the censored median of ``ours`` (values, censored) ends below
+    where that of ``theirs`` begins; an end at a censored value is a lower bound, so our high end
+    must not be one."""
+    (_, (_, _), (high, high_censored)) = censored_median_ci(*ours, np.random.default_rng(SUMMARY_SEED))
+    (_, (low, _), _) = censored_median_ci(*theirs, np.random.default_rng(SUMMARY_SEED))
+    return (not high_censored) and high < low
 
 
 def _figure(name: str, alt: str) -> str:
