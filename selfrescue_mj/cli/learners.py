@@ -1,8 +1,9 @@
 """The field's learners on one benchmark: the paper's Q-learner (standard, heuristic, energy_progress), Sarsa(lambda) with tile coding, and SB3's DQN and PPO, trained and measured alike on either env.
 
 Two sweeps under --out (tabular/ with 20 seeds, deep/ with 10; the deep learners need the
-baselines extra) and two of single lives (single_life_tabular/, single_life_deep/: one attempt
-from scratch, no reset), then the tables: trials and environment steps to the first escape,
+baselines extra), with --continuous a third (continuous/: SAC, TD3 and PPO on the env's
+continuous twin, 5 seeds), and two of single lives (single_life_tabular/, single_life_deep/: one
+attempt from scratch, no reset), then the tables: trials and environment steps to the first escape,
 environment steps until the greedy policy escapes from the bottom, greedy escape steps against
 the minimum time, success from 100 starts, CPU seconds; medians with 95% bootstrap intervals.
 A second run only prints (the sweeps resume).
@@ -15,7 +16,7 @@ from pathlib import Path
 
 from selfrescue_mj.cli.options import add_experiment_arguments, add_json_argument, experiment_backend, experiment_out
 
-SUMMARY = "the field's learners side by side (Q-learning, Sarsa(lambda), DQN, PPO): escapes, speed and cost, on either env"
+SUMMARY = "the field's learners side by side (Q-learning, Sarsa(lambda), DQN, PPO; SAC and TD3 on the throttle): escapes, speed and cost, on either env"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
