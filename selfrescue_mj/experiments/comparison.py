@@ -134,7 +134,7 @@ def single_life_spec(env_id: str, deep: bool, *, quick: bool = False, seeds: int
 def single_life(rows: Sequence[dict[str, Any]], dt: float | None, rng: np.random.Generator) -> list[str]:
     """The single-life table: decisions (and, on the rover, simulated seconds) until each method
     first gets out; a life that never did counts its whole budget (a lower bound)."""
-    groups = _by_method(rows)
+    groups = by_method(rows)
     lines = ["| method | lives | decisions to get out [95% CI] | " + ("simulated time | " if dt else "") + "never got out (budget) |",
              "|---|---|---|" + ("---|" if dt else "") + "---|"]
     for name, runs in groups.items():
@@ -159,7 +159,7 @@ def ordered_names() -> list[str]:
     return [method_name(m) for m in methods]
 
 
-def _by_method(rows: Sequence[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
+def by_method(rows: Sequence[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
     """Runs by method, in the order of TABULAR, DEEP, ROVER_FULL and CONTINUOUS (not the order they finished)."""
     order = {name: i for i, name in enumerate(ordered_names())}
     groups: dict[str, list[dict[str, Any]]] = {}
@@ -181,11 +181,11 @@ def method_name(row: dict[str, Any]) -> str:
 
 
 def summarise(rows: Sequence[dict[str, Any]], minimum_time: int | None, rng: np.random.Generator) -> list[dict[str, Any]]:
-    """Per method (in ``_by_method``'s order): medians with 95% bootstrap intervals over its
+    """Per method (in ``by_method``'s order): medians with 95% bootstrap intervals over its
     seeds. A run that never escaped counts the trials it ran + 1 and the environment steps it
     trained + 1, and a greedy policy that never escaped from the bottom its step cap (so a
     median that lands there is a lower bound, marked by the counts beside it)."""
-    groups = _by_method(rows)
+    groups = by_method(rows)
     out = []
     for name, runs in groups.items():
         # Censored at what the run had: trials run + 1, environment steps trained + 1.
@@ -214,7 +214,7 @@ def summarise(rows: Sequence[dict[str, Any]], minimum_time: int | None, rng: np.
 
 def bang_bang(throttles: Sequence[dict[str, Any]], rows: Sequence[dict[str, Any]], minimum_time: int,
               rng: np.random.Generator) -> list[dict[str, Any]]:
-    """The continuous policies against bang-bang control, per method (in ``_by_method``'s order):
+    """The continuous policies against bang-bang control, per method (in ``by_method``'s order):
     each run's share of greedy decisions from the bottom at full throttle (|u| >= FULL_THROTTLE),
     their median with its 95% bootstrap interval (``share``), the runs at BANG_BANG_SHARE or more,
     the runs whose greedy policy escapes from the bottom, and its decisions over ``minimum_time``
@@ -224,7 +224,7 @@ def bang_bang(throttles: Sequence[dict[str, Any]], rows: Sequence[dict[str, Any]
 
     by_run = {(t["method"], int(t["seed"])): t["u"] for t in throttles}
     out = []
-    for name, runs in _by_method([r for r in rows if (method_name(r), int(r["seed"])) in by_run]).items():
+    for name, runs in by_method([r for r in rows if (method_name(r), int(r["seed"])) in by_run]).items():
         shares = [float(np.mean(np.abs(np.asarray(by_run[name, int(r["seed"])], dtype=float)) >= FULL_THROTTLE)) for r in runs]
         failed = [not r["bottom_escaped"] for r in runs]
         share = median_ci(shares, rng)
@@ -236,7 +236,7 @@ def bang_bang(throttles: Sequence[dict[str, Any]], rows: Sequence[dict[str, Any]
 
 
 def throttle_figure(throttles: Sequence[dict[str, Any]], bang_bang_u: Sequence[float], words: str):
-    """The throttle learners' greedy control from the bottom, a panel per method in ``_by_method``'s
+    """The throttle learners' greedy control from the bottom, a panel per method in ``by_method``'s
     order and a line per run in seed order, over the bang-bang control of the fastest escape found."""
     from selfrescue_mj.viz import figures
 

@@ -12,6 +12,7 @@ from selfrescue_mj.core.stats import censored_median_ci, format_censored_ci, med
 from selfrescue_mj.experiments import comparison
 from selfrescue_mj.experiments.sweeps.tables import SUMMARY_SEED
 from selfrescue_mj.reports.data import rows_of, study
+from selfrescue_mj.training.config import TrainConfig
 
 ENV_WORDS = {"paper": "the paper's model (PaperMountainCar-v0)", "rover": "the MuJoCo rover (PitEscape-v1)"}
 
@@ -56,13 +57,6 @@ def _censored(values, censored) -> str:
     return format_censored_ci(censored_median_ci(values, censored, np.random.default_rng(SUMMARY_SEED)))
 
 
-def _by_method(rows: Sequence[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
-    groups: dict[str, list[dict[str, Any]]] = {}
-    for row in rows:
-        groups.setdefault(comparison.method_name(row), []).append(row)
-    return groups
-
-
 def _budget(row: dict[str, Any]) -> int:
     """A single life's budget: its step cap, and a deep learner's environment steps where fewer."""
     return min(row["max_steps"], row["timesteps"]) if row.get("timesteps") else row["max_steps"]
@@ -101,7 +95,7 @@ def learners_section(data: dict[str, dict[str, Any]]) -> list[str]:
         minimum = store["extra"]["minimum_time"]
         lines += ["| method | runs | trials to 1st escape | env steps to 1st escape | env steps until greedy escapes | greedy steps "
                   f"from bottom (fastest found {minimum}) | success from the starts | CPU s per run |", "|---|---|---|---|---|---|---|---|"]
-        for name, runs in _by_method(trained).items():
+        for name, runs in comparison.by_method(trained).items():
             lines.append(_row(name, runs))
         lines += ["", f"![Learning curves of the field's learners on {words}](figures/learners_{env}.png) ([SVG](figures/learners_{env}.svg))", ""]
         if not store["extra"].get("deep", True):
@@ -109,7 +103,7 @@ def learners_section(data: dict[str, dict[str, Any]]) -> list[str]:
         lines += throttle_lines(env, words, store, rows)
         lines += ["Single life, each method learning from scratch in one unbroken attempt:", "",
                   "| method | lives | decisions to get out: median [95% CI] | never got out |", "|---|---|---|---|"]
-        for name, runs in _by_method(lives).items():
+        for name, runs in comparison.by_method(lives).items():
             values = [_budget(r) if r["first_escape"] is None else r["first_escape_steps"] for r in runs]
             never = [r["first_escape"] is None for r in runs]
             lines.append(f"| {name} | {len(runs)} | {_censored(values, never)} | {sum(never)} |")
@@ -165,8 +159,9 @@ def draw_learners(data: dict[str, dict[str, Any]], figdir: Path) -> dict[str, li
         store = data.get(f"learners_{env}")
         if store is None:
             continue
-        curves = {name: {k: np.asarray(v) for k, v in c.items()} for name, c in store["extra"]["curves"].items()}
-        cap = rows_of(store)[0]["max_steps"]
+        kept = store["extra"]["curves"]
+        curves = {name: {k: np.asarray(v) for k, v in kept[name].items()} for name in comparison.ordered_names() if name in kept}
+        cap = max((r["max_steps"] for r in rows_of(store) if r["episodes"] > 1), default=TrainConfig.max_steps)  # the trials' cap, not a single life's
         words = "paper's model" if env == "paper" else "MuJoCo rover"
         drawn[f"learners_{env}"] = figures.save(figures.learning_by_steps(curves, f"The field's learners on the {words}: learning curves", cap),
                                                 figdir, f"learners_{env}")
