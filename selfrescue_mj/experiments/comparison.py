@@ -4,9 +4,9 @@ Every learner gets the same trials (``TRIALS``, of at most 1000 decisions, each 
 rest as the paper's; the deep learners also stop at ``baselines.DEFAULT_TIMESTEPS`` environment
 steps, of which DQN's exploration schedule is a fraction), the same reset seeds, the same greedy evaluation (from
 the bottom at rest and from 100 starts) and the same probe during training (the environment
-steps until the greedy policy first escapes from the bottom). Two sweeps, since the deep runs
-cost a hundred times more: the tabular learners over ``TABULAR_SEEDS`` seeds, the deep ones over
-``DEEP_SEEDS``.
+steps until the greedy policy first escapes from the bottom). A sweep per kind of learner
+(``KINDS``), since the deep runs cost a hundred times more, each over its own seeds (``SEEDS``):
+the tabular learners, the deep ones on the three actions, and the throttle's on the continuous twin.
 """
 
 from __future__ import annotations
@@ -26,7 +26,6 @@ from selfrescue_mj.training.config import PRESETS
 
 TRIALS = 200
 """Trials of training per run, every learner."""
-TABULAR_SEEDS, DEEP_SEEDS = 20, 10
 STARTS = 100
 """Greedy evaluation starts per run, drawn in [-0.6, -0.4] at rest."""
 TABULAR = (
@@ -46,7 +45,6 @@ CONTINUOUS = ({"learner": "sac", "reward": "continuous"}, {"learner": "td3", "re
 """The learners of a throttle u in [-1, 1], on each env's continuous twin (envs.CONTINUOUS_TWINS),
 on Gymnasium's continuous reward (-0.1 u^2 a step, +100 out), the one their RL Zoo
 hyperparameters were tuned for."""
-CONTINUOUS_SEEDS = 5
 CONTINUOUS_BUDGET = 50_000
 """The continuous learners' environment steps: the RL Zoo's budget (learners.deep.ZOO_CONTINUOUS_TIMESTEPS)
 up to this, SAC's own. TD3's Zoo budget, 300,000, would cost 2.7 CPU-hours a run on this machine
@@ -78,8 +76,9 @@ throttle's learners take 128: 28 gradient steps of TD3's after its 100 random on
 updates, sixteen of PPO's rollouts of 8."""
 
 
-KINDS = ("tabular", "deep", "continuous")
-"""The comparison's sweeps, each in a folder of its name: they differ in seeds and in cost."""
+SEEDS = {"tabular": 20, "deep": 10, "continuous": 5}
+"""The comparison's sweeps, each in a folder of its name, and the seeds of each: they differ in cost."""
+KINDS = tuple(SEEDS)
 
 
 def methods(env_id: str, kind: str, full: bool = False) -> tuple[dict[str, Any], ...]:
@@ -107,7 +106,7 @@ def spec(env_id: str, kind: str, *, quick: bool = False, seeds: int | None = Non
         elif kind == "deep" and quick:
             point["timesteps"] = (QUICK["timesteps"][method["learner"]],)
         grid.append(point)
-    count = seeds if seeds is not None else QUICK["seeds"] if quick else {"tabular": TABULAR_SEEDS, "deep": DEEP_SEEDS}.get(kind, CONTINUOUS_SEEDS)
+    count = seeds if seeds is not None else QUICK["seeds"] if quick else SEEDS[kind]
     return SweepSpec(base=base, grid=tuple(grid), seeds=count, starts=QUICK["starts"] if quick else STARTS, probe=True, keep_trials=True,
                      description=f"the field's learners on {base['env_id']}: {kind}")
 
@@ -126,7 +125,7 @@ def single_life_spec(env_id: str, deep: bool, *, quick: bool = False, seeds: int
         if deep:
             point["timesteps"] = (min(cap, QUICK["timesteps"][method["learner"]] if quick else DEFAULT_TIMESTEPS),)
         grid.append(point)
-    count = seeds if seeds is not None else QUICK["seeds"] if quick else DEEP_SEEDS if deep else TABULAR_SEEDS
+    count = seeds if seeds is not None else QUICK["seeds"] if quick else SEEDS["deep" if deep else "tabular"]
     return SweepSpec(base={"env_id": env_id, "episodes": 1, "max_steps": cap}, grid=tuple(grid), seeds=count,
                      description=f"the field's learners' single life on {env_id}: {'deep' if deep else 'tabular'}")
 
