@@ -43,13 +43,13 @@ def pytest_configure(config):
 LONGEST = (
     "test_reproduce.py::test_reproduce_quick_writes_every_figure_and_table_and_resumes",
     "test_replay_browser.py::test_served_viewer_in_headless_chromium_holds_the_replayed_recording",
-    "test_near_optimal.py::test_near_optimal_quick_writes_the_page_its_table_and_figure",
     "test_deep_learners.py::test_the_comparison_command_puts_every_learner_in_one_table",
-    "test_deep_learners.py::test_a_deep_learner_trains_on_the_paper_model_and_its_saved_network_acts_the_same",
-    "test_train_script.py::test_the_near_optimal_preset_settles_within_five_percent_of_minimum_time_on_a_held_out_seed",
-    "test_compiled_learner.py::test_trials_to_escape_and_greedy_escapes_agree_in_distribution_over_200_seeds",
+    "test_near_optimal.py::test_near_optimal_quick_writes_the_page_its_table_and_figure",
     "test_pages_from_data.py::test_the_committed_pages_figures_and_readme_table_regenerate_from_the_committed_data_byte_for_byte",
-    "test_animation.py::test_a_trained_run_animates_into_a_readme_sized_gif_beside_it",
+    "test_stuck_detector.py::test_the_mission_is_filmed_from_the_installed_command_on_a_machine_without_a_display",
+    "test_train_script.py::test_sigkilled_run_resumes_to_the_same_table_as_an_uninterrupted_one",
+    "test_deep_learners.py::test_a_deep_learner_trains_on_the_paper_model_and_its_saved_network_acts_the_same",
+    "test_compiled_learner.py::test_trials_to_escape_and_greedy_escapes_agree_in_distribution_over_seeds",
 )
 """The suite's longest tests (at its last timing), longest first: see pytest_collection_modifyitems."""
 
