@@ -17,6 +17,7 @@ from typing import Any
 
 from selfrescue_mj.core.errors import SetupError
 from selfrescue_mj.core.rewards import REWARDS
+from selfrescue_mj.envs import SHORT_NAMES
 from selfrescue_mj.training.config import (
     HYPERPARAMETERS,
     LEARNER_CONFIGS,
@@ -73,8 +74,6 @@ def option_specs() -> list[tuple[str, type, Any, str]]:
         if f.name in CHOICES:
             text += f" One of: {', '.join(CHOICES[f.name])}."
         if f.name == "env_id":
-            from selfrescue_mj.envs import SHORT_NAMES
-
             text += f" ({' and '.join(SHORT_NAMES)} name {' and '.join(SHORT_NAMES.values())}.)"
         specs.append((f.name, element, getattr(defaults, f.name), text))
     return specs
@@ -134,8 +133,6 @@ def _flag_type(kind):
 def given_options(args: argparse.Namespace) -> dict[str, Any]:
     """The training options the user gave, by TrainConfig field name (env options gathered into
     ``env_kwargs``); single values as given, lists under ``many``."""
-    from selfrescue_mj.envs import SHORT_NAMES
-
     env_names = set(env_options())
     given: dict[str, Any] = {}
     for name, _, _, _ in option_specs():
