@@ -110,9 +110,10 @@ def _trained_on_four(vec_env_cls, **vec_kwargs):
 
 
 @pytest.mark.slow
-def test_sb3_trains_on_a_vector_of_four_continuous_envs():
+def test_sb3_trains_on_a_vector_of_four_continuous_envs(tmp_path, monkeypatch):
     from stable_baselines3.common.vec_env import DummyVecEnv
 
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path))  # SB3's default logger makes a folder at every learn(), in /tmp unless told
     model, before, after, n_steps = _trained_on_four(DummyVecEnv)
     assert model.n_envs == 4
     assert model.num_timesteps == 4 * n_steps * 2  # two rollouts of n_steps on each of the 4
@@ -120,9 +121,10 @@ def test_sb3_trains_on_a_vector_of_four_continuous_envs():
 
 
 @pytest.mark.slow
-def test_sb3_trains_on_four_continuous_envs_in_subprocesses():
+def test_sb3_trains_on_four_continuous_envs_in_subprocesses(tmp_path, monkeypatch):
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path))
     model, before, after, n_steps = _trained_on_four(SubprocVecEnv, vec_env_kwargs={"start_method": "fork"})
     assert model.n_envs == 4 and model.num_timesteps == 4 * n_steps * 2
     assert any(not np.array_equal(b.numpy(), a.detach().numpy()) for b, a in zip(before, after, strict=True))
