@@ -52,7 +52,7 @@ def matched(energy_steps) -> dict:
 def test_the_claim_is_stated_as_agreeing_only_when_its_test_holds():
     text = page({"claim_paper": claim()})
     assert "**Agrees with the paper under the strict" in text
-    assert "p < 5e-05" in text  # at the permutation floor: a bound
+    assert "p < 1/20,001" in text  # at the permutation floor: a bound
     flipped = page({"claim_paper": claim(heuristic_first=80, standard_first=1)})  # the standard reward wins
     assert "**Agrees with the paper" not in flipped and "**Not shown under the strict" in flipped
 
@@ -72,6 +72,29 @@ def test_gamma_zero_says_the_reward_writes_the_answer_in_only_when_it_does():
     flipped = page({"credit_paper": credit(strict_escapes=False), "minimum_paper": minimum()})
     strict = flipped.split("**Gamma 0, strict")[1].split("**Gamma 0")[0]
     assert "writes the answer in" not in strict and "needs credit assignment" in strict
+
+
+def test_fewer_greedy_escapes_at_the_papers_gamma_are_counted_only_where_there_are_fewer():
+    worse = study([{**r, "bottom_escaped": 0, "bottom_steps": 1000} if r["reward"] == "heuristic_geq" and r["seed"] < 6 else r
+                   for r in rows_of(claim())], command="test")
+    text = page({"credit_paper": credit(), "claim_paper": worse})
+    assert ('fewer greedy policies get out at gamma 0.95 than at 0: 20 of 20 at gamma 0, 14 of 20 at gamma 0.95 (counts; no test '
+            "is made of them)") in text
+    assert "fewer greedy policies get out" not in page({"credit_paper": credit(), "claim_paper": claim()})
+
+
+def test_which_way_each_models_fastest_escape_pushes_first_is_read_from_its_curve():
+    def fastest(first_v: float, how: str) -> dict:
+        data = minimum()
+        data["extra"].update(how=how, curves={"fastest escape found": {"t": [0, 1, 2], "x": [-0.52, -0.52, -0.51], "v": [0.0, first_v, 0.002]}})
+        return data
+
+    def words(rover_first_v: float) -> str:
+        return page({"minimum_paper": fastest(0.001, "breadth-first search"),
+                     "minimum_rover": fastest(rover_first_v, "bang-bang: push left first, reverse at decisions [35]")})
+
+    assert "pushes left first, equation (1)'s right: the two models part already at the first decision." in words(-0.001)
+    assert "pushes right first, equation (1)'s right." in words(0.001)
 
 
 @pytest.mark.slow

@@ -138,9 +138,12 @@ def holm(pvalues: dict[str, float]) -> dict[str, float]:
     return {name: adjusted[name] for name in pvalues}
 
 
-def format_p(p: float, at_floor: bool) -> str:
-    """A p-value as text; at the permutation floor, "p < bound" (the bound is all the test can say)."""
-    return f"p < {p:.2g}" if at_floor else f"p = {p:.2g}"
+def format_p(p: float, at_floor: bool, resamples: int | None = None) -> str:
+    """A p-value as text; at the permutation floor, "p < bound" (the bound is all the test can
+    say), written "p < 1/(N+1)" when the test's ``resamples`` N are given."""
+    if not at_floor:
+        return f"p = {p:.2g}"
+    return f"p < 1/{resamples + 1:,}" if resamples else f"p < {p:.2g}"
 
 
 # --- goals ---------------------------------------------------------------------------------------------

@@ -39,6 +39,8 @@ FIG4_QUICK_GRID = {"bins": (5, 10), "alpha": (0.3, 0.5), "epsilon": (0.1, 0.3)}
 """The grids and values Fig. 4 keeps under ``quick``."""
 QUICK_ROVER = {"episodes": 5, "max_steps": 200}
 """Under ``quick`` the rover's trials are few and short (a rocking escape from the bottom takes 138 decisions)."""
+BREADTH_FIRST = "breadth-first search"
+"""How the paper model's fastest escape from the bottom is found, as its minimum-time data names it."""
 READINGS = ("heuristic", "heuristic_geq")
 """Equation (4) under both readings of its lost signs: strict "> 0" and ">= 0" (PAPER.md)."""
 CLAIM_REWARDS = ("heuristic", "heuristic_geq", "standard", "energy", "energy_progress")
@@ -185,7 +187,7 @@ def minimum_time(env_id: str, quick: bool) -> tuple[list[int], str]:
     import gymnasium as gym
 
     if env_id == PAPER_ENV_ID:
-        return [u + 1 for u in minimum_time_escape(X_BOTTOM, 0.0)], "breadth-first search"
+        return [u + 1 for u in minimum_time_escape(X_BOTTOM, 0.0)], BREADTH_FIRST
     env = gym.make(env_id, max_episode_steps=1000)
     control, steps = fastest_bang_bang(env, (X_BOTTOM, 0.0), grid_step=16 if quick else 4)
     assert escape_decisions(env, control.actions(steps), (X_BOTTOM, 0.0)) == steps

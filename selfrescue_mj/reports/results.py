@@ -25,8 +25,9 @@ from selfrescue_mj.core.stats import (
     median_ci,
     permutation_test,
 )
-from selfrescue_mj.core.terrain import V_MAX, X_BOTTOM, X_GOAL, X_MIN
+from selfrescue_mj.core.terrain import START_RANGE, V_MAX, X_BOTTOM, X_GOAL, X_MIN
 from selfrescue_mj.experiments.near_optimal import GOALS
+from selfrescue_mj.experiments.paper import BREADTH_FIRST
 from selfrescue_mj.experiments.sweeps.tables import SUMMARY_SEED
 from selfrescue_mj.reports.data import DATA_DIR, rows_of
 from selfrescue_mj.reports.learners_data import draw_learners, learners_section
@@ -39,6 +40,8 @@ LEVEL = 0.05
 """The significance level of the page's tests, after Holm's correction over all of them."""
 RESAMPLES = 20_000
 """Permutations per test."""
+EARLY_TRIALS = 2
+"""Fig. 4 counts the cells whose median first escape comes within this many trials."""
 OTHER_PAGES = ("near_optimal_", "capability_")
 """The data files of NEAR_OPTIMAL.md and CAPABILITY.md, which this page does not use."""
 
@@ -46,6 +49,13 @@ OTHER_PAGES = ("near_optimal_", "capability_")
 # --- reading the data ------------------------------------------------------------------------------
 def _by(rows: Sequence[dict[str, Any]], **where) -> list[dict[str, Any]]:
     return [r for r in rows if all(r.get(k) == v for k, v in where.items())]
+
+
+def first_push(minimum: dict[str, Any]) -> str:
+    """Which way a minimum-time study's fastest escape pushes first ("left" or "right"), from the
+    sign of its first velocity away from rest."""
+    v = next(v for v in minimum["curves"]["fastest escape found"]["v"] if v)
+    return "right" if v > 0 else "left"
 
 
 def first_escapes(runs: Sequence[dict[str, Any]]) -> tuple[np.ndarray, np.ndarray]:
@@ -97,7 +107,8 @@ class Tests:
         """``p = ...`` (or ``p < ...`` at the permutation floor), raw and Holm-adjusted over the family."""
         r = self.results[name]
         floor = r["hits"] == 0
-        return f"{format_p(r['p'], floor)}, Holm-adjusted over the page's {len(self.results)} tests {format_p(self.adjusted()[name], floor)}"
+        return (f"{format_p(r['p'], floor, r['resamples'])}, Holm-adjusted over the page's {len(self.results)} tests "
+                f"{format_p(self.adjusted()[name], floor)}")
 
 
 # --- sections ------------------------------------------------------------------------------------------
@@ -233,13 +244,16 @@ def _credit(credit: Sequence[dict[str, Any]], claim: Sequence[dict[str, Any]], r
             text = (head + f" The learner escapes in trial 1 on all {len(zero)} seeds and all {len(zero)} greedy policies get out, a "
                     f"median {format_censored(median)} decisions{rock}: the speed-up in trials needs no credit assignment under this "
                     "reading.")
-            if exact * 2 > len(zero):
-                text += (" The reward writes the answer in: its one-step best action is the rocking rule, which is already the "
-                         "escape, so the paper's claim that the heuristic makes Q-learning learn faster is a claim about the reward's "
-                         "content, not about learning.")
+            if alone * 2 > 1 and exact * 2 > len(zero):
+                text += (f" The reward writes the answer in: its one-step best action is the rocking rule in {alone:.0%} of the "
+                         f"states, and {exact} of {len(zero)} greedy policies are rocking decision for decision, so under this reading "
+                         "the heuristic's speed-up is the reward's content, not learning.")
+            elif tied * 2 > 1:
+                text += (f" What the reward writes in is not rocking itself (its one-step best ties rocking with another action in "
+                         f"{tied:.0%} of the states), but a one-step rule that still gets out.")
             else:
-                text += (" What the reward writes in is not rocking itself (its one-step best ties rocking with another action), "
-                         "but a one-step rule that still gets out.")
+                text += (f" What the reward writes in is not rocking itself ({exact} of {len(zero)} greedy policies are rocking "
+                         "decision for decision), but a one-step rule that still gets out.")
             lines.append(text)
         elif np.median(trials) <= 2 and (~failed).sum() * 2 > len(zero):
             lines.append(head + f" It escapes within a median {format_censored(censored_median(trials, never))} trials and "
@@ -251,12 +265,13 @@ def _credit(credit: Sequence[dict[str, Any]], claim: Sequence[dict[str, Any]], r
                          "assignment over time, so its speed-up is learning and not the reward alone.")
         lines.append("")
     for reward in READINGS:
-        zero, paper = _by(credit, reward=reward, gamma=0.0), _by(claim, reward=reward)
-        if zero and paper:
-            at_zero, at_paper = int((~greedy_bottom(zero)[1]).sum()), int((~greedy_bottom(paper)[1]).sum())
-            if at_zero > at_paper:
-                lines += [f"Under the {READING_WORDS[reward]} reading credit assignment costs greedy escapes: {at_zero} of {len(zero)} "
-                          f"greedy policies get out at gamma 0, {at_paper} of {len(paper)} at the paper's {paper[0]['gamma']:g}.", ""]
+        by_gamma = {gamma: _by(runs, reward=reward, gamma=gamma) for gamma in gammas}
+        escaping = {gamma: int((~greedy_bottom(mine)[1]).sum()) for gamma, mine in by_gamma.items() if mine}
+        if len(escaping) > 1 and escaping[min(escaping)] > escaping[max(escaping)]:
+            lines += [f"Under the {READING_WORDS[reward]} reading fewer greedy policies get out at gamma {max(escaping):g} than at "
+                      f"{min(escaping):g}: "
+                      + ", ".join(f"{escaping[g]} of {len(by_gamma[g])} at gamma {g:g}" for g in escaping)
+                      + " (counts; no test is made of them).", ""]
     return lines
 
 
@@ -268,7 +283,7 @@ def _matched(runs: Sequence[dict[str, Any]], minimum: int | None, tests: Tests) 
              f"{first['alpha']:g}, epsilon {first['epsilon']:g}, the table of the fastest greedy attempt kept), on the preset's "
              f"held-out seeds {seeds[0]}-{seeds[-1]}. These seeds were looked at before (NEAR_OPTIMAL.md); no setting is chosen on "
              "them here, they only hold the readings to the preset at equal cost.", "",
-             f"| reward | greedy decisions from the bottom: median [95% CI] | over the minimum {minimum}: median [95% CI] | goal "
+             f"| reward | greedy decisions from the bottom: median [95% CI] | over the fastest found, {minimum}: median [95% CI] | goal "
              f"<= {GOALS['bottom_ratio']:.2f} | greedy policies escaping | success from the starts: lowest seed |", "|---|---|---|---|---|---|"]
     rng = np.random.default_rng(SUMMARY_SEED)
     for reward in ("energy", *READINGS):
@@ -325,16 +340,19 @@ def _minimum_words(data: dict[str, dict[str, Any]]) -> list[str]:
     paper = data.get("minimum_paper", {}).get("extra")
     words = []
     if paper:
-        words.append(f"On the paper's model the search keeps one exact state per cell of a fine grid and expands every action "
-                     f"sequence breadth first: its {paper['steps']} decisions really escape, so the minimum is at most that; "
-                     f"rocking takes {paper['rocking']}, {paper['rocking'] / paper['steps'] - 1:+.0%}.")
+        how = ("keeps one exact state per cell of a fine grid and expands every action sequence breadth first"
+               if paper["how"] == BREADTH_FIRST else f"is {paper['how']}")
+        words.append(f"On the paper's model the search {how}: its {paper['steps']} decisions really escape, so the minimum is at "
+                     f"most that; rocking takes {paper['rocking']}, {paper['rocking'] / paper['steps'] - 1:+.0%}.")
     rover = data.get("minimum_rover", {}).get("extra")
     if rover:
         words.append(f"On the rover the search is local, over the switching times of bang-bang controls started from rocking's: "
                      f"its {rover['steps']} decisions are an upper bound, exact only if the true optimum is a local optimum its moves "
                      f"reach; rocking takes {rover['rocking']}, {rover['rocking'] / rover['steps'] - 1:+.0%}.")
-        if "push left first" in rover["how"]:
-            words.append("The rover's fastest escape found pushes *left* first; equation (1)'s fastest starts right.")
+        first = {env: first_push(m) for env, m in (("paper", paper), ("rover", rover)) if m}
+        if len(first) == 2:
+            words.append(f"The rover's fastest escape found pushes {first['rover']} first, equation (1)'s {first['paper']}"
+                         + (": the two models part already at the first decision." if first["rover"] != first["paper"] else "."))
     else:
         words.append("The rover (PitEscape-v1) has no minimum-time data in docs/data at this commit.")
     return [" ".join(words)]
@@ -360,10 +378,11 @@ def _min_time_check(data: dict[str, dict[str, Any]]) -> list[str]:
             lines.append(f"| {r['x0']:.4f} | {r['rocking']} | {r['reference']} | {found} |")
         faster = [r for r in rows if r["cross_entropy"] is not None and r["cross_entropy"] < r["reference"]]
         if faster:
+            worst = max(r["reference"] / r["cross_entropy"] - 1 for r in faster)
             lines += ["", f"The second search finds a faster escape than the reference from {len(faster)} of {len(rows)} starts ("
                       + "; ".join(f"x0 = {r['x0']:.4f}: {r['cross_entropy']} against {r['reference']}" for r in faster)
-                      + "): the reference times are not the minimum there, only upper bounds, and the ratios held against them "
-                      "(NEAR_OPTIMAL.md) are that much too kind."]
+                      + f"): the reference times are not the minimum there, only upper bounds, and a ratio held against one of them "
+                      f"is up to {worst:.1%} too kind."]
         else:
             lines += ["", f"It finds nothing faster than the reference from any of the {len(rows)} starts: the reference times stand as "
                       "the fastest known, still upper bounds (neither search is exhaustive)."]
@@ -374,7 +393,7 @@ def _min_time_check(data: dict[str, dict[str, Any]]) -> list[str]:
 def _fig3_table(study: dict[str, Any], minimum: dict[str, Any] | None) -> list[str]:
     runs = rows_of(study)
     lines = ["| reward | trials to the first escape: median [95% CI] | greedy policies escaping from the bottom | greedy decisions "
-             "from the bottom: median [95% CI] | median over the minimum time |", "|---|---|---|---|---|"]
+             "from the bottom: median [95% CI] | median over the fastest escape found |", "|---|---|---|---|---|"]
     for reward in ("standard", *READINGS):
         mine = _by(runs, reward=reward)
         if not mine:
@@ -429,8 +448,23 @@ def heuristic_wins(study: dict[str, Any], reward: str) -> tuple[int, int]:
     return won, total
 
 
+def shared_cell(study: dict[str, Any]) -> dict[str, float] | None:
+    """The alpha and epsilon that Fig. 4's sweeps share (alpha swept at one epsilon, epsilon at one
+    alpha), where its trend in n is read; None if they share none."""
+    grid = study["extra"]["grid"]
+    shared = {name: [v for v in grid[0][name] if all(v in options[name] for options in grid)] for name in ("alpha", "epsilon")}
+    return {name: values[0] for name, values in shared.items()} if all(shared.values()) else None
+
+
+def _cell_words(cell: dict[str, float]) -> str:
+    return f"alpha {cell['alpha']:g} and epsilon {cell['epsilon']:g}"
+
+
 def _trend(study: dict[str, Any]) -> str:
-    runs = _by(rows_of(study), reward="standard", alpha=0.5, epsilon=0.1)
+    cell = shared_cell(study)
+    if cell is None:
+        return ""
+    runs = _by(rows_of(study), reward="standard", **cell)
     medians = {}
     for n in sorted({r["bins"] for r in runs}):
         medians[n] = censored_median(*first_escapes(_by(runs, bins=n)))
@@ -439,7 +473,7 @@ def _trend(study: dict[str, Any]) -> str:
     values = [m for m, _ in medians.values()]
     shape = ("rise with n" if all(a <= b for a, b in itertools.pairwise(values)) else "fall with n"
              if all(a >= b for a, b in itertools.pairwise(values)) else "are not monotone in n")
-    return (f"Under the standard reward at alpha 0.5 and epsilon 0.1 the median trials {shape}: "
+    return (f"Under the standard reward at {_cell_words(cell)} the median trials {shape}: "
             + ", ".join(f"{format_censored(m)} at n = {n}" for n, m in medians.items()) + ".")
 
 
@@ -452,8 +486,8 @@ def _fig4_findings(study: dict[str, Any]) -> list[str]:
                          f"{won} of the {total} cells (grid, alpha, epsilon)" + (", every cell." if won == total else "."))
         firsts = [censored_median(*first_escapes(by[reward])) for by in fig4_cells(study).values() if reward in by]
         if firsts:
-            early = sum(1 for m, c in firsts if not c and m <= 2)
-            lines.append(f"  In {early} of its {len(firsts)} cells its median first escape is in trial 1 or 2.")
+            early = sum(1 for m, c in firsts if not c and m <= EARLY_TRIALS)
+            lines.append(f"  In {early} of its {len(firsts)} cells its median first escape is within trial {EARLY_TRIALS}.")
     return lines
 
 
@@ -467,6 +501,7 @@ def _grid_analysis(study: dict[str, Any]) -> list[str]:
         x, v = paper_step(x, v, 1 if v >= 0 else -1)
         path.append((x, v))
     ns = sorted({r["bins"] for r in rows_of(study) if isinstance(r["bins"], int)})
+    cap = rows_of(study)[0]["max_steps"]
     lines = ["| n | cell dx, dv | rocking's cells | steps staying in a cell | cells where rocking pushes both ways | the cell-wise majority of rocking escapes |",
              "|---|---|---|---|---|---|"]
     mixed = {}
@@ -478,24 +513,25 @@ def _grid_analysis(study: dict[str, Any]) -> list[str]:
             votes.setdefault(c, []).append(1 if b >= 0 else -1)
         policy = {c: 1 if sum(vs) >= 0 else -1 for c, vs in votes.items()}
         x, v, escaped = X_BOTTOM, 0.0, None
-        for t in range(1000):
+        for t in range(cap):
             x, v = paper_step(x, v, policy.get(grid.cell(x, v), 0))
             if x >= X_GOAL:
                 escaped = t + 1
                 break
         mixed[n] = sum(len(set(vs)) > 1 for vs in votes.values())
-        lines.append(f"| {n} | {1.7 / n:.3f}, {0.14 / n:.4f} | {len(set(cells))} | {np.mean([a == b for a, b in itertools.pairwise(cells)]):.0%} | "
+        lines.append(f"| {n} | {(X_GOAL - X_MIN) / n:.3f}, {2 * V_MAX / n:.4f} | {len(set(cells))} | {np.mean([a == b for a, b in itertools.pairwise(cells)]):.0%} | "
                      f"{mixed[n]} | {'yes, in ' + str(escaped) + ' steps' if escaped else 'no'} |")
-    runs = _by(rows_of(study), reward="standard", alpha=0.5, epsilon=0.1)
+    cell = shared_cell(study)
+    runs = _by(rows_of(study), reward="standard", **cell) if cell else []
     medians = {n: censored_median(*first_escapes(_by(runs, bins=n))) for n in ns if _by(runs, bins=n)}
     if medians:
         fastest = min(medians, key=lambda n: (medians[n][1], medians[n][0]))
         if mixed.get(fastest):
-            lines += ["", f"The standard reward's fastest grid at alpha 0.5 and epsilon 0.1, n = {fastest} (median "
-                      f"{format_censored(medians[fastest])} trials), has {mixed[fastest]} cells where rocking pushes both ways: it "
-                      "cannot even hold rocking, so \"a coarse grid aliases the states the car must tell apart\" does not explain Fig. 4."]
+            lines += ["", f"The standard reward's fastest grid at {_cell_words(cell)}, n = {fastest} (median "
+                      f"{format_censored(medians[fastest])} trials), has {mixed[fastest]} cells where rocking pushes both ways: the "
+                      "grid it learns fastest on cannot even hold rocking, so aliasing on a coarse grid cannot be why it is slow."]
         else:
-            lines += ["", f"The standard reward's fastest grid at alpha 0.5 and epsilon 0.1 is n = {fastest} (median "
+            lines += ["", f"The standard reward's fastest grid at {_cell_words(cell)} is n = {fastest} (median "
                       f"{format_censored(medians[fastest])} trials), which holds rocking cell by cell."]
     return lines
 
@@ -533,7 +569,7 @@ def _summary(data: dict[str, dict[str, Any]], tests: Tests) -> list[str]:
     def add(what: str, check) -> None:
         rows.append(f"| {what} | " + " | ".join(yes(check(r)) for r in READINGS) + " |")
 
-    add("fewer trials to the first escape than the standard reward (the claim, Holm-adjusted p < 0.05)",
+    add(f"fewer trials to the first escape than the standard reward (the claim, Holm-adjusted p < {LEVEL:g})",
         lambda r: tests.significant(f"claim: {r} fewer trials than standard") if claim else None)
     add("every greedy policy gets out from the bottom (claim runs)",
         lambda r: (not greedy_bottom(_by(claim, reward=r))[1].any()) if _by(claim, reward=r) else None)
@@ -607,7 +643,7 @@ def draw(data: dict[str, dict[str, Any]], figdir: Path) -> dict[str, list[Path]]
     if "claim_paper" in data:
         panels = {}
         claim = rows_of(data["claim_paper"])
-        panels["the claim: gamma 0.95, 300 trials"] = {_reward_name(r): first_escapes(_by(claim, reward=r)) for r in
+        panels[f"the claim: gamma {claim[0]['gamma']:g}, {claim[0]['episodes']} trials"] = {_reward_name(r): first_escapes(_by(claim, reward=r)) for r in
                                                        ("standard", *READINGS, "energy", "energy_progress") if _by(claim, reward=r)}
         if "credit_paper" in data:
             credit = rows_of(data["credit_paper"])
@@ -712,16 +748,17 @@ def page(data: dict[str, dict[str, Any]]) -> str:
          "Medians come with 95% percentile-bootstrap intervals over seeds. A run that never escaped within its budget is censored: "
          "a median or interval end that falls on such runs is written \"> budget\" (a lower bound), never averaged with the cap. "
          "p-values are one-sided permutation tests of the Mann-Whitney U "
-         f"({RESAMPLES:,} permutations; when none is as extreme as the data the p-value is the floor 1/{RESAMPLES + 1:,}, written "
-         f"\"p <\"), Holm-corrected over the page's family of {len(tests.results)} tests at level {LEVEL}.", "",
+         f"({RESAMPLES:,} permutations; when none is as extreme as the data the p-value is the floor, written "
+         f"\"p < 1/{RESAMPLES + 1:,}\"), Holm-corrected over the page's family of {len(tests.results)} tests at level {LEVEL}.", "",
          "Equation (4) lost its comparison signs; the page reports both readings: **strict** (`heuristic`, `(x'-x)u > 0`) and "
          "**\">= 0\"** (`heuristic_geq`, coasting and a push that does not move count as along the motion).", ""]
     L += ["## The paper's claim on its own model, both readings", ""]
     if "claim_paper" in data:
         claim = rows_of(data["claim_paper"])
         L += [f"Each reward trained for {claim[0]['episodes']} trials per seed over {len({r['seed'] for r in claim})} seeds "
-              f"(20 x 20, alpha {claim[0]['alpha']:g}, gamma {claim[0]['gamma']:g}, epsilon {claim[0]['epsilon']:g}), then its greedy "
-              f"policy run from the bottom at rest and from {claim[0]['starts']} starts in [-0.6, -0.4]:", "",
+              f"({claim[0]['bins_x']} x {claim[0]['bins_v']}, alpha {claim[0]['alpha']:g}, gamma {claim[0]['gamma']:g}, epsilon "
+              f"{claim[0]['epsilon']:g}), then its greedy policy run from the bottom at rest and from {claim[0]['starts']} starts in "
+              f"[{START_RANGE[0]:g}, {START_RANGE[1]:g}]:", "",
               *_reward_table(claim, ("standard", *READINGS, "energy", "energy_progress")), "", *_claim_findings(claim, tests),
               _figure("survival_paper", "Kaplan-Meier curves of the first escape"), "",
               "*The fraction of seeds that have not yet escaped against the trial (Kaplan-Meier; a run that never escaped is "
