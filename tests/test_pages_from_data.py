@@ -205,3 +205,13 @@ def test_the_rovers_findings_under_each_reading_follow_its_data():
     assert flipped["fewer trials to the first escape than the standard reward, the 95% intervals apart (Fig. 3 runs)"] == ("no", "yes")
     assert flipped["every greedy policy gets out from the bottom (Fig. 3 runs)"] == ("yes", "yes")
     assert "finding on the MuJoCo rover" not in page({"claim_paper": claim()})  # no rover data, no rover table
+
+
+def test_the_learners_budget_sentence_says_what_the_rows_were_given():
+    from selfrescue_mj.reports.learners_data import budget_words
+
+    tabular = [run("heuristic", s, 1, episodes=200) for s in range(2)]
+    deep = [run("standard", s, 1, learner="dqn", timesteps=0) for s in range(2)] + [run("standard", 0, 1, learner="ppo", timesteps=5000)]
+    assert budget_words(tabular + deep) == ("The tabular methods train for 200 trials of at most 1,000 decisions each; the deep learners "
+                                            "for a budget of env steps: DQN 120,000, PPO 5,000.")
+    assert budget_words([{**r, "max_steps": 500} for r in tabular]) == "The tabular methods train for 200 trials of at most 500 decisions each."

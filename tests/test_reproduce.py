@@ -34,7 +34,7 @@ def test_reproduce_quick_writes_every_figure_and_table_and_resumes(tmp_path):
     assert {p.stem for p in (docs / "data").glob("*.json")} >= {"claim_paper", "credit_paper", "matched_paper", "fig4_rover", "learners_rover"}
     assert re.search(r"^\| rover \| bang-bang: push (left|right) first", text, re.M)
     # The learners' tables: four tabular methods and two deep ones on each env, two more on the rover's full observation.
-    methods = re.findall(r"^\| (Q-learning, \w+|Sarsa\(lambda\)|DQN|PPO)(, full obs\.)? \| 2 \|", text, re.M)
+    methods = re.findall(r"^\| (Q-learning, \w+(?: \(strict\))?|Sarsa\(lambda\)|DQN|PPO)(, full obs\.)? \| 2 \|", text, re.M)
     assert len(methods) == 2 * (6 + 5) + 2  # the comparison and the single life (PPO has none), on both envs
     # reproduce writes every page and figure from docs/data alone (reproduce_from_data), and again
     # from it the same bytes: tests/test_pages_from_data.py checks that on the committed data.

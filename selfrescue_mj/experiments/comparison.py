@@ -167,11 +167,15 @@ def by_method(rows: Sequence[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]
     return dict(sorted(groups.items(), key=lambda item: order.get(item[0], len(order))))
 
 
+READING_NAMES = {"heuristic": "heuristic (strict)", "heuristic_geq": "heuristic (>= 0)"}
+"""Equation (4)'s rewards by the reading of its lost signs, as the tables name them."""
+
+
 def method_name(row: dict[str, Any]) -> str:
     """How a table names a run's method: learner, reward when it is a choice, observation when full."""
     name = {"q_learning": "Q-learning", "sarsa_lambda": "Sarsa(lambda)", "dqn": "DQN", "ppo": "PPO", "sac": "SAC", "td3": "TD3"}[row["learner"]]
     if row["learner"] == "q_learning":
-        name += f", {row['reward']}"
+        name += f", {READING_NAMES.get(row['reward'], row['reward'])}"
     if row["learner"] == "ppo" and row.get("env_id") in CONTINUOUS_ENV_IDS:
         name += ", throttle"
     if row.get("observation") == "full":

@@ -11,8 +11,9 @@ import numpy as np
 from selfrescue_mj.core.stats import censored_median_ci, format_censored_ci, median_ci
 from selfrescue_mj.experiments import comparison
 from selfrescue_mj.experiments.sweeps.tables import SUMMARY_SEED
+from selfrescue_mj.learners.deep import DEFAULT_TIMESTEPS
 from selfrescue_mj.reports.data import rows_of, study
-from selfrescue_mj.training.config import TrainConfig
+from selfrescue_mj.training.config import LEARNER_CONFIGS, TrainConfig
 
 ENV_WORDS = {"paper": "the paper's model (PaperMountainCar-v0)", "rover": "the MuJoCo rover (PitEscape-v1)"}
 
@@ -93,6 +94,7 @@ def learners_section(data: dict[str, dict[str, Any]]) -> list[str]:
         trained = [r for r in rows if r["episodes"] > 1]
         lives = [r for r in rows if r["episodes"] == 1]
         minimum = store["extra"]["minimum_time"]
+        lines += [budget_words(trained), ""]
         lines += ["| method | runs | trials to 1st escape | env steps to 1st escape | env steps until greedy escapes | greedy steps "
                   f"from bottom (fastest found {minimum}) | success from the starts | CPU s per run |", "|---|---|---|---|---|---|---|---|"]
         for name, runs in comparison.by_method(trained).items():
@@ -109,6 +111,23 @@ def learners_section(data: dict[str, dict[str, Any]]) -> list[str]:
             lines.append(f"| {name} | {len(runs)} | {_censored(values, never)} | {sum(never)} |")
         lines.append("")
     return lines
+
+
+def budget_words(trained: Sequence[dict[str, Any]]) -> str:
+    """What the comparison's runs were given: the tabular methods' trials and their step cap, the deep learners' env steps."""
+    tabular = [r for r in trained if r["learner"] in LEARNER_CONFIGS]
+    trials = sorted({r["episodes"] for r in tabular})
+    caps = sorted({r["max_steps"] for r in tabular})
+    words = (f"The tabular methods train for {' or '.join(f'{t:,}' for t in trials)} trials of at most "
+             f"{' or '.join(f'{c:,}' for c in caps)} decisions each" if tabular else "")
+    budgets: dict[str, set[int]] = {}
+    for r in trained:
+        if r["learner"] not in LEARNER_CONFIGS:
+            budgets.setdefault(comparison.method_name(r), set()).add(r["timesteps"] or DEFAULT_TIMESTEPS)
+    if budgets:
+        words += (("; " if words else "") + "the deep learners for a budget of env steps: "
+                  + ", ".join(f"{name} {' or '.join(f'{b:,}' for b in sorted(b))}" for name, b in budgets.items()))
+    return words + "."
 
 
 def throttle_lines(env: str, words: str, store: dict[str, Any], rows: Sequence[dict[str, Any]]) -> list[str]:

@@ -134,7 +134,7 @@ def run_studies(out: Path, backend, *, quick: bool, progress: bool, envs: tuple[
         geq = fig4_geq_spec(env, quick)
         rows += section(f"fig4_{env}_geq", geq, f"Fig. 4's heuristic cells, read as >= 0 ({env})")
         grid += _grid(geq)
-        data[f"fig4_{env}"] = study(rows, command=command + (f" (or selfrescue-mj sweep --spec fig4_{env})" if not quick else ""),
+        data[f"fig4_{env}"] = study(rows, command=command,
                                     extra={"grid": grid, "budget": spec.base["episodes"]}, description="Fig. 4")
     if learners:
 
