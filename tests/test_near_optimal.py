@@ -116,7 +116,7 @@ def test_near_optimal_quick_writes_the_page_its_table_and_figure(script, tmp_pat
     for method in ("heuristic (paper)", "energy_progress", "energy_progress, 3,000 kept", "near_optimal",
                    "near_optimal, attempts from the sides"):
         assert page.count(f"| {method} |") == 2  # one row per env
-    assert "(min 103)" in page and "(min 104)" in page  # against minimum_times.json
+    assert "(fastest found 103;" in page and "(fastest found 104;" in page  # against minimum_times.json
     assert (tmp_path / "docs" / "figures" / "near_optimal.svg").stat().st_size > 1000
     ratios = json.loads((tmp_path / "runs" / "paper" / "per_start.json").read_text())["runs"]
     assert len(ratios) == 10 and all(len(r["ratios"]) == 21 and min(r["ratios"]) >= 0.99 for r in ratios.values())

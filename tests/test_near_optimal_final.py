@@ -65,12 +65,13 @@ def test_the_final_looks_verdicts_follow_its_data(looked):
     for row in better[name]["rows"]:
         if row[columns.index("method")] == "near_optimal":
             row[columns.index("bottom_ratio")] = 1.01
+            row[columns.index("bottom_escaped")] = True
     met = final_look(results_from_data(better, final=True)["paper"], "paper")
-    assert "- met: median escape from the bottom 1.010 [1.010, 1.010] x minimum (goal 1.05)" in met
+    assert "- met: median escape from the bottom 1.010 [1.010, 1.010] x the fastest found (goal 1.05)" in met
     assert met != missed
     # README's line follows the same data.
     (line,) = [line for line in readme_lines(better) if line]
-    assert "takes 1.010 [1.010, 1.010] times the minimum time found, met against the goal of 1.05" in line
+    assert "takes 1.010 [1.010, 1.010] times the fastest escape found, met against the goal of 1.05" in line
     assert "met against" not in " ".join(readme_lines(data))
 
 
@@ -79,3 +80,36 @@ def test_the_page_says_how_to_make_a_final_look_where_there_is_none():
     assert lines[0].startswith("*No final look on selfrescue_mj/PitEscape-v1 yet: `selfrescue-mj near-optimal --final --env rover")
     assert "seeds 1000-1019" in lines[0]
     assert "### The final look" not in page({})
+
+
+def test_a_seed_that_does_not_get_out_is_censored_in_the_table_and_never_averaged(looked):
+    _, root = looked
+    data = load_data(root / "docs")
+    name = data_name("paper", final=True)
+    stuck = copy.deepcopy(data)
+    columns = stuck[name]["columns"]
+    rows = [row for row in stuck[name]["rows"] if row[columns.index("method")] == "near_optimal"]
+    for row in rows:  # every near_optimal seed fails from the bottom, and from one reference start
+        cap = 200  # QUICK's step cap
+        row[columns.index("bottom_escaped")] = False
+        row[columns.index("bottom_steps")] = cap
+        row[columns.index("bottom_ratio")] = cap / 103
+        row[columns.index("escapes")][0] = False
+        row[columns.index("escaped")] = sum(row[columns.index("escapes")])
+    lines = final_look(results_from_data(stuck, final=True)["paper"], "paper")
+    (table_row,) = [line for line in lines if line.startswith("| near_optimal |")]
+    assert f"> 200.0 [> 200.0, > 200.0] (0 of {len(rows)})" in table_row and f"> {cap / 103:.3f} [> " in table_row
+    start = lines.index("near_optimal against the goals, on the fresh seeds:")
+    verdict = next(line for line in lines[start:] if "median escape from the bottom" in line)
+    assert verdict.startswith("- missed:") and f"{len(rows)} of {len(rows)} seeds do not get out, censored at the step cap" in verdict
+    free = copy.deepcopy(stuck)  # the same seeds all getting out: nothing censored
+    for row in (r for r in free[name]["rows"] if r[columns.index("method")] == "near_optimal"):
+        row[columns.index("bottom_escaped")] = True
+        row[columns.index("bottom_steps")] = 110
+        row[columns.index("bottom_ratio")] = 110 / 103
+        row[columns.index("escapes")] = [True] * len(row[columns.index("escapes")])
+        row[columns.index("escaped")] = len(row[columns.index("escapes")])
+    lines = final_look(results_from_data(free, final=True)["paper"], "paper")
+    start = lines.index("near_optimal against the goals, on the fresh seeds:")
+    bottom = next(line for line in lines[start:] if "median escape from the bottom" in line)
+    assert bottom.startswith("- missed: median escape from the bottom 1.068 [1.068, 1.068]") and "do not get out" not in bottom

@@ -167,8 +167,12 @@ def test_near_optimal_calls_a_goal_met_only_when_its_interval_is_within_it():
     from selfrescue_mj.experiments import near_optimal
 
     def result(bottom):
-        summary = {"method": "near_optimal", "runs": 10, "first_escape": (1.0, 1.0, 1.0), "first_in_trial_1": 10, "bottom_ratio": bottom,
-                   "success_at_goal": 10, "success_min": 1.0, "mean_ratio": (1.2, 1.1, 1.3), "capped_seeds": 0}
+        def ci(values):
+            return tuple((v, False) for v in values)
+
+        summary = {"method": "near_optimal", "runs": 10, "first_escape": ci((1.0, 1.0, 1.0)), "first_in_trial_1": 10,
+                   "bottom_ratio": ci(bottom), "bottom_escaped": 10, "success_at_goal": 10, "success_min": 1.0,
+                   "mean_ratio": ci((1.2, 1.1, 1.3)), "capped_seeds": 0}
         return {"summaries": [summary]}
 
     crossing = near_optimal.verdicts(result((1.048, 1.019, 1.058)))  # the rover's v1 figure the referee quoted

@@ -1,7 +1,7 @@
 """How close the learned escapes come to minimum time: the paper's learner, energy_progress and the near_optimal preset over held-out seeds, on both envs.
 
 Issue 13's figure of merit, per method and env, over the seeds held out from tuning (``FIRST_SEED``
-on; every setting of the presets was chosen on seeds 0-19):
+on; every setting of the presets was chosen on ``TUNING_SEEDS``):
 
 * the trial of the first escape (goal: 1, as the paper's heuristic);
 * the greedy escape from the bottom at rest over its minimum time (goal: at most ``GOALS``'s 1.05);
@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from selfrescue_mj.core.stats import format_ci, median_ci
+from selfrescue_mj.core.stats import censored_median, censored_median_ci, format_censored, format_censored_ci
 from selfrescue_mj.envs import SHORT_NAMES
 from selfrescue_mj.experiments.sweeps.spec import SweepSpec
 from selfrescue_mj.training.config import PRESETS
@@ -41,7 +41,9 @@ TrainConfig's default); the same learner on energy_progress; the first candidate
 preset's settings on energy_progress over 3,000 trials; the preset; and the preset with its
 attempts made from the bottom and either side of it (``select_from="sides"``)."""
 FIRST_SEED = 100
-"""The held-out seeds start here; tuning used seeds 0-19."""
+"""The held-out seeds start here; tuning used ``TUNING_SEEDS``."""
+TUNING_SEEDS = {"paper": 20, "rover": 4}
+"""The presets' settings were chosen on seeds 0 to n - 1 of each env (issue 13's tuning runs)."""
 SEEDS = {"paper": 40, "rover": 10}
 """Held-out seeds per method: 40 on equation (1); 10 on the rover, where a near_optimal run costs
 about 190 CPU-seconds."""
@@ -117,8 +119,10 @@ def per_start(folder: Path, rows: Sequence[dict[str, Any]], backend) -> dict[str
         saved = json.loads(path.read_text()) if path.is_file() else {}
     except (OSError, ValueError):
         saved = {}  # a cache: a torn or foreign file is measured again
-    # Measured against other minimum times (minimum_times.json searched again): measured again.
+    # Measured against other minimum times (minimum_times.json searched again): measured again; so
+    # is a run kept before the report marked which starts got out.
     cached = saved.get("runs", {}) if isinstance(saved, dict) and reference and saved.get("reference") == reference["decisions"] else {}
+    cached = {task: report for task, report in cached.items() if "escapes" in report}
     missing = [row["task"] for row in rows if row["task"] not in cached]
     for task, report in backend.map(against_minimum, [(task, str(folder / RUNS_DIR / task)) for task in missing]):
         cached[task] = report
@@ -141,7 +145,7 @@ def against_minimum(item: tuple[str, str]) -> tuple[str, dict[str, Any]]:
         report = against_minimum_time(env, grid, learner, config)
     finally:
         env.close()
-    return task, {key: report[key] for key in ("ratios", "mean_ratio", "bottom_ratio", "escaped", "starts")}
+    return task, {key: report[key] for key in ("ratios", "mean_ratio", "bottom_ratio", "escaped", "escapes", "starts")}
 
 
 def figure_of_merit(env: str, out: Path, backend, *, quick: bool = False, progress: bool = True,
@@ -161,10 +165,11 @@ def figure_of_merit(env: str, out: Path, backend, *, quick: bool = False, progre
     for row in rows:
         ratio = ratios[row["task"]]
         records.append({"method": names[row["task"]], "seed": row["seed"], "first_escape": row["first_escape"],
-                        "bottom_steps": row["bottom_steps"], "bottom_ratio": ratio["bottom_ratio"], "mean_ratio": ratio["mean_ratio"],
+                        "bottom_steps": row["bottom_steps"], "bottom_escaped": bool(row["bottom_escaped"]),
+                        "bottom_ratio": ratio["bottom_ratio"], "mean_ratio": ratio["mean_ratio"],
                         "success_rate": row["success_rate"], "trials": row["trials"], "steps": row["steps"],
                         "cpu_seconds": row["cpu_seconds"], "ratios": ratio["ratios"], "escaped": ratio["escaped"],
-                        "reference_starts": ratio["starts"]})
+                        "reference_starts": ratio["starts"], "escapes": ratio["escapes"]})
     records.sort(key=lambda r: (list(METHODS).index(r["method"]), r["seed"]))
     rng = np.random.default_rng(SUMMARY_SEED)
     summaries = [summarise(name, [r for r in records if r["method"] == name], rng) for name in METHODS]
@@ -173,25 +178,38 @@ def figure_of_merit(env: str, out: Path, backend, *, quick: bool = False, progre
 
 
 def summarise(name: str, records: Sequence[dict[str, Any]], rng: np.random.Generator) -> dict[str, Any] | None:
-    """One method's figure of merit over its seeds (None if it has no runs). A run that never
-    escaped counts its trials + 1 as its first escape."""
+    """One method's figure of merit over its seeds (None if it has no runs): each median with its
+    95% interval as ``censored_median_ci`` gives them. Censored, never averaged with the cap: the
+    first escape of a run that never escaped (at its trials), the escape from the bottom of a
+    policy that does not get out (at the step cap), and the mean per-start ratio of a policy that
+    fails from some start (at its mean with the cap there, a lower bound)."""
     if not records:
         return None
 
     success = np.array([r["success_rate"] for r in records])
+    never = [r["first_escape"] is None for r in records]
+    stuck = [not r["bottom_escaped"] for r in records]
+    capped = [r["escaped"] < r["reference_starts"] for r in records]
     return {
         "method": name, "runs": len(records),
-        "first_escape": median_ci([r["first_escape"] if r["first_escape"] is not None else r["trials"] + 1 for r in records], rng),
+        "first_escape": censored_median_ci([r["trials"] if n else r["first_escape"] for r, n in zip(records, never, strict=True)], never, rng),
         "first_in_trial_1": sum(r["first_escape"] == 1 for r in records),
-        "bottom_ratio": median_ci([r["bottom_ratio"] for r in records], rng),
-        "bottom_steps": median_ci([r["bottom_steps"] for r in records], rng),
+        "bottom_ratio": censored_median_ci([r["bottom_ratio"] for r in records], stuck, rng),
+        "bottom_steps": censored_median_ci([r["bottom_steps"] for r in records], stuck, rng),
+        "bottom_escaped": len(records) - sum(stuck),
         "success_min": float(success.min()), "success_at_goal": int((success >= GOALS["success"]).sum()),
-        "mean_ratio": median_ci([r["mean_ratio"] for r in records], rng),
+        "mean_ratio": censored_median_ci([r["mean_ratio"] for r in records], capped, rng),
         "trials": int(np.median([r["trials"] for r in records])), "steps": float(np.median([r["steps"] for r in records])),
         "cpu_seconds": float(np.median([r["cpu_seconds"] for r in records])),
-        # Seeds that fail from some reference start: their mean ratio counts the step cap there, a lower bound.
-        "capped_seeds": sum(r.get("escaped", r.get("reference_starts", 0)) < r.get("reference_starts", 0) for r in records),
+        "capped_seeds": sum(capped),
     }
+
+
+def interval(value: tuple[tuple[float, bool], ...]) -> tuple[float, float]:
+    """A ``censored_median_ci``'s ends as numbers for ``goal_verdict``: a censored end is only a
+    lower bound, so a censored upper end is infinite (no goal "at most" can be met with it)."""
+    (_, _), (low, _), (high, censored) = value
+    return low, float("inf") if censored else high
 
 
 def minimum_from_bottom(env_id: str) -> int:
@@ -204,23 +222,32 @@ def minimum_from_bottom(env_id: str) -> int:
     return int(reference["decisions"][0])
 
 
+def final_seeds_are_fresh() -> bool:
+    """Whether the final look's seeds lie past every tuning and development seed, on each env."""
+    return all(FINAL["first_seed"] >= max(TUNING_SEEDS[env], FIRST_SEED + SEEDS[env]) for env in SEEDS)
+
+
 def seed_span(first: int, count: int) -> str:
     """``count`` seeds from ``first`` as the pages write them: "1000-1039"."""
     return f"{first}-{first + count - 1}"
 
 
 def table(result: dict[str, Any]) -> list[str]:
-    """The figure of merit as a Markdown table (against ``result``'s reference times where it carries them)."""
+    """The figure of merit as a Markdown table (against ``result``'s reference times where it
+    carries them); censored medians and ends are written "> value"."""
     minimum = result["reference"]["decisions"][0] if "reference" in result else minimum_from_bottom(result["env_id"])
     seeds = f"seeds {seed_span(result['first_seed'], result['seeds'])}"
-    lines = [f"| method ({seeds}) | trial of 1st escape (in trial 1) | greedy from the bottom (min {minimum}) | over minimum "
-             f"(goal <= {GOALS['bottom_ratio']:.2f}) | success from {STARTS} starts: lowest seed (seeds >= {GOALS['success']:.0%}) | "
-             f"mean per-start ratio (goal <= {GOALS['mean_ratio']:.2f}) | trials, decisions | CPU s per run |",
+    lines = [f"| method ({seeds}) | trial of 1st escape (in trial 1) | greedy from the bottom (fastest found {minimum}; seeds out) | "
+             f"over the fastest found (goal <= {GOALS['bottom_ratio']:.2f}) | success from {STARTS} starts: lowest seed (seeds >= "
+             f"{GOALS['success']:.0%}) | mean per-start ratio (goal <= {GOALS['mean_ratio']:.2f}; seeds out from every start) | "
+             "trials, decisions | CPU s per run |",
              "|---|---|---|---|---|---|---|---|"]
     for s in result["summaries"]:
-        lines.append(f"| {s['method']} | {format_ci(s['first_escape'], 0)} ({s['first_in_trial_1']} of {s['runs']}) | {format_ci(s['bottom_steps'], 1)} | "
-                     f"{format_ci(s['bottom_ratio'], 3)} | {s['success_min']:.2f} ({s['success_at_goal']} of {s['runs']}) | "
-                     f"{format_ci(s['mean_ratio'], 3)} | {s['trials']:,}, {s['steps']:,.0f} | {s['cpu_seconds']:,.2f} |")
+        runs = s["runs"]
+        lines.append(f"| {s['method']} | {format_censored_ci(s['first_escape'], 0)} ({s['first_in_trial_1']} of {runs}) | "
+                     f"{format_censored_ci(s['bottom_steps'], 1)} ({s['bottom_escaped']} of {runs}) | {format_censored_ci(s['bottom_ratio'], 3)} | "
+                     f"{s['success_min']:.2f} ({s['success_at_goal']} of {runs}) | {format_censored_ci(s['mean_ratio'], 3)} "
+                     f"({runs - s['capped_seeds']} of {runs}) | {s['trials']:,}, {s['steps']:,.0f} | {s['cpu_seconds']:,.2f} |")
     return lines
 
 
@@ -232,12 +259,15 @@ def per_start_table(result: dict[str, Any], reference: dict[str, list] | None = 
 
     reference = reference or reference_times(result["env_id"])
     methods = [s["method"] for s in result["summaries"]]
-    medians = {name: np.median([r["ratios"] for r in result["records"] if r["method"] == name], axis=0) for name in methods}
-    lines = ["| start x0 (at rest) | minimum time | " + " | ".join(f"{name}: median over minimum" for name in methods) + " |",
+    def median(name: str, i: int) -> str:
+        mine = [r for r in result["records"] if r["method"] == name]
+        return format_censored(censored_median([r["ratios"][i] for r in mine], [not r["escapes"][i] for r in mine]), 2)
+
+    lines = ["| start x0 (at rest) | fastest found | " + " | ".join(f"{name}: median over the fastest" for name in methods) + " |",
              "|---|---|" + "---|" * len(methods)]
     for i, (x0, fastest) in enumerate(zip(reference["starts"], reference["decisions"], strict=True)):
         label = f"{x0:.4f} (bottom)" if i == 0 else f"{x0:.4f}"
-        lines.append(f"| {label} | {fastest} | " + " | ".join(f"{medians[name][i]:.2f}" for name in methods) + " |")
+        lines.append(f"| {label} | {fastest} | " + " | ".join(median(name, i) for name in methods) + " |")
     return lines
 
 
@@ -250,17 +280,19 @@ def verdicts(result: dict[str, Any], method: str = "near_optimal") -> list[str]:
     s = next((s for s in result["summaries"] if s["method"] == method), None)
     if s is None:
         return []
-    capped = (f"; {s['capped_seeds']} of {s['runs']} seeds fail from some start, their ratio counting the step cap there (a "
-              "lower bound)") if s.get("capped_seeds") else ""
+    capped = (f"; {s['capped_seeds']} of {s['runs']} seeds fail from some start, their ratio censored at its mean with the step "
+              "cap there (a lower bound)") if s["capped_seeds"] else ""
+    stuck = s["runs"] - s["bottom_escaped"]
+    stuck = f"; {stuck} of {s['runs']} seeds do not get out, censored at the step cap" if stuck else ""
     return [
-        f"{goal_verdict(s['first_escape'][1:], GOALS['first_escape'])}: median first escape in trial {s['first_escape'][0]:.0f} "
-        f"[{s['first_escape'][1]:.0f}, {s['first_escape'][2]:.0f}] ({s['first_in_trial_1']} of {s['runs']} seeds in trial 1)",
-        f"{goal_verdict(s['bottom_ratio'][1:], GOALS['bottom_ratio'])}: median escape from the bottom {format_ci(s['bottom_ratio'], 3)} "
-        f"x minimum (goal {GOALS['bottom_ratio']:.2f})",
+        f"{goal_verdict(interval(s['first_escape']), GOALS['first_escape'])}: median first escape in trial "
+        f"{format_censored_ci(s['first_escape'], 0)} ({s['first_in_trial_1']} of {s['runs']} seeds in trial 1)",
+        f"{goal_verdict(interval(s['bottom_ratio']), GOALS['bottom_ratio'])}: median escape from the bottom "
+        f"{format_censored_ci(s['bottom_ratio'], 3)} x the fastest found (goal {GOALS['bottom_ratio']:.2f}){stuck}",
         f"{'met' if s['success_at_goal'] == s['runs'] else 'missed'}: {s['success_at_goal']} of {s['runs']} seeds at "
         f"{GOALS['success']:.0%} or more from the starts (lowest {s['success_min']:.2f})",
-        f"{goal_verdict(s['mean_ratio'][1:], GOALS['mean_ratio'])}: median mean per-start ratio {format_ci(s['mean_ratio'], 3)} "
-        f"(goal {GOALS['mean_ratio']:.2f}){capped}",
+        f"{goal_verdict(interval(s['mean_ratio']), GOALS['mean_ratio'])}: median mean per-start ratio "
+        f"{format_censored_ci(s['mean_ratio'], 3)} (goal {GOALS['mean_ratio']:.2f}){capped}",
     ]
 
 
@@ -272,5 +304,5 @@ def draw(results: dict[str, dict[str, Any]], figures_dir: Path) -> list[Path]:
     per_seed = {env: {name: {key: [r[key] for r in result["records"] if r["method"] == name] for key in ("bottom_ratio", "mean_ratio")}
                       for name in METHODS} for env, result in results.items()}
     goals = {"bottom_ratio": GOALS["bottom_ratio"], "mean_ratio": GOALS["mean_ratio"]}
-    return figures.save(figures.near_optimal(per_seed, goals, "Learned escapes over minimum time, per held-out seed"), figures_dir,
+    return figures.save(figures.near_optimal(per_seed, goals, "Learned escapes over the fastest found, per held-out seed"), figures_dir,
                         "near_optimal")

@@ -8,14 +8,16 @@ from typing import Any
 import numpy as np
 
 from selfrescue_mj.core.files import write_text_atomic
+from selfrescue_mj.core.terrain import START_RANGE
 from selfrescue_mj.envs import SHORT_NAMES
 from selfrescue_mj.experiments import near_optimal
 from selfrescue_mj.experiments.sweeps.tables import SUMMARY_SEED
 from selfrescue_mj.reports.data import DATA_DIR, rows_of, study, write_study
 from selfrescue_mj.training.config import PRESETS, SELECT_STARTS, TrainConfig
+from selfrescue_mj.training.optimal import REFERENCE_STARTS
 
-RECORD_COLUMNS = ("method", "seed", "first_escape", "bottom_steps", "bottom_ratio", "mean_ratio", "success_rate", "trials", "steps",
-                  "cpu_seconds", "ratios", "escaped", "reference_starts")
+RECORD_COLUMNS = ("method", "seed", "first_escape", "bottom_steps", "bottom_escaped", "bottom_ratio", "mean_ratio", "success_rate", "trials",
+                  "steps", "cpu_seconds", "ratios", "escaped", "escapes", "reference_starts")
 """What a held-out run keeps in the data (``near_optimal.figure_of_merit``'s records)."""
 COMMAND = "selfrescue-mj near-optimal --docs docs"
 
@@ -107,7 +109,7 @@ def _methods() -> list[str]:
 def page(data: dict[str, dict[str, Any]]) -> str:
     """docs/NEAR_OPTIMAL.md's text from the data."""
     results = results_from_data(data)
-    lines = ["# Near-optimal self-rescue: learned escapes against minimum time", "",
+    lines = ["# Near-optimal self-rescue: learned escapes against the fastest escapes found", "",
              "Every table and verdict on this page is computed from docs/data by `reproduce_from_data` (no training):", ""]
     finals = results_from_data(data, final=True)
     for env in SHORT_NAMES:
@@ -116,16 +118,21 @@ def page(data: dict[str, dict[str, Any]]) -> str:
                 p, name = found[env]["provenance"], data_name(env, final=final)
                 lines.append(f"- [{name}.json]({DATA_DIR}/{name}.json): `{p['command']}`, code {p['code']}, "
                              f"{p['date']}, {', '.join(p['envs'])}" + (" (**a --quick run: not the figures**)" if found[env]["quick"] else ""))
-    first = near_optimal.FINAL["first_seed"]
+    first, tuning = near_optimal.FINAL["first_seed"], near_optimal.TUNING_SEEDS
+    fresh = ("that no tuning or development run had used" if near_optimal.final_seeds_are_fresh()
+             else "**that overlap the tuning or development seeds**")
     lines += ["", f"Every setting of the `near_optimal` preset ({PRESETS['near_optimal']['reward']}) was chosen on the paper model's seeds "
-              f"0-19 and the rover's 0-3. The development seeds from {near_optimal.FIRST_SEED} were held out from that tuning but looked at "
-              "on this page while the method changed, and in RESULTS.md's matched budget (which chooses nothing on them). The final look "
-              f"runs the frozen methods, with the paper's learner as the baseline, on seeds from {first} that no run had used, once: "
-              "`near-optimal --final` refuses a second look. The methods:", "", *_methods(), "",
-              "Each run is evaluated greedily from the bottom at rest, from 100 starts in [-0.6, -0.4] at rest, and from the bottom and "
-              "the 20 reference starts against each start's minimum time found. A run that fails from a start counts its step cap "
-              "there, so a mean ratio with a failure is a lower bound. A goal is met only when the far end of its 95% interval is "
-              "within it; \"undecided\" when the interval crosses it.", ""]
+              f"{near_optimal.seed_span(0, tuning['paper'])} and the rover's {near_optimal.seed_span(0, tuning['rover'])}. The development "
+              f"seeds from {near_optimal.FIRST_SEED} were held out from that tuning but looked at on this page while the method changed, "
+              "and in RESULTS.md's matched budget (which chooses nothing on them). The final look runs the frozen methods, with the "
+              f"paper's learner as the baseline, on seeds from {first} {fresh}, once: `near-optimal --final` refuses a second look. "
+              "The methods:", "", *_methods(), "",
+              f"Each run is evaluated greedily from the bottom at rest, from {near_optimal.STARTS} starts in [{START_RANGE[0]:g}, "
+              f"{START_RANGE[1]:g}] at rest, and from the bottom and the {len(REFERENCE_STARTS) - 1} reference starts against each "
+              "start's fastest escape found (an upper bound on its minimum time: RESULTS.md's two searches). A policy that does not "
+              "get out from a start has no time there: its ratio is censored at the step cap, written \"> value\" where a median or "
+              "interval end falls on it, and a seed's mean ratio with such a start is censored at its mean with the cap (a lower "
+              "bound). A goal is met only when the far end of its 95% interval is within it; \"undecided\" when the interval crosses it.", ""]
     for env in SHORT_NAMES:
         words = "equation (1), the paper's model" if env == "paper" else "the MuJoCo rover"
         lines += [f"## {words} ({SHORT_NAMES[env]})", "", *final_look(finals.get(env), env)]
@@ -147,8 +154,8 @@ def page(data: dict[str, dict[str, Any]]) -> str:
 
 def readme_lines(data: dict[str, dict[str, Any]]) -> list[str]:
     """README.md's lines on the final looks: per env with one, the preset's greedy escape from the
-    bottom over minimum time against its goal, beside the paper's learner (none without a look)."""
-    from selfrescue_mj.core.stats import format_ci, goal_verdict
+    bottom over the fastest escape found against its goal, beside the paper's learner (none without a look)."""
+    from selfrescue_mj.core.stats import format_censored_ci, goal_verdict
 
     lines = []
     for env, result in results_from_data(data, final=True).items():
@@ -156,12 +163,12 @@ def readme_lines(data: dict[str, dict[str, Any]]) -> list[str]:
         preset, paper = by.get("near_optimal"), by.get("heuristic (paper)")
         if preset is None:
             continue
-        verdict = goal_verdict(preset["bottom_ratio"][1:], near_optimal.GOALS["bottom_ratio"])
+        verdict = goal_verdict(near_optimal.interval(preset["bottom_ratio"]), near_optimal.GOALS["bottom_ratio"])
         lines += ["", f"Beyond the paper, the `near_optimal` preset on {result['seeds']} fresh seeds of {SHORT_NAMES[env].split('/')[-1]} "
                   f"({near_optimal.seed_span(result['first_seed'], result['seeds'])}, looked at once; [docs/NEAR_OPTIMAL.md](docs/NEAR_OPTIMAL.md)): its greedy escape from "
-                  f"the bottom takes {format_ci(preset['bottom_ratio'], 3)} times the minimum time found, {verdict} against the goal of "
+                  f"the bottom takes {format_censored_ci(preset['bottom_ratio'], 3)} times the fastest escape found, {verdict} against the goal of "
                   f"{near_optimal.GOALS['bottom_ratio']:.2f}"
-                  + (f"; the paper's learner takes {format_ci(paper['bottom_ratio'], 3)}." if paper else ".")]
+                  + (f"; the paper's learner takes {format_censored_ci(paper['bottom_ratio'], 3)}." if paper else ".")]
     return lines
 
 

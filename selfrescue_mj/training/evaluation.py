@@ -48,18 +48,19 @@ def _rollouts(env, grid, policy, xs, max_steps: int) -> tuple[dict[str, Any], li
 def against_minimum_time(env, grid, policy, config: TrainConfig) -> dict[str, Any] | None:
     """The greedy ``policy`` from each of optimal.REFERENCE_STARTS against that start's minimum
     time (None where the env has no searched reference): each start's decisions over its
-    minimum (a failure counts its step cap), their mean, and the bottom's."""
+    minimum (a failure counts its step cap, and ``escapes`` marks which got out, so that a reader
+    can censor it), their mean, and the bottom's."""
     from selfrescue_mj.training.optimal import reference_times
 
     reference = reference_times(config.env_id)
     if reference is None:
         return None
-    ratios, escaped = [], 0
+    ratios, escapes = [], []
     for x0, fastest in zip(reference["starts"], reference["decisions"], strict=True):
         result = run_episode(env, grid, policy, max_steps=config.max_steps, learn=False, options={"x": float(x0), "v": 0.0})
-        escaped += result.escaped
+        escapes.append(bool(result.escaped))
         ratios.append((result.steps if result.escaped else config.max_steps) / fastest)
-    return {"starts": len(ratios), "escaped": escaped, "ratios": ratios, "mean_ratio": float(np.mean(ratios)),
+    return {"starts": len(ratios), "escaped": sum(escapes), "escapes": escapes, "ratios": ratios, "mean_ratio": float(np.mean(ratios)),
             "bottom_ratio": ratios[0], "how": reference["how"]}
 
 

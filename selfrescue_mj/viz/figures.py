@@ -300,7 +300,7 @@ def near_optimal(per_seed: dict[str, dict[str, dict[str, list[float]]]], goals: 
     as triangles, with their count, so that they do not flatten the rest."""
     envs = list(per_seed)
     keys = list(goals)
-    words = {"bottom_ratio": "from the bottom / minimum", "mean_ratio": "mean over starts of\nescape / minimum"}
+    words = {"bottom_ratio": "from the bottom / fastest found", "mean_ratio": "mean over starts of\nescape / fastest found"}
     jitter = np.random.default_rng(0)  # the points' spread only: the values are the seeds'
     with _style():
         fig, axes = plt.subplots(len(keys), len(envs), figsize=(6.0 * len(envs), 3.1 * len(keys)), squeeze=False)

@@ -72,14 +72,17 @@ class SweepError(ValueError):
 
 # --- one run -----------------------------------------------------------------------------------
 def code_version() -> str:
-    """The package version, with the git commit when run from a checkout."""
+    """The package version, with the git commit when run from a checkout, marked ".dirty" when the
+    package's files there differ from that commit (the commit alone would not make the result)."""
     version = selfrescue_mj.__version__
+    package = Path(selfrescue_mj.__file__).resolve().parent
     try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).resolve().parent, capture_output=True,
-                                text=True, timeout=10).stdout.strip()
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=package, capture_output=True, text=True, timeout=10).stdout.strip()
+        changed = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", "."], cwd=package, capture_output=True,
+                                 text=True, timeout=10).stdout.strip() if commit else ""
     except (OSError, subprocess.SubprocessError):
-        commit = ""
-    return f"{version}+{commit}" if commit else version
+        commit, changed = "", ""
+    return f"{version}+{commit}{'.dirty' if changed else ''}" if commit else version
 
 
 def _parameters(task: Task) -> dict[str, Any]:
