@@ -168,7 +168,7 @@ def figure_of_merit(env: str, out: Path, backend, *, quick: bool = False, progre
                         "bottom_steps": row["bottom_steps"], "bottom_escaped": bool(row["bottom_escaped"]),
                         "bottom_ratio": ratio["bottom_ratio"], "mean_ratio": ratio["mean_ratio"],
                         "success_rate": row["success_rate"], "trials": row["trials"], "steps": row["steps"],
-                        "cpu_seconds": row["cpu_seconds"], "ratios": ratio["ratios"], "escaped": ratio["escaped"],
+                        "cpu_seconds": row["cpu_seconds"], "engine": row["engine"], "ratios": ratio["ratios"], "escaped": ratio["escaped"],
                         "reference_starts": ratio["starts"], "escapes": ratio["escapes"]})
     records.sort(key=lambda r: (list(METHODS).index(r["method"]), r["seed"]))
     rng = np.random.default_rng(SUMMARY_SEED)
@@ -201,6 +201,7 @@ def summarise(name: str, records: Sequence[dict[str, Any]], rng: np.random.Gener
         "mean_ratio": censored_median_ci([r["mean_ratio"] for r in records], capped, rng),
         "trials": int(np.median([r["trials"] for r in records])), "steps": float(np.median([r["steps"] for r in records])),
         "cpu_seconds": float(np.median([r["cpu_seconds"] for r in records])),
+        "engines": sorted({r["engine"] for r in records}),
         "capped_seeds": sum(capped),
     }
 
@@ -240,14 +241,14 @@ def table(result: dict[str, Any]) -> list[str]:
     lines = [f"| method ({seeds}) | trial of 1st escape (in trial 1) | greedy from the bottom (fastest found {minimum}; seeds out) | "
              f"over the fastest found (goal <= {GOALS['bottom_ratio']:.2f}) | success from {STARTS} starts: lowest seed (seeds >= "
              f"{GOALS['success']:.0%}) | mean per-start ratio (goal <= {GOALS['mean_ratio']:.2f}; seeds out from every start) | "
-             "trials, decisions | CPU s per run |",
+             "trials, decisions | CPU s per run (learner's loop) |",
              "|---|---|---|---|---|---|---|---|"]
     for s in result["summaries"]:
         runs = s["runs"]
         lines.append(f"| {s['method']} | {format_censored_ci(s['first_escape'], 0)} ({s['first_in_trial_1']} of {runs}) | "
                      f"{format_censored_ci(s['bottom_steps'], 1)} ({s['bottom_escaped']} of {runs}) | {format_censored_ci(s['bottom_ratio'], 3)} | "
                      f"{s['success_min']:.2f} ({s['success_at_goal']} of {runs}) | {format_censored_ci(s['mean_ratio'], 3)} "
-                     f"({runs - s['capped_seeds']} of {runs}) | {s['trials']:,}, {s['steps']:,.0f} | {s['cpu_seconds']:,.2f} |")
+                     f"({runs - s['capped_seeds']} of {runs}) | {s['trials']:,}, {s['steps']:,.0f} | {s['cpu_seconds']:,.2f} ({', '.join(s['engines'])}) |")
     return lines
 
 

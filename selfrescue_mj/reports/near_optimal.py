@@ -17,7 +17,7 @@ from selfrescue_mj.training.config import PRESETS, SELECT_STARTS, TrainConfig
 from selfrescue_mj.training.optimal import REFERENCE_STARTS
 
 RECORD_COLUMNS = ("method", "seed", "first_escape", "bottom_steps", "bottom_escaped", "bottom_ratio", "mean_ratio", "success_rate", "trials",
-                  "steps", "cpu_seconds", "ratios", "escaped", "escapes", "reference_starts")
+                  "steps", "cpu_seconds", "engine", "ratios", "escaped", "escapes", "reference_starts")
 """What a held-out run keeps in the data (``near_optimal.figure_of_merit``'s records)."""
 COMMAND = "selfrescue-mj near-optimal --docs docs"
 
@@ -81,7 +81,8 @@ def final_look(result: dict[str, Any] | None, env: str) -> list[str]:
     if result is None:
         return [f"*No final look on {SHORT_NAMES[env]} yet: `selfrescue-mj near-optimal --final --env {env} --docs docs` makes it, "
                 f"once, on seeds {near_optimal.seed_span(near_optimal.FINAL['first_seed'], near_optimal.FINAL['seeds'][env])}.*", ""]
-    lines = [f"### The final look: seeds {near_optimal.seed_span(result['first_seed'], result['seeds'])}, never used before, evaluated once", "",
+    fresh = "never used before" if near_optimal.final_seeds_are_fresh() else "**seeds used before**"
+    lines = [f"### The final look: seeds {near_optimal.seed_span(result['first_seed'], result['seeds'])}, {fresh}, evaluated once", "",
              f"`{result['provenance']['command']}`, code {result['provenance']['code']}, {result['provenance']['date']}"
              + (" (**a --quick run: not the figures**)" if result["quick"] else "") + ".", "", *near_optimal.table(result), ""]
     for name in near_optimal.GRADED:
@@ -132,7 +133,9 @@ def page(data: dict[str, dict[str, Any]]) -> str:
               "start's fastest escape found (an upper bound on its minimum time: RESULTS.md's two searches). A policy that does not "
               "get out from a start has no time there: its ratio is censored at the step cap, written \"> value\" where a median or "
               "interval end falls on it, and a seed's mean ratio with such a start is censored at its mean with the cap (a lower "
-              "bound). A goal is met only when the far end of its 95% interval is within it; \"undecided\" when the interval crosses it.", ""]
+              "bound). A goal is met only when the far end of its 95% interval is within it; \"undecided\" when the interval crosses it. "
+              "The last column names the learner's loop: `compiled` (numba, equation (1) only) or `python`; the two train the same "
+              "tables from the same seed (tests/test_compiled_learner.py), at very different cost.", ""]
     for env in SHORT_NAMES:
         words = "equation (1), the paper's model" if env == "paper" else "the MuJoCo rover"
         lines += [f"## {words} ({SHORT_NAMES[env]})", "", *final_look(finals.get(env), env)]
