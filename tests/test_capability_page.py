@@ -48,8 +48,10 @@ def text(r: dict) -> str:
     return "\n".join(page.map_lines(r, set()))
 
 
-def test_rocking_is_said_to_bound_every_policy_only_while_no_trained_policy_beats_it_with_confidence():
-    assert "**Rocking bounds every policy on this map**" in text(result())
+def test_rocking_is_said_unbeaten_only_while_no_trained_policy_beats_it_with_confidence():
+    unbeaten = text(result())
+    # 4 cells x (3 nominal + 3 randomized + 1 scratch seeds) on the quick map, each against rocking in its cell.
+    assert "**No trained policy is shown to beat rocking on this map**: in none of 28 (trained policy, cell) comparisons" in unbeaten
     beaten = result(lambda p, s, a, b: 20 if (p, s, a, b) == ("nominal", 1, 0.3, 0.2) else 5 if p == "rocking" else 10)
     written = text(beaten)
     assert "**Rocking does not bound every policy on this map**" in written
@@ -93,6 +95,20 @@ def test_a_learned_policy_beating_rocking_over_the_training_seeds_is_said_only_w
     assert "nominal escapes more often than rocking" in better.split("**nominal against rocking**")[1].split("\n")[0]
     worse = text(result(lambda p, s, a, b: 2 + s if p == "randomized" else 10))
     assert "randomized escapes less often than nominal" in worse.split("**randomized against nominal**")[1].split("\n")[0]
+
+
+def test_a_scan_point_on_a_map_cell_is_said_to_agree_or_to_differ_with_it():
+    assert "Where a scanned value and a map cell coincide" not in text(result())  # the quick scan misses the quick cells
+    r = result()
+    stats = page.cell_stats(r)
+    cell = stats[("rocking", 0.3, 0.2)]
+    point = next(p for p in r["scans"] if p["rule"] == "rocking" and p["other"] == 0.2 and p["value"] == 0.525)
+    point.update(value=0.3 + 5e-17, escapes=cell["escapes"], flips=cell["flips"])
+    assert "(1 points, the same rule and copies" in text(r) and "flips agree at every one." in text(r)
+    point.update(escapes=cell["escapes"] + 1)
+    differ = text(r)
+    assert "agree at 0 and differ at 1: rocking at thrust_to_weight 0.3 / friction 0.2" in differ
+    assert "a window's edge is known only to a scan step and to that sensitivity" in differ
 
 
 def test_cells_where_the_rover_flipped_are_listed_and_the_median_of_mostly_stuck_copies_is_censored():
@@ -141,3 +157,7 @@ def test_the_figures_are_drawn_with_flipped_cells_hatched_and_the_flip_band_in_t
     windows = paths[3].read_text()
     assert "rocking: flip band (some copy flipped)" in windows and "straight out by work and energy (0.575)" in windows
     assert "some copy flipped the rover" in paths[1].read_text()
+
+
+def test_an_interval_end_just_past_zero_is_printed_with_its_digits_not_as_minus_zero():
+    assert [page._signed(x) for x in (-0.0033, -0.11, 0.0, 0.2)] == ["-0.0033", "-0.11", "+0.00", "+0.20"]

@@ -15,6 +15,10 @@ from selfrescue_mj.core.stats import bootstrap_difference_ci, censored_median, w
 from selfrescue_mj.experiments import capability
 from selfrescue_mj.experiments.sweeps.tables import SUMMARY_SEED
 from selfrescue_mj.reports.data import load_data, rows_of, study, write_study
+from selfrescue_mj.training.config import TrainConfig
+
+SAME_VALUE = 1e-9
+"""A scanned value and a map cell's coincide when they differ by at most this, relatively."""
 
 ICE_FRICTION = 0.1
 """Tyre friction at or below which the first map's column is "ice"."""
@@ -127,11 +131,17 @@ def bound_lines(result: dict[str, Any], stats: dict) -> list[str]:
                 if wilson_interval(k, n, level)[0] > rock_high:
                     beaten.append(f"{policy} (seed {seed}) at {_where(result, cell)}: {_interval(k, n, level)} against rocking's "
                                   f"{_interval(rock['escapes'], rock['n'], level)}")
-    argument = ("Pushing along the motion delivers, at each instant, the most power |F v| the motor can; the argument is pointwise, not a "
-                "proof for trajectories that differ, so the map checks it: each trained policy against rocking, cell by cell, on the same copies.")
+    argument = ("Why rocking might bound them: for either motor here (a constant torque, or a dc motor's torque rising with its voltage) "
+                "pushing along the motion, u = sign(v), puts the most power into the rover at each instant; the argument is pointwise, "
+                "not a proof for trajectories that differ, so the map checks it: each trained policy against rocking, cell by cell, on "
+                "the same copies.")
+    compared = sum(len((stats.get((policy, *cell)) or {"seeds": {}})["seeds"]) for cell in _cells(result) if ("rocking", *cell) in stats
+                   for policy in capability.LEARNED)
     if not beaten:
-        return [f"- **Rocking bounds every policy on this map**: in no cell is a trained policy's escape probability above rocking's with "
-                f"confidence (its {level:.0%} lower bound above rocking's upper bound). {argument}"]
+        return [f"- **No trained policy is shown to beat rocking on this map**: in none of {compared} (trained policy, cell) comparisons is "
+                f"its escape probability above rocking's with confidence (its {level:.0%} lower bound above rocking's upper bound; no "
+                f"correction for their number, which makes a 'beats' easier to find, not harder). Not shown is not ruled out: "
+                f"{_copies(result)} copies a cell resolve only large differences. {argument}"]
     return [f"- **Rocking does not bound every policy on this map**: in {len(beaten)} (policy, cell) pair(s) a trained policy escapes more "
             f"often than rocking, its {level:.0%} lower bound above rocking's upper bound: " + "; ".join(beaten) + f". {argument}"]
 
@@ -152,6 +162,37 @@ def ice_lines(result: dict[str, Any], stats: dict) -> list[str]:
     return [f"- **On ice (friction {ICE_FRICTION:g}) some copies get out** ({len(out)} of the {len(cells) * len(_policies(stats))} "
             "(policy, cell) pairs): " + "; ".join(f"{policy} at {_where(result, cell)}: {_interval(s['escapes'], s['n'], level)}"
                                                  for policy, cell, s in out) + "."]
+
+
+def agreement_lines(result: dict[str, Any], stats: dict) -> list[str]:
+    """Where a window scan's value and a map cell coincide (the same rule, the same copies): whether
+    their escapes and flips agree. The scan's evenly spaced values can miss the cell's by a
+    rounding error, so a disagreement measures how sensitive the outcome is there."""
+    grid = result["map"]
+    (r, rows), (_, columns) = grid.rows, grid.columns
+    pairs = []
+    for (rule, other), points in scan_series(result).items():
+        for point in points:
+            for a in rows:
+                for b in columns:
+                    on_axis, off_axis = (a, b) if r == grid.boundary_axis else (b, a)
+                    s = stats.get((rule, float(a), float(b)))
+                    if s is not None and off_axis == other and abs(on_axis - point["value"]) <= SAME_VALUE * max(1.0, abs(on_axis)):
+                        pairs.append((rule, (float(a), float(b)), point, s))
+    if not pairs:
+        return []
+    differ = [(rule, cell, p, s) for rule, cell, p, s in pairs if (p["escapes"], p["flips"]) != (s["escapes"], s["flips"])]
+    gap = max(abs((cell[0] if r == grid.boundary_axis else cell[1]) - p["value"]) for _, cell, p, _ in pairs)
+    miss = (f"the scan's evenly spaced values miss the cells' by at most {gap:.1e}, a rounding error" if gap
+            else "the scan's values are the cells' exactly")
+    head = f"- Where a scanned value and a map cell coincide ({len(pairs)} points, the same rule and copies; {miss}) their escapes and flips "
+    if not differ:
+        return [head + "agree at every one."]
+    return [head + f"agree at {len(pairs) - len(differ)} and differ at {len(differ)}: "
+            + "; ".join(f"{rule.replace('_', ' ')} at {_where(result, cell)}: {p['escapes']} escapes and {p['flips']} flips in the scan, "
+                        f"{s['escapes']} and {s['flips']} in the map" for rule, cell, p, s in differ)
+            + ". There the outcome turns on a change far below any tolerance a rover is built to, and a window's edge is known only "
+            "to a scan step and to that sensitivity."]
 
 
 def flip_lines(result: dict[str, Any], stats: dict) -> list[str]:
@@ -187,6 +228,12 @@ def seed_means(result: dict[str, Any], policy: str) -> np.ndarray:
     return np.array([np.mean(v) for _, v in sorted(by_seed.items())])
 
 
+def _signed(x: float) -> str:
+    """A difference to two decimals, or to two significant digits where two decimals would print a
+    nonzero value as -0.00 or +0.00 (the end of an interval that only just excludes zero)."""
+    return f"{x:+.2f}" if x == 0 or abs(x) >= 0.005 else f"{x:+.2g}"
+
+
 def comparison_lines(result: dict[str, Any]) -> list[str]:
     """The learned policies against each other and against rocking, resampling training seeds
     (each seed's policy is scored over every cell, so cells are not independent units)."""
@@ -203,8 +250,8 @@ def comparison_lines(result: dict[str, Any]) -> list[str]:
                    else "no difference shown")
         units = f"{ma.size} seeds against {mb.size}" if b != "rocking" else f"{ma.size} seeds against rocking, a rule"
         crude = "; with so few seeds the interval is crude" if min(ma.size, mb.size if b != "rocking" else ma.size) < 5 else ""
-        lines.append(f"- **{a} against {b}**, mean escape probability over the {len(_cells(result))} cells, {a}'s less {b}'s: {diff:+.2f} "
-                     f"[{low:+.2f}, {high:+.2f}] ({level:.0%} bootstrap interval over training seeds, {units}{crude}): {verdict}.")
+        lines.append(f"- **{a} against {b}**, mean escape probability over the {len(_cells(result))} cells, {a}'s less {b}'s: {_signed(diff)} "
+                     f"[{_signed(low)}, {_signed(high)}] ({level:.0%} bootstrap interval over training seeds, {units}{crude}): {verdict}.")
     return lines
 
 
@@ -496,7 +543,7 @@ def map_lines(result: dict[str, Any], drawn: set[str]) -> list[str]:
               *comparison_lines(result), *nominal_lines(result, stats), *scratch_lines(result, stats)]
     scans_text = window_lines(result)
     if scans_text:
-        lines += ["", *scans_text, "", *window_findings(result)]
+        lines += ["", *scans_text, "", *window_findings(result), *agreement_lines(result, stats)]
     lines += table(result, stats)
     return [*lines, ""]
 
@@ -504,9 +551,11 @@ def map_lines(result: dict[str, Any], drawn: set[str]) -> list[str]:
 def page_text(results: dict[str, dict[str, Any]], drawn: set[str], made: str) -> str:
     """CAPABILITY.md's text: ``made`` says what made the numbers."""
     first = next(iter(results.values()))
+    learner = TrainConfig(**capability.BASE)
     lines = ["# Where self-rescue works", "",
              made + f" Every map is on {', '.join(sorted({r['map'].env_id for r in results.values()}))}. The learners are the paper's "
-             "Q-learner with the heuristic reward on its defaults. Each (policy, cell) runs over the same "
+             f"Q-learner with the {learner.reward} reward (equation (4) read strict) on its defaults ({learner.bins[0]} x {learner.bins[1]}, "
+             f"alpha {learner.alpha:g}, gamma {learner.gamma:g}, epsilon {learner.epsilon:g}). Each (policy, cell) runs over the same "
              f"{_copies(first)} perturbed copies of the cell: a start at rest within {first['start_jitter'] * 1000:g} mm of the valley's bottom "
              f"and each of the cell's two options times (1 + e), |e| within {first['option_jitter']:.1%} (drawn once, seed "
              f"{first['perturbation_seed']}). A copy escapes, flips the rover over, or neither within the step cap of "
