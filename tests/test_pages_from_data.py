@@ -8,7 +8,7 @@ import shutil
 
 import pytest
 
-from selfrescue_mj.envs import PAPER_ENV_ID
+from selfrescue_mj.envs import PAPER_ENV_ID, ROVER_ENV_ID
 from selfrescue_mj.reports.data import load_data, rows_of, study, write_study
 from selfrescue_mj.reports.results import page
 
@@ -66,12 +66,34 @@ def test_a_median_on_runs_that_never_escaped_is_written_censored():
 @pytest.mark.slow
 def test_gamma_zero_says_the_reward_writes_the_answer_in_only_when_it_does():
     text = page({"credit_paper": credit(), "minimum_paper": minimum()})
-    assert "The reward writes the answer in" in text and "20 of 20 seeds exactly it" in text
+    assert "The reward writes the answer in" in text and "20 of 20 seeds exactly as many" in text
     geq = text.split("**Gamma 0, \">= 0\"")[1]
     assert "needs no credit assignment" in geq and "is not rocking itself" in geq  # gets out, but not by rocking
     flipped = page({"credit_paper": credit(strict_escapes=False), "minimum_paper": minimum()})
     strict = flipped.split("**Gamma 0, strict")[1].split("**Gamma 0")[0]
     assert "writes the answer in" not in strict and "needs credit assignment" in strict
+
+
+def test_the_rovers_gamma_ablation_says_what_its_runs_show_without_the_paper_models_one_step_argument():
+    def rover_credit(steps: int) -> dict:
+        rows = [run(r, s, 1, steps=steps, gamma=g, env_id=ROVER_ENV_ID, episodes=200) for s in range(SEEDS)
+                for r in ("heuristic", "heuristic_geq") for g in (0.0, 0.5)]
+        return study(rows, command="test", description="credit")
+
+    rocking = minimum()
+    rocking["extra"].update(rocking=138, steps=104, how="bang-bang: push left first, reverse at decisions [35]",
+                            curves={"fastest escape found": {"t": [0, 1], "x": [-0.52, -0.53], "v": [0.0, -0.001]}})
+
+    def section(steps: int) -> str:
+        text = page({"credit_rover": rover_credit(steps), "minimum_rover": rocking})
+        return text.split("## Credit assignment")[1].split("\n## ")[0]
+
+    rocks = section(138)
+    assert "No gamma-ablation (paper) data" in rocks and "states of the box" not in rocks  # equation (1)'s analysis is not the rover's
+    assert "20 of 20 greedy policies take exactly rocking's 138 decisions from the bottom: with no credit assignment the reward" in rocks
+    assert "What the reward leads to is not rocking itself (0 of 20 greedy policies take exactly" in section(150)
+    summary = page({"credit_rover": rover_credit(138)}).split("| finding on the MuJoCo rover")[1]
+    assert "| with gamma 0, every seed escapes in trial 1 (no credit assignment needed) (gamma ablation) | yes | yes |" in summary
 
 
 def test_fewer_greedy_escapes_at_the_papers_gamma_are_counted_only_where_there_are_fewer():

@@ -28,10 +28,11 @@ def test_reproduce_quick_writes_every_figure_and_table_and_resumes(tmp_path):
     # lives' (both readings of equation (4) beside the standard reward), the gamma ablation's six,
     # the matched budget's three, Fig. 4's per grid, the minimum times'.
     assert len(re.findall(r"^\| (heuristic \(strict, \"> 0\"\)|heuristic \(\">= 0\"\)|standard|energy|energy_progress) \| [0-9>]", text, re.M)) == 5 + 3 * 2 * 2 + 2  # and the matched table's two readings
-    assert len(re.findall(r"^\| (strict, \"> 0\"|\">= 0\") \| [0-9.]+ \| ", text, re.M)) == 6
+    assert len(re.findall(r"^\| (strict, \"> 0\"|\">= 0\") \| [0-9.]+ \| ", text, re.M)) == 6 * 2  # the gamma ablation on each env
     assert len(re.findall(r"^\| (energy \(the preset\)|heuristic \(strict, \"> 0\"\)|heuristic \(\">= 0\"\)) \| [0-9>]", text, re.M)) >= 3
     assert len(re.findall(r"^\| (5|10) \| ", text, re.M)) >= 16
-    assert {p.stem for p in (docs / "data").glob("*.json")} >= {"claim_paper", "credit_paper", "matched_paper", "fig4_rover", "learners_rover"}
+    assert {p.stem for p in (docs / "data").glob("*.json")} >= {"claim_paper", "credit_paper", "credit_rover", "matched_paper", "fig4_rover",
+                                                              "learners_rover"}
     assert re.search(r"^\| rover \| bang-bang: push (left|right) first", text, re.M)
     # The learners' tables: four tabular methods and two deep ones on each env, two more on the rover's full observation.
     methods = re.findall(r"^\| (Q-learning, \w+(?: \(strict\))?|Sarsa\(lambda\)|DQN|PPO)(, full obs\.)? \| 2 \|", text, re.M)
@@ -43,9 +44,9 @@ def test_reproduce_quick_writes_every_figure_and_table_and_resumes(tmp_path):
     mtime = first.stat().st_mtime
     results = {p: p.read_bytes() for p in out.rglob("results.csv")}
     searches = {p: p.read_bytes() for p in out.glob("min_time_*.json")}
-    # eleven sections (the claim, gamma, matched budget; Fig. 3, single life, Fig. 4 and its >= cells on two envs), the
-    # learners' comparison and single life, tabular and deep, on two envs; the two searches and their cross-entropy checks
-    assert len(results) == 3 + 4 * 2 + 2 * 4 and len(searches) == 4
+    # twelve sections (the claim, gamma, matched budget; the rover's gamma; Fig. 3, single life, Fig. 4 and its >= cells on two
+    # envs), the learners' comparison and single life, tabular and deep, on two envs; the two searches and their cross-entropy checks
+    assert len(results) == 3 + 1 + 4 * 2 + 2 * 4 and len(searches) == 4
     proc = run_script("reproduce.py", "--quick", "--docs", docs, "--out", out, "--quiet", timeout=600)
     assert first.stat().st_mtime > mtime and "wrote" in proc.stdout  # redrawn ...
     assert {p: p.read_bytes() for p in out.rglob("results.csv")} == results  # ... from the same runs, none trained again

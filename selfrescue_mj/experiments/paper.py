@@ -71,10 +71,11 @@ def claim_spec(quick: bool) -> SweepSpec:
                      seeds=QUICK_SEEDS if quick else SEEDS, starts=10 if quick else 100, description="the paper's claim")
 
 
-def credit_spec(quick: bool) -> SweepSpec:
-    """Both readings of equation (4) at gamma 0 and 0.5, as the claim's runs otherwise."""
-    claim = claim_spec(quick)
-    return replace(claim, grid=({"reward": READINGS, "gamma": CREDIT_GAMMAS},), description="credit assignment: the heuristic at lower gamma")
+def credit_spec(env_id: str, quick: bool) -> SweepSpec:
+    """Both readings of equation (4) at gamma 0 and 0.5, as the runs they are read beside otherwise:
+    the claim's on the paper's model, Fig. 3's on the rover (its claim is Fig. 3)."""
+    like = claim_spec(quick) if env_id == PAPER_ENV_ID else replace(fig3_spec(env_id, quick), save_runs=False, keep_trials=False)
+    return replace(like, grid=({"reward": READINGS, "gamma": CREDIT_GAMMAS},), description="credit assignment: the heuristic at lower gamma")
 
 
 def matched_spec(quick: bool) -> SweepSpec:

@@ -10,7 +10,7 @@ import numpy as np
 
 from selfrescue_mj.core.files import write_text_atomic
 from selfrescue_mj.core.terrain import decision_period
-from selfrescue_mj.envs import SHORT_NAMES
+from selfrescue_mj.envs import PAPER_ENV_ID, SHORT_NAMES
 from selfrescue_mj.experiments.paper import (
     actions_curve,
     cached_minimum_time,
@@ -33,6 +33,8 @@ from selfrescue_mj.reports.near_optimal import readme_lines, write_near_optimal
 from selfrescue_mj.reports.results import readme_block, write_results
 
 COMMAND = "selfrescue-mj reproduce"
+CREDIT_DESCRIPTION = "equation (4), both readings, at gamma 0 and 0.5"
+"""The credit-assignment studies' description in their data files (one on each env)."""
 
 
 def _command(quick: bool) -> str:
@@ -103,8 +105,8 @@ def run_studies(out: Path, backend, *, quick: bool, progress: bool, envs: tuple[
     if "paper" in envs:
         data["claim_paper"] = study(section("claim_paper", claim_spec(quick), "the paper's claim, both readings (paper model)"),
                                     command=command, description="the claim: every reward, 20 seeds, 300 trials")
-        data["credit_paper"] = study(section("credit_paper", credit_spec(quick), "credit assignment: gamma 0 and 0.5"),
-                                     command=command, description="equation (4), both readings, at gamma 0 and 0.5")
+        data["credit_paper"] = study(section("credit_paper", credit_spec(PAPER_ENV_ID, quick), "credit assignment: gamma 0 and 0.5 (paper)"),
+                                     command=command, description=CREDIT_DESCRIPTION)
         # Its folder is named for both readings: "matched_paper" holds the sweep of the strict one alone.
         data["matched_paper"] = study(section("matched_paper_both", matched_spec(quick), "the matched budget"), command=command,
                                       description="equation (4), both readings, with the near_optimal preset's budget and selection, "
@@ -126,6 +128,9 @@ def run_studies(out: Path, backend, *, quick: bool, progress: bool, envs: tuple[
                                     description="Fig. 3 and the learning curves")
         data[f"single_life_{env}"] = study(section(f"single_life_{env}", single_life_spec(env_id, quick), f"single lives ({env})"),
                                            command=command, description="single life: one unbroken attempt")
+        if env == "rover":
+            data["credit_rover"] = study(section("credit_rover", credit_spec(env_id, quick), "credit assignment: gamma 0 and 0.5 (rover)"),
+                                         command=command, description=CREDIT_DESCRIPTION)
         if env == "rover" and not rover_fig4:
             continue
         spec = fig4_spec(env, quick)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -209,9 +209,13 @@ def one_step_best(reward_name: str, points: int = 60) -> tuple[float, float]:
     return alone / total, tied / total
 
 
-def _credit(credit: Sequence[dict[str, Any]], claim: Sequence[dict[str, Any]], rocking: int | None) -> list[str]:
-    """The heuristic at gamma 0, 0.5 and the claim's 0.95, both readings: a table and what it means."""
-    runs = list(credit) + [r for r in claim if r["reward"] in READINGS]
+def _credit(credit: Sequence[dict[str, Any]], reference: Sequence[dict[str, Any]], rocking: int | None,
+            best: Callable[[str], tuple[float, float]] | None) -> list[str]:
+    """The heuristic at gamma 0 and 0.5 and, from ``reference`` (the runs at the paper's gamma with
+    the same budget), 0.95, both readings: a table and what it means. ``best(reward)`` gives the
+    shares of states where the reward's one-step best is the rocking rule (alone, tied), where it
+    can be computed (equation (1)'s box); None leaves that argument out."""
+    runs = list(credit) + [r for r in reference if r["reward"] in READINGS]
     gammas = sorted({r["gamma"] for r in runs})
     lines = ["| reading | gamma | trials to the first escape: median [95% CI] | first escape in trial 1 | greedy policies escaping "
              "from the bottom | greedy decisions from the bottom: median [95% CI] | exactly rocking's decisions |",
@@ -234,26 +238,30 @@ def _credit(credit: Sequence[dict[str, Any]], claim: Sequence[dict[str, Any]], r
         trials, never = first_escapes(zero)
         steps, failed = greedy_bottom(zero)
         median = censored_median(steps, failed)
-        alone, tied = one_step_best(reward)
+        alone, tied = best(reward) if best else (None, None)
         head = (f"**Gamma 0, {READING_WORDS[reward]} reading.** With gamma = 0 the update keeps only the immediate reward: there "
-                f"is no credit assignment over time. Pushing along the motion has the largest immediate reward of the three "
-                f"actions, alone, in {alone:.0%} of the states of the box" + (f", tied with another in {tied:.0%}" if tied else "") + ".")
+                "is no credit assignment over time.")
+        if best:
+            head += (f" Pushing along the motion has the largest immediate reward of the three actions, alone, in {alone:.0%} of the "
+                     "states of the box" + (f", tied with another in {tied:.0%}" if tied else "") + ".")
         if np.all(trials == 1) and not failed.any():
             exact = int(np.sum((steps == rocking) & ~failed)) if rocking else 0
-            rock = f" (rocking: {rocking}; {exact} of {len(zero)} seeds exactly it)" if rocking else ""
+            rock = f" (rocking: {rocking}; {exact} of {len(zero)} seeds exactly as many)" if rocking else ""
             text = (head + f" The learner escapes in trial 1 on all {len(zero)} seeds and all {len(zero)} greedy policies get out, a "
                     f"median {format_censored(median)} decisions{rock}: the speed-up in trials needs no credit assignment under this "
                     "reading.")
-            if alone * 2 > 1 and exact * 2 > len(zero):
+            same = f"{exact} of {len(zero)} greedy policies take exactly rocking's {rocking} decisions from the bottom"
+            if best and alone * 2 > 1 and exact * 2 > len(zero):
                 text += (f" The reward writes the answer in: its one-step best action is the rocking rule in {alone:.0%} of the "
-                         f"states, and {exact} of {len(zero)} greedy policies are rocking decision for decision, so under this reading "
-                         "the heuristic's speed-up is the reward's content, not learning.")
-            elif tied * 2 > 1:
+                         f"states, and {same}, so under this reading the heuristic's speed-up is the reward's content, not learning.")
+            elif best is None and exact * 2 > len(zero):
+                text += (f" And {same}: with no credit assignment the reward alone leads to rocking's escape here too (the "
+                         "one-step analysis of the box is equation (1)'s, not made on this model).")
+            elif best and tied * 2 > 1:
                 text += (f" What the reward writes in is not rocking itself (its one-step best ties rocking with another action in "
                          f"{tied:.0%} of the states), but a one-step rule that still gets out.")
             else:
-                text += (f" What the reward writes in is not rocking itself ({exact} of {len(zero)} greedy policies are rocking "
-                         "decision for decision), but a one-step rule that still gets out.")
+                text += f" What the reward leads to is not rocking itself ({same}), but a one-step rule that still gets out."
             lines.append(text)
         elif np.median(trials) <= 2 and (~failed).sum() * 2 > len(zero):
             lines.append(head + f" It escapes within a median {format_censored(censored_median(trials, never))} trials and "
@@ -573,10 +581,8 @@ def _summary(data: dict[str, dict[str, Any]], tests: Tests) -> list[str]:
         lambda r: tests.significant(f"claim: {r} fewer trials than standard") if claim else None)
     add("every greedy policy gets out from the bottom (claim runs)",
         lambda r: (not greedy_bottom(_by(claim, reward=r))[1].any()) if _by(claim, reward=r) else None)
-    add("with gamma 0, every seed escapes in trial 1 (no credit assignment needed)",
-        lambda r: bool(np.all(first_escapes(_by(credit, reward=r, gamma=0.0))[0] == 1)) if _by(credit, reward=r, gamma=0.0) else None)
-    add("with gamma 0, every greedy policy gets out",
-        lambda r: (not greedy_bottom(_by(credit, reward=r, gamma=0.0))[1].any()) if _by(credit, reward=r, gamma=0.0) else None)
+    for what, flags in _gamma_zero_findings(credit):
+        rows.append(f"| {what} | " + " | ".join(yes(flag) for flag in flags) + " |")
     if "fig4_paper" in data:
         add("below the standard reward's median in every Fig. 4 cell", lambda r: (lambda w: w[0] == w[1] if w[1] else None)(heuristic_wins(data["fig4_paper"], r)))
     header = " | ".join(f"{READING_WORDS[r]}" for r in READINGS)
@@ -586,6 +592,16 @@ def _summary(data: dict[str, dict[str, Any]], tests: Tests) -> list[str]:
         lines += ["", "| finding on the MuJoCo rover (PitEscape-v1) | " + header + " |", "|---|---|---|",
                   *(f"| {what} | " + " | ".join(yes(flag) for flag in flags) + " |" for what, flags in rover)]
     return lines
+
+
+def _gamma_zero_findings(credit: Sequence[dict[str, Any]]) -> list[tuple[str, list[bool | None]]]:
+    """Per reading, from the gamma-ablation runs: whether every seed escapes in trial 1 at gamma 0,
+    and whether every greedy policy then gets out (None where a reading has no runs)."""
+    def each(check) -> list[bool | None]:
+        return [check(_by(credit, reward=r, gamma=0.0)) if _by(credit, reward=r, gamma=0.0) else None for r in READINGS]
+
+    return [("with gamma 0, every seed escapes in trial 1 (no credit assignment needed)", each(lambda runs: bool(np.all(first_escapes(runs)[0] == 1)))),
+            ("with gamma 0, every greedy policy gets out", each(lambda runs: not greedy_bottom(runs)[1].any()))]
 
 
 def _rover_findings(data: dict[str, dict[str, Any]]) -> list[tuple[str, list[bool | None]]]:
@@ -611,6 +627,8 @@ def _rover_findings(data: dict[str, dict[str, Any]]) -> list[tuple[str, list[boo
     if life:
         found.append(("fewer decisions to get out in a single life than the standard reward, the 95% intervals apart",
                       below(life, life_decisions)))
+    if "credit_rover" in data:
+        found += [(f"{what} (gamma ablation)", flags) for what, flags in _gamma_zero_findings(rows_of(data["credit_rover"]))]
     if "fig4_rover" in data:
         found.append(("below the standard reward's median in every Fig. 4 cell",
                       [(lambda w: w[0] == w[1] if w[1] else None)(heuristic_wins(data["fig4_rover"], r)) for r in READINGS]))
@@ -766,11 +784,15 @@ def page(data: dict[str, dict[str, Any]]) -> str:
     else:
         L += [*_absent("claim"), ""]
     L += ["## Credit assignment: the heuristic at lower gamma", ""]
-    if "credit_paper" in data:
-        L += _credit(rows_of(data["credit_paper"]), rows_of(data["claim_paper"]) if "claim_paper" in data else [],
-                     minimum_paper["rocking"] if minimum_paper else None)
-    else:
-        L += [*_absent("gamma-ablation"), ""]
+
+    def credit(env: str, study: dict[str, Any]) -> list[str]:
+        # Read beside the runs at the paper's gamma 0.95 with the same budget: the claim's on the paper's model, Fig. 3's on the rover.
+        reference = data.get("claim_paper" if env == "paper" else f"fig3_{env}")
+        minimum = data.get(f"minimum_{env}", {}).get("extra")
+        return _credit(rows_of(study), rows_of(reference) if reference else [], minimum["rocking"] if minimum else None,
+                       one_step_best if env == "paper" else None)
+
+    L += _per_env(data, "credit", "gamma-ablation", credit)
     L += ["## A matched budget: equation (4) with the near_optimal preset's training", ""]
     if "matched_paper" in data:
         L += _matched(rows_of(data["matched_paper"]), minimum_paper["steps"] if minimum_paper else None, tests)
