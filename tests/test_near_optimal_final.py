@@ -71,8 +71,8 @@ def test_the_final_looks_verdicts_follow_its_data(looked):
     assert met != missed
     # README's line follows the same data.
     (line,) = [line for line in readme_lines(better) if line]
-    assert "takes 1.010 [1.010, 1.010] times the fastest escape found, met against the goal of 1.05" in line
-    assert "met against" not in " ".join(readme_lines(data))
+    assert "takes 1.010 [1.010, 1.010] times the fastest escape found: the goal of at most 1.05 is met (the interval's far end is within it)" in line
+    assert "1.05 is met" not in " ".join(readme_lines(data))
 
 
 def test_the_page_says_how_to_make_a_final_look_where_there_is_none():

@@ -241,3 +241,19 @@ def test_the_learners_budget_sentence_says_what_the_rows_were_given():
     assert budget_words(tabular + deep) == ("The tabular methods train for 200 trials of at most 1,000 decisions each; the deep learners "
                                             "for a budget of env steps: DQN 120,000, PPO 5,000.")
     assert budget_words([{**r, "max_steps": 500} for r in tabular]) == "The tabular methods train for 200 trials of at most 500 decisions each."
+
+
+def test_the_readmes_rover_lines_say_the_intervals_are_apart_only_when_they_are():
+    from selfrescue_mj.reports.results import readme_block
+
+    def rover(standard_first: int) -> dict:
+        rows = [run(r, s, first, env_id=ROVER_ENV_ID, episodes=200) for s in range(SEEDS)
+                for r, first in (("heuristic", 1), ("heuristic_geq", 1 + s % 3), ("standard", standard_first + (s % 5 if standard_first > 1 else 0)))]
+        return study(rows, command="test", description="fig3")
+
+    apart = "\n".join(readme_block({"claim_paper": claim(), "fig3_rover": rover(30)}))
+    assert "On the MuJoCo rover (PitEscape-v1), Fig. 3's runs: each reward trained for 200 trials on each of 20 seeds." in apart
+    assert "lies wholly below the standard reward's under the strict, \"> 0\" and the \">= 0\" readings" in apart
+    close = "\n".join(readme_block({"claim_paper": claim(), "fig3_rover": rover(1)}))
+    assert "Under neither reading does the 95% interval of the heuristic's median first escape lie wholly below" in close
+    assert "On the MuJoCo rover" not in "\n".join(readme_block({"claim_paper": claim()}))

@@ -155,6 +155,11 @@ def page(data: dict[str, dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+VERDICT_WHY = {"met": "the interval's far end is within it", "missed": "the whole interval is past it",
+               "undecided": "the interval crosses it"}
+"""What each goal verdict of ``goal_verdict`` says of the interval, in the README's words."""
+
+
 def readme_lines(data: dict[str, dict[str, Any]]) -> list[str]:
     """README.md's lines on the final looks: per env with one, the preset's greedy escape from the
     bottom over the fastest escape found against its goal, beside the paper's learner (none without a look)."""
@@ -169,8 +174,8 @@ def readme_lines(data: dict[str, dict[str, Any]]) -> list[str]:
         verdict = goal_verdict(near_optimal.interval(preset["bottom_ratio"]), near_optimal.GOALS["bottom_ratio"])
         lines += ["", f"Beyond the paper, the `near_optimal` preset on {result['seeds']} fresh seeds of {SHORT_NAMES[env].split('/')[-1]} "
                   f"({near_optimal.seed_span(result['first_seed'], result['seeds'])}, looked at once; [docs/NEAR_OPTIMAL.md](docs/NEAR_OPTIMAL.md)): its greedy escape from "
-                  f"the bottom takes {format_censored_ci(preset['bottom_ratio'], 3)} times the fastest escape found, {verdict} against the goal of "
-                  f"{near_optimal.GOALS['bottom_ratio']:.2f}"
+                  f"the bottom takes {format_censored_ci(preset['bottom_ratio'], 3)} times the fastest escape found: the goal of at most "
+                  f"{near_optimal.GOALS['bottom_ratio']:.2f} is {verdict} ({VERDICT_WHY[verdict]})"
                   + (f"; the paper's learner takes {format_censored_ci(paper['bottom_ratio'], 3)}." if paper else ".")]
     return lines
 

@@ -863,16 +863,32 @@ def readme_block(data: dict[str, dict[str, Any]]) -> list[str]:
     tests = _tests(data)
     lines = [f"The paper's claim on its own model (PaperMountainCar-v0): each reward trained for {claim[0]['episodes']} trials on each of "
              f"{len({r['seed'] for r in claim})} seeds, as [docs/RESULTS.md](docs/RESULTS.md) reports it (equation (4) under both "
-             "readings of its lost signs).", "", "| reward | median trials to the first escape [95% CI] | greedy policies escaping |",
-             "|---|---|---|"]
-    for reward in (*READINGS, "standard"):
-        mine = _by(claim, reward=reward)
-        if mine:
-            lines.append(f"| {_reward_name(reward)} | {_ci(*first_escapes(mine))} | {int((~greedy_bottom(mine)[1]).sum())} of {len(mine)} |")
+             "readings of its lost signs).", "", *_readme_table(claim)]
     for reward in READINGS:
         name = f"claim: {reward} fewer trials than standard"
         if name in tests.results:
             lines.append("")
             lines.append(f"{READING_WORDS[reward]}: {tests.text(name)} that the heuristic reward needs fewer trials (one-sided "
                          "permutation test on the Mann-Whitney U).")
+    if "fig3_rover" in data:
+        fig3 = rows_of(data["fig3_rover"])
+        theirs = _by(fig3, reward="standard")
+        apart = [READING_WORDS[r] for r in READINGS if _by(fig3, reward=r) and theirs
+                 and _interval_below(first_escapes(_by(fig3, reward=r)), first_escapes(theirs))]
+        lines += ["", f"On the MuJoCo rover ({fig3[0]['env_id'].split('/')[-1]}), Fig. 3's runs: each reward trained for "
+                  f"{fig3[0]['episodes']} trials on each of {len({r['seed'] for r in fig3})} seeds.", "", *_readme_table(fig3), "",
+                  ("The 95% interval of the heuristic's median first escape lies wholly below the standard reward's under " + " and ".join(f"the {w}" for w in apart)
+                   + " reading" + ("s" if len(apart) > 1 else "") if apart else
+                   "Under neither reading does the 95% interval of the heuristic's median first escape lie wholly below the standard reward's")
+                  + " (no test is made on the rover; RESULTS.md's family of tests is the paper model's)."]
+    return lines
+
+
+def _readme_table(runs: Sequence[dict[str, Any]]) -> list[str]:
+    """The README's table of one study: each reading and the standard reward, first escapes and greedy escapes."""
+    lines = ["| reward | median trials to the first escape [95% CI] | greedy policies escaping from the bottom |", "|---|---|---|"]
+    for reward in (*READINGS, "standard"):
+        mine = _by(runs, reward=reward)
+        if mine:
+            lines.append(f"| {_reward_name(reward)} | {_ci(*first_escapes(mine))} | {int((~greedy_bottom(mine)[1]).sum())} of {len(mine)} |")
     return lines
