@@ -115,8 +115,9 @@ def test_cells_where_the_rover_flipped_are_listed_and_the_median_of_mostly_stuck
     assert "No copy of any policy flipped" in text(result())
     flipped = text(result(flips=lambda p, s, a, b: 3 if (p, a, b) == ("full_throttle", 0.3, 0.2) else 0))
     assert "full_throttle in 1 cell (0.3 / 0.2 3 of 20)" in flipped and "/ flips 15%" in flipped
-    # 0 of 20 and 10 of 20 copies out: the median copy did not get out, so the median is censored; 11 of 20: the 11th copy's 150.
-    assert "| 0.25 | 0% [0, 16] / > 1000 | 50% [30, 70] / > 1000 |" in text(result())
+    # 0 of 20 copies out: the median is censored at the cap. 10 of 20: it lies between the 10th copy's 150 and a copy that
+    # never got out, so it is more than (150 + 1000) / 2. 11 of 20: the 11th copy's 150.
+    assert "| 0.25 | 0% [0, 16] / > 1000 | 50% [30, 70] / > 575 |" in text(result())
     assert "| 0.25 | 0% [0, 16] / > 1000 | 55% [34, 74] / 150 |" in text(result(lambda p, s, a, b: 0 if b <= 0.1 else 11))
 
 

@@ -19,11 +19,20 @@ from selfrescue_mj.core.stats import (
 
 
 def test_a_median_on_a_censored_value_is_censored_and_never_averaged_with_the_cap():
-    # One escape at 467 and one failure at the cap of 1000: the median is not 733.5.
-    assert censored_median([467, 1000], [False, True]) == (1000.0, True)
-    assert format_censored(censored_median([467, 1000], [False, True])) == "> 1,000"
+    # One escape at 467 and one failure at the cap of 1000: the median is not 733.5, it is more than
+    # that (the failure's own value is more than 1000), and not known to be more than 1000.
+    assert censored_median([467, 1000], [False, True]) == (733.5, True)
+    assert format_censored(censored_median([467, 1000], [False, True])) == "> 733.5"
+    assert censored_median([467, 1000, 1000], [False, True, True]) == (1000.0, True)
     assert censored_median([3, 5, 1000], [False, False, True]) == (5.0, False)
     assert censored_median([3, 101, 101], [False, True, True]) == (101.0, True)
+
+
+def test_a_censored_interval_end_is_a_lower_bound_from_the_runs_at_their_budget():
+    # Half the runs out: every resampled median that reaches a censored run is only bounded below,
+    # so the upper end is censored, and no higher than the budget.
+    (median, low, high) = censored_median_ci([100.0] * 10 + [1000.0] * 10, [False] * 10 + [True] * 10, np.random.default_rng(0))
+    assert median == (550.0, True) and not low[1] and high[1] and 550.0 <= high[0] <= 1000.0
 
 
 def test_a_censored_interval_end_is_written_as_censored():

@@ -49,29 +49,45 @@ def permutation_p_value(a, b, rng: np.random.Generator, resamples: int = 20_000)
 # --- censored values: a run that never escaped within its budget -------------------------------------
 def censored_median(values, censored) -> tuple[float, bool]:
     """The median of ``values`` where ``censored`` marks the runs that never got there (their value
-    is only known to exceed the budget): (median, True) when the median falls on, or between, a
-    censored value, which is then the budget and only a lower bound; never averaged with it."""
+    is only known to exceed the one recorded, the budget): (median, True) when the median falls on a
+    censored value, or between an observed one and a censored one, and is then only known to exceed
+    the median with each censored run at its budget (with 10 of 20 out, the last at 467 of a budget
+    of 1000: more than 733.5). Never averaged with the budget as if it were a value."""
     values = np.asarray(values, dtype=float)
     censored = np.asarray(censored, dtype=bool)
-    median = float(np.median(np.where(censored, np.inf, values)))
-    if np.isinf(median):
-        return float(values[censored].min()), True
-    return median, False
+    (median,), (involved,) = _flagged_medians(values[None, :], censored[None, :])
+    return float(median), bool(involved)
+
+
+def _flagged_medians(values: np.ndarray, censored: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Row by row: the median with each censored run at its recorded budget (a lower bound of the
+    true median wherever one enters it; lowering values never raises a median), and whether one
+    does (the median with censored runs at infinity is then infinite)."""
+    at_budget = np.median(values, axis=1)
+    involved = np.isinf(np.median(np.where(censored, np.inf, values), axis=1))
+    return at_budget, involved
 
 
 def censored_median_ci(values, censored, rng: np.random.Generator, resamples: int = 10_000) -> tuple[tuple[float, bool], ...]:
-    """``censored_median`` and its 95% percentile-bootstrap interval, each end (value, censored)."""
+    """``censored_median`` and its 95% percentile-bootstrap interval, each end (value, censored).
+    An end is censored when the resampled medians there involve a censored run (counted above
+    every observed value); it is then the same quantile of the medians with censored runs at their
+    budget, a lower bound of it."""
     values = np.asarray(values, dtype=float)
     censored = np.asarray(censored, dtype=bool)
-    budget = float(values[censored].min()) if censored.any() else np.inf
-    marked = np.where(censored, np.inf, values)
-    medians = np.median(rng.choice(marked, size=(resamples, marked.size), replace=True), axis=1)
-    ends = [float(np.quantile(medians, q, method="lower" if q < 0.5 else "higher")) for q in (0.025, 0.975)]
-    return (censored_median(values, censored), *((budget, True) if np.isinf(e) else (e, False) for e in ends))
+    picks = rng.integers(0, values.size, size=(resamples, values.size))
+    at_budget, involved = _flagged_medians(values[picks], censored[picks])
+    marked = np.where(involved, np.inf, at_budget)
+    ends = []
+    for q in (0.025, 0.975):
+        method = "lower" if q < 0.5 else "higher"
+        end = float(np.quantile(marked, q, method=method))
+        ends.append((float(np.quantile(at_budget, q, method=method)), True) if np.isinf(end) else (end, False))
+    return (censored_median(values, censored), *ends)
 
 
 def format_censored(value: tuple[float, bool], digits: int | None = None) -> str:
-    """A (value, censored) as text: the number, or "> budget" when it is censored. ``digits``
+    """A (value, censored) as text: the number, or "> number" when it is censored (a lower bound). ``digits``
     None: whole numbers without decimals, a median halfway between two with one (20.5)."""
     number, censored = value
     if digits is None:
@@ -81,7 +97,7 @@ def format_censored(value: tuple[float, bool], digits: int | None = None) -> str
 
 
 def format_censored_ci(value: tuple[tuple[float, bool], ...], digits: int | None = None) -> str:
-    """A ``censored_median_ci`` as ``median [low, high]``, censored ends written "> budget"."""
+    """A ``censored_median_ci`` as ``median [low, high]``, censored ends written "> lower bound"."""
     median, low, high = (format_censored(v, digits) for v in value)
     return f"{median} [{low}, {high}]"
 

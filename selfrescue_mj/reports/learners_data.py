@@ -83,7 +83,8 @@ def learners_section(data: dict[str, dict[str, Any]]) -> list[str]:
     lines = ["## The field's learners on the same benchmark", "",
              "Every method trains from the bottom at rest with the same reset seeds, is probed during training (its greedy policy from "
              "the bottom) and evaluated alike after it; the methods and their settings are `selfrescue_mj/experiments/comparison.py`'s. "
-             "A run that never did a thing is censored at what it ran (\"> budget\"). Command: `selfrescue-mj learners --env ENV`.", ""]
+             "A run that never did a thing is censored at what it ran, and a median it enters is written \"> x\", a lower bound (see "
+             "the top of the page). `reproduce` runs it; alone, it is `selfrescue-mj learners --env ENV`.", ""]
     for env, words in ENV_WORDS.items():
         lines += [f"### {words}", ""]
         if f"learners_{env}" not in data:

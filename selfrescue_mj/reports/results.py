@@ -725,9 +725,12 @@ def _fig4_panels(study: dict[str, Any]) -> dict[tuple[str, str], list[dict[str, 
                         continue
                     trials, never = first_escapes(cell)
                     drawn = np.where(never, trials + 1, trials)
-                    (median, _), low, high = censored_median_ci(trials, never, rng)
+                    # A censored median or end is drawn at the budget: the figure shows it reaching the censored runs, where the
+                    # table gives its lower bound.
+                    top = float(trials[never].min()) if never.any() else np.inf
+                    median, low, high = ((top if c else v) for v, c in censored_median_ci(trials, never, rng))
                     panels.setdefault((_reward_name(reward), swept), []).append(
-                        {"n": n, "value": value, "trials": drawn.tolist(), "median": median, "ci95": (low[0], high[0]),
+                        {"n": n, "value": value, "trials": drawn.tolist(), "median": median, "ci95": (low, high),
                          "never": int(never.sum())})
     return panels
 
@@ -764,7 +767,9 @@ def page(data: dict[str, dict[str, Any]]) -> str:
          "finding's sentence is chosen by the data: other data, another sentence. The paper is described in [PAPER.md](PAPER.md).", "",
          *_provenance(data), "",
          "Medians come with 95% percentile-bootstrap intervals over seeds. A run that never escaped within its budget is censored: "
-         "a median or interval end that falls on such runs is written \"> budget\" (a lower bound), never averaged with the cap. "
+         "a median or interval end that such runs enter is written \"> x\", x the same median with each of them at its budget (a "
+         "lower bound: with 10 of 20 runs out, it lies between the 10th run's value and one that never escaped), never reported as "
+         "a value. "
          "p-values are one-sided permutation tests of the Mann-Whitney U "
          f"({RESAMPLES:,} permutations; when none is as extreme as the data the p-value is the floor, written "
          f"\"p < 1/{RESAMPLES + 1:,}\"), Holm-corrected over the page's family of {len(tests.results)} tests at level {LEVEL}.", "",
