@@ -70,9 +70,12 @@ def test_the_final_looks_verdicts_follow_its_data(looked):
     assert "- met: median escape from the bottom 1.010 [1.010, 1.010] x the fastest found (goal 1.05)" in met
     assert met != missed
     # README's line follows the same data.
-    (line,) = [line for line in readme_lines(better) if line]
-    assert "takes 1.010 [1.010, 1.010] times the fastest escape found: the goal of at most 1.05 is met (the interval's far end is within it)" in line
-    assert "1.05 is met" not in " ".join(readme_lines(data))
+    lines = [line for line in readme_lines(better) if line]
+    assert lines[0].startswith("Beyond the paper, the `near_optimal` preset on") and lines[0].endswith("against its four goals (a goal is "
+                                                                                                     "met only where the far end of its 95% interval is within it):")
+    assert "- met: median escape from the bottom 1.010 [1.010, 1.010] x the fastest found (goal 1.05)" in lines
+    assert len([line for line in lines if line.startswith("- ")]) == 4  # every goal, the missed ones too
+    assert any(line.startswith("- missed: median escape from the bottom") for line in readme_lines(data))
 
 
 def test_the_page_says_how_to_make_a_final_look_where_there_is_none():

@@ -6,6 +6,7 @@ import hashlib
 import re
 import shutil
 
+import numpy as np
 import pytest
 
 from selfrescue_mj.envs import PAPER_ENV_ID, ROVER_ENV_ID
@@ -193,14 +194,30 @@ def test_near_optimal_calls_a_goal_met_only_when_its_interval_is_within_it():
             return tuple((v, False) for v in values)
 
         summary = {"method": "near_optimal", "runs": 10, "first_escape": ci((1.0, 1.0, 1.0)), "first_in_trial_1": 10,
-                   "bottom_ratio": ci(bottom), "bottom_escaped": 10, "success_at_goal": 10, "success_min": 1.0,
-                   "mean_ratio": ci((1.2, 1.1, 1.3)), "capped_seeds": 0}
+                   "bottom_ratio": ci(bottom), "bottom_escaped": 10, "success_at_goal": 10, "success_min": 1.0, "starts": 100,
+                   "success_low": 0.963, "success_below": 0, "mean_ratio": ci((1.2, 1.1, 1.3)), "capped_seeds": 0}
         return {"summaries": [summary]}
 
     crossing = near_optimal.verdicts(result((1.048, 1.019, 1.058)))  # the rover's v1 figure the referee quoted
     assert crossing[1].startswith("undecided: median escape from the bottom 1.048")
     assert near_optimal.verdicts(result((1.02, 1.015, 1.029)))[1].startswith("met:")
     assert near_optimal.verdicts(result((1.2, 1.1, 1.3)))[1].startswith("missed:")
+    # Every seed out from 100 of 100 random starts: each seed's interval still reaches below 99%, so the goal is undecided.
+    assert near_optimal.verdicts(result((1.02, 1.015, 1.029)))[2].startswith("undecided: 10 of 10 seeds at 99% or more from the 100 random")
+
+
+def test_the_success_goal_is_met_only_when_every_seeds_wilson_interval_is_at_it_and_missed_when_one_is_below():
+    from selfrescue_mj.experiments import near_optimal
+
+    def verdict(rates, starts):
+        records = [{"success_rate": r, "first_escape": 1, "trials": 10, "bottom_escaped": True, "bottom_ratio": 1.0, "bottom_steps": 100,
+                    "mean_ratio": 1.0, "escaped": 21, "reference_starts": 21, "steps": 1, "cpu_seconds": 1.0, "engine": "compiled"}
+                   for r in rates]
+        return near_optimal.success_verdict(near_optimal.summarise("near_optimal", records, np.random.default_rng(0), starts))
+
+    assert verdict([1.0, 1.0], 100) == "undecided"  # 100 of 100: Wilson's lower end 0.963
+    assert verdict([1.0, 1.0], 400) == "met"  # 400 of 400: 0.9905
+    assert verdict([1.0, 0.9], 100) == "missed"  # 90 of 100: wholly below 0.99
 
 
 def rover_runs(strict_first=1, geq_escapes=False, standard_first=37) -> list[dict]:

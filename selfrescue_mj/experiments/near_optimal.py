@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from selfrescue_mj.core.stats import censored_median, censored_median_ci, format_censored, format_censored_ci
+from selfrescue_mj.core.stats import censored_median, censored_median_ci, format_censored, format_censored_ci, wilson_interval
 from selfrescue_mj.envs import SHORT_NAMES
 from selfrescue_mj.experiments.sweeps.spec import SweepSpec
 from selfrescue_mj.training.config import PRESETS
@@ -172,12 +172,17 @@ def figure_of_merit(env: str, out: Path, backend, *, quick: bool = False, progre
                         "reference_starts": ratio["starts"], "escapes": ratio["escapes"]})
     records.sort(key=lambda r: (list(METHODS).index(r["method"]), r["seed"]))
     rng = np.random.default_rng(SUMMARY_SEED)
-    summaries = [summarise(name, [r for r in records if r["method"] == name], rng) for name in METHODS]
+    summaries = [summarise(name, [r for r in records if r["method"] == name], rng, starts_of(quick)) for name in METHODS]
     return {"env": env, "env_id": SHORT_NAMES[env], "records": records, "summaries": [s for s in summaries if s is not None],
             "seeds": sweep.seeds, "first_seed": sweep.first_seed, "quick": quick, "final": final}
 
 
-def summarise(name: str, records: Sequence[dict[str, Any]], rng: np.random.Generator) -> dict[str, Any] | None:
+def starts_of(quick: bool) -> int:
+    """The random starts each run's success is measured from."""
+    return QUICK["starts"] if quick else STARTS
+
+
+def summarise(name: str, records: Sequence[dict[str, Any]], rng: np.random.Generator, starts: int) -> dict[str, Any] | None:
     """One method's figure of merit over its seeds (None if it has no runs): each median with its
     95% interval as ``censored_median_ci`` gives them. Censored, never averaged with the cap: the
     first escape of a run that never escaped (at its trials), the escape from the bottom of a
@@ -197,7 +202,11 @@ def summarise(name: str, records: Sequence[dict[str, Any]], rng: np.random.Gener
         "bottom_ratio": censored_median_ci([r["bottom_ratio"] for r in records], stuck, rng),
         "bottom_steps": censored_median_ci([r["bottom_steps"] for r in records], stuck, rng),
         "bottom_escaped": len(records) - sum(stuck),
-        "success_min": float(success.min()), "success_at_goal": int((success >= GOALS["success"]).sum()),
+        "success_min": float(success.min()), "success_at_goal": int((success >= GOALS["success"]).sum()), "starts": starts,
+        # Each seed's success is a sample of random starts: its Wilson interval, the lowest lower end over the seeds, and how
+        # many seeds are below the goal with confidence.
+        "success_low": min(wilson_interval(round(r * starts), starts)[0] for r in success),
+        "success_below": sum(wilson_interval(round(r * starts), starts)[1] < GOALS["success"] for r in success),
         "mean_ratio": censored_median_ci([r["mean_ratio"] for r in records], capped, rng),
         "trials": int(np.median([r["trials"] for r in records])), "steps": float(np.median([r["steps"] for r in records])),
         "cpu_seconds": float(np.median([r["cpu_seconds"] for r in records])),
@@ -238,8 +247,9 @@ def table(result: dict[str, Any]) -> list[str]:
     carries them); censored medians and ends are written "> value"."""
     minimum = result["reference"]["decisions"][0] if "reference" in result else minimum_from_bottom(result["env_id"])
     seeds = f"seeds {seed_span(result['first_seed'], result['seeds'])}"
+    starts = starts_of(result["quick"])
     lines = [f"| method ({seeds}) | trial of 1st escape (in trial 1) | greedy from the bottom (fastest found {minimum}; seeds out) | "
-             f"over the fastest found (goal <= {GOALS['bottom_ratio']:.2f}) | success from {STARTS} starts: lowest seed (seeds >= "
+             f"over the fastest found (goal <= {GOALS['bottom_ratio']:.2f}) | success from {starts} random starts: lowest seed (seeds >= "
              f"{GOALS['success']:.0%}) | mean per-start ratio (goal <= {GOALS['mean_ratio']:.2f}; seeds out from every start) | "
              "trials, decisions | CPU s per run (learner's loop) |",
              "|---|---|---|---|---|---|---|---|"]
@@ -272,6 +282,15 @@ def per_start_table(result: dict[str, Any], reference: dict[str, list] | None = 
     return lines
 
 
+def success_verdict(summary: dict[str, Any]) -> str:
+    """The success goal (every seed at GOALS["success"] or more from random starts), by the same
+    rule as the medians': met when every seed's Wilson interval lies at or above it, missed when
+    some seed's lies wholly below it, else undecided (with 100 starts, 100 of 100 reach only 0.963)."""
+    if summary["success_low"] >= GOALS["success"]:
+        return "met"
+    return "missed" if summary["success_below"] else "undecided"
+
+
 def verdicts(result: dict[str, Any], method: str = "near_optimal") -> list[str]:
     """Which of GOALS ``method`` meets on ``result``'s env, one phrase each, from its summary: a
     goal on a median is met only when the far end of its 95% interval is within it, missed when
@@ -290,8 +309,9 @@ def verdicts(result: dict[str, Any], method: str = "near_optimal") -> list[str]:
         f"{format_censored_ci(s['first_escape'], 0)} ({s['first_in_trial_1']} of {s['runs']} seeds in trial 1)",
         f"{goal_verdict(interval(s['bottom_ratio']), GOALS['bottom_ratio'])}: median escape from the bottom "
         f"{format_censored_ci(s['bottom_ratio'], 3)} x the fastest found (goal {GOALS['bottom_ratio']:.2f}){stuck}",
-        f"{'met' if s['success_at_goal'] == s['runs'] else 'missed'}: {s['success_at_goal']} of {s['runs']} seeds at "
-        f"{GOALS['success']:.0%} or more from the starts (lowest {s['success_min']:.2f})",
+        f"{success_verdict(s)}: {s['success_at_goal']} of {s['runs']} seeds at {GOALS['success']:.0%} or more from the "
+        f"{s['starts']} random starts (lowest {s['success_min']:.2f}); a seed's 95% Wilson interval over its starts reaches down to "
+        f"{s['success_low']:.3f} at the lowest, and {s['success_below']} seed(s) are below {GOALS['success']:.0%} with confidence",
         f"{goal_verdict(interval(s['mean_ratio']), GOALS['mean_ratio'])}: median mean per-start ratio "
         f"{format_censored_ci(s['mean_ratio'], 3)} (goal {GOALS['mean_ratio']:.2f}){capped}",
     ]

@@ -67,7 +67,8 @@ def results_from_data(data: dict[str, dict[str, Any]], *, final: bool = False) -
             continue
         records = rows_of(store)
         rng = np.random.default_rng(SUMMARY_SEED)
-        summaries = [near_optimal.summarise(name, [r for r in records if r["method"] == name], rng) for name in near_optimal.METHODS]
+        starts = near_optimal.starts_of(store["extra"]["quick"])
+        summaries = [near_optimal.summarise(name, [r for r in records if r["method"] == name], rng, starts) for name in near_optimal.METHODS]
         results[env] = {"env": env, "env_id": env_id, "records": records, "summaries": [s for s in summaries if s is not None],
                         "seeds": store["extra"]["seeds"], "first_seed": store["extra"]["first_seed"], "quick": store["extra"]["quick"],
                         "reference": store["extra"]["reference"], "provenance": store["provenance"], "final": final,
@@ -120,6 +121,7 @@ def page(data: dict[str, dict[str, Any]]) -> str:
                 lines.append(f"- [{name}.json]({DATA_DIR}/{name}.json): `{p['command']}`, code {p['code']}, "
                              f"{p['date']}, {', '.join(p['envs'])}" + (" (**a --quick run: not the figures**)" if found[env]["quick"] else ""))
     first, tuning = near_optimal.FINAL["first_seed"], near_optimal.TUNING_SEEDS
+    starts = near_optimal.starts_of(any(r["quick"] for r in (*results.values(), *finals.values())))
     fresh = ("that no tuning or development run had used" if near_optimal.final_seeds_are_fresh()
              else "**that overlap the tuning or development seeds**")
     lines += ["", f"Every setting of the `near_optimal` preset ({PRESETS['near_optimal']['reward']}) was chosen on the paper model's seeds "
@@ -128,12 +130,16 @@ def page(data: dict[str, dict[str, Any]]) -> str:
               "and in RESULTS.md's matched budget (which chooses nothing on them). The final look runs the frozen methods, with the "
               f"paper's learner as the baseline, on seeds from {first} {fresh}, once: `near-optimal --final` refuses a second look. "
               "The methods:", "", *_methods(), "",
-              f"Each run is evaluated greedily from the bottom at rest, from {near_optimal.STARTS} starts in [{START_RANGE[0]:g}, "
+              f"Each run is evaluated greedily from the bottom at rest, from {starts} random starts in [{START_RANGE[0]:g}, "
               f"{START_RANGE[1]:g}] at rest, and from the bottom and the {len(REFERENCE_STARTS) - 1} reference starts against each "
-              "start's fastest escape found (an upper bound on its minimum time: RESULTS.md's two searches). A policy that does not "
+              "start's fastest escape found (an upper bound on its minimum time, from the first of RESULTS.md's two searches; the "
+              "second, a check at a few of these starts, is not used here, and where it finds a faster escape a ratio here is that "
+              "much too kind). A policy that does not "
               "get out from a start has no time there: its ratio is censored at the step cap, written \"> value\" where a median or "
               "interval end falls on it, and a seed's mean ratio with such a start is censored at its mean with the cap (a lower "
               "bound). A goal is met only when the far end of its 95% interval is within it; \"undecided\" when the interval crosses it. "
+              "The success goal is judged so on each seed's Wilson interval over its random starts: met when every seed's lies at or "
+              "above it, missed when one lies wholly below. "
               "The last column names the learner's loop: `compiled` (numba, equation (1) only) or `python`; the two train the same "
               "tables from the same seed (tests/test_compiled_learner.py), at very different cost.", ""]
     for env in SHORT_NAMES:
@@ -155,15 +161,10 @@ def page(data: dict[str, dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-VERDICT_WHY = {"met": "the interval's far end is within it", "missed": "the whole interval is past it",
-               "undecided": "the interval crosses it"}
-"""What each goal verdict of ``goal_verdict`` says of the interval, in the README's words."""
-
-
 def readme_lines(data: dict[str, dict[str, Any]]) -> list[str]:
-    """README.md's lines on the final looks: per env with one, the preset's greedy escape from the
-    bottom over the fastest escape found against its goal, beside the paper's learner (none without a look)."""
-    from selfrescue_mj.core.stats import format_censored_ci, goal_verdict
+    """README.md's lines on the final looks: per env with one, the preset against each of its goals
+    (``near_optimal.verdicts``), beside the paper's learner from the bottom (none without a look)."""
+    from selfrescue_mj.core.stats import format_censored_ci
 
     lines = []
     for env, result in results_from_data(data, final=True).items():
@@ -171,12 +172,13 @@ def readme_lines(data: dict[str, dict[str, Any]]) -> list[str]:
         preset, paper = by.get("near_optimal"), by.get("heuristic (paper)")
         if preset is None:
             continue
-        verdict = goal_verdict(near_optimal.interval(preset["bottom_ratio"]), near_optimal.GOALS["bottom_ratio"])
         lines += ["", f"Beyond the paper, the `near_optimal` preset on {result['seeds']} fresh seeds of {SHORT_NAMES[env].split('/')[-1]} "
-                  f"({near_optimal.seed_span(result['first_seed'], result['seeds'])}, looked at once; [docs/NEAR_OPTIMAL.md](docs/NEAR_OPTIMAL.md)): its greedy escape from "
-                  f"the bottom takes {format_censored_ci(preset['bottom_ratio'], 3)} times the fastest escape found: the goal of at most "
-                  f"{near_optimal.GOALS['bottom_ratio']:.2f} is {verdict} ({VERDICT_WHY[verdict]})"
-                  + (f"; the paper's learner takes {format_censored_ci(paper['bottom_ratio'], 3)}." if paper else ".")]
+                  f"({near_optimal.seed_span(result['first_seed'], result['seeds'])}, looked at once; [docs/NEAR_OPTIMAL.md](docs/NEAR_OPTIMAL.md)) "
+                  "against its four goals (a goal is met only where the far end of its 95% interval is within it):", "",
+                  *(f"- {phrase}" for phrase in near_optimal.verdicts(result))]
+        if paper:
+            lines += ["", f"The paper's learner on the same seeds escapes from the bottom in {format_censored_ci(paper['bottom_ratio'], 3)} "
+                      "times the fastest escape found."]
     return lines
 
 
