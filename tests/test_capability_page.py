@@ -18,9 +18,11 @@ def _steps(escapes: int, decisions: int = 150) -> list[int | None]:
     return [decisions] * escapes + [None] * (K - escapes)
 
 
-def result(escapes=None, flips=None, scans=None, name: str = "motor_surface") -> dict:
+def result(escapes=None, flips=None, scans=None, name: str = "motor_surface", seeds: dict[str, int] | None = None) -> dict:
     """A quick map's result as the data give it: ``escapes(policy, seed, row, column)`` copies of
-    ``K`` get out (default 10 for every policy, none on ice), ``flips`` likewise (default none)."""
+    ``K`` get out (default 10 for every policy, none on ice), ``flips`` likewise (default none);
+    ``seeds`` overrides SEEDS' training seeds per policy."""
+    counts = {**SEEDS, **(seeds or {})}
     escapes = escapes or (lambda policy, seed, a, b: 0 if b <= page.ICE_FRICTION else 10)
     flips = flips or (lambda policy, seed, a, b: 0)
     grid = capability.map_of(name, True)
@@ -28,7 +30,7 @@ def result(escapes=None, flips=None, scans=None, name: str = "motor_surface") ->
     for cell in grid.cells():
         a, b = cell[grid.rows[0]], cell[grid.columns[0]]
         for policy in capability.POLICIES:
-            for seed in range(SEEDS[policy]):
+            for seed in range(counts[policy]):
                 rows.append({"map": name, "policy": policy, "seed": seed, "row": a, "column": b, "escapes": escapes(policy, seed, a, b),
                              "flips": flips(policy, seed, a, b), "steps": _steps(escapes(policy, seed, a, b)),
                              "first_escape": 1 if policy == "scratch" else None, "cpu_seconds": 1.0})
@@ -54,7 +56,8 @@ def test_rocking_is_said_unbeaten_only_while_no_trained_policy_beats_it_with_con
     assert "**No trained policy is shown to beat rocking on this map**: in none of 28 (trained policy, cell) comparisons" in unbeaten
     beaten = result(lambda p, s, a, b: 20 if (p, s, a, b) == ("nominal", 1, 0.3, 0.2) else 5 if p == "rocking" else 10)
     written = text(beaten)
-    assert "**Rocking does not bound every policy on this map**" in written
+    assert "**Rocking does not bound every policy on this map**: in 1 of 28 (trained policy, cell) comparisons" in written
+    assert "No correction is made for the 28 comparisons, so some of these may be chance." in written
     assert "nominal (seed 1) at thrust_to_weight 0.3 / friction 0.2: 100% [84, 100] against rocking's 25% [11, 47]" in written
     # Pooled over its seeds the nominal learner would not beat rocking there: the check is per trained policy.
     assert "randomized (seed" not in written
@@ -77,9 +80,12 @@ def test_a_window_that_closes_is_written_as_none_and_said_to_reach_the_level_now
 
 def test_a_window_is_said_to_end_where_the_rover_flips_only_when_the_next_value_flips():
     flipping = text(result(scans=lambda rule, other, i: (20 if i == 1 else 0, 9 if i == 2 and rule == "full_throttle" else 0)))
-    assert "full throttle's window ends where the rover begins to flip over, at friction 0.1 (after 0.525)" in flipping
+    assert ("full throttle's window ends where the rover flips over at the next scanned value, at friction 0.1 (after 0.525; 45% of "
+            "copies flip at 1)") in flipping and "flips begin inside" not in flipping
+    early = text(result(scans=lambda rule, other, i: (20 if i == 1 else 0, (9 if i == 2 else 1 if i == 1 else 0) if rule == "full_throttle" else 0)))
+    assert "(after 0.525; 45% of copies flip at 1; flips begin inside the window, at 0.525)" in early
     assert "1 (the scan's last) (up to 45%)" in flipping  # the flip band, in the table
-    assert "begins to flip" not in text(result())
+    assert "flips over at the next" not in text(result())
 
 
 def test_full_throttles_opening_is_checked_against_the_work_energy_threshold():
@@ -90,11 +96,20 @@ def test_full_throttles_opening_is_checked_against_the_work_energy_threshold():
 
 
 def test_a_learned_policy_beating_rocking_over_the_training_seeds_is_said_only_when_the_interval_excludes_zero():
-    assert "**nominal against rocking**" in text(result()) and "no difference shown" in text(result())
-    better = text(result(lambda p, s, a, b: 18 + s if p == "nominal" else 10))
-    assert "nominal escapes more often than rocking" in better.split("**nominal against rocking**")[1].split("\n")[0]
-    worse = text(result(lambda p, s, a, b: 2 + s if p == "randomized" else 10))
-    assert "randomized escapes less often than nominal" in worse.split("**randomized against nominal**")[1].split("\n")[0]
+    five = {"nominal": 5, "randomized": 5}
+
+    def line(r: dict, pair: str) -> str:
+        return text(r).split(f"**{pair}**")[1].split("\n")[0]
+
+    assert "no difference shown" in line(result(seeds=five), "nominal against rocking")
+    better = result(lambda p, s, a, b: 18 + s if p == "nominal" else 10, seeds=five)
+    assert "nominal escapes more often than rocking" in line(better, "nominal against rocking")
+    worse = result(lambda p, s, a, b: 2 + s if p == "randomized" else 10, seeds=five)
+    assert "randomized escapes less often than nominal" in line(worse, "randomized against nominal")
+    # With 3 seeds, however far apart, no verdict: the seeds are counted.
+    few = line(result(lambda p, s, a, b: 18 + s if p == "nominal" else 10), "nominal against rocking")
+    assert "no verdict from 3 seeds (3 above rocking's, 0 below; all 3 on one side would have p = 1/8 by a sign test)" in few
+    assert "escapes more often" not in few
 
 
 def test_a_scan_point_on_a_map_cell_is_said_to_agree_or_to_differ_with_it():

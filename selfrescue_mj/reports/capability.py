@@ -17,6 +17,8 @@ from selfrescue_mj.experiments.sweeps.tables import SUMMARY_SEED
 from selfrescue_mj.reports.data import load_data, rows_of, study, write_study
 from selfrescue_mj.training.config import TrainConfig
 
+VERDICT_SEEDS = 5
+"""Training seeds a comparison of learned policies needs before the page gives it a verdict."""
 SAME_VALUE = 1e-9
 """A scanned value and a map cell's coincide when they differ by at most this, relatively."""
 
@@ -86,9 +88,12 @@ def table(result: dict[str, Any], stats: dict) -> list[str]:
     lines = []
     for policy in _policies(stats):
         seeds = max(len(s["seeds"]) for key, s in stats.items() if key[0] == policy)
-        pooled = f", pooled over its {seeds} trained policies" if policy in capability.LEARNED and seeds > 1 else ""
-        lines += ["", f"**{policy}**: escape probability over the copies{pooled} [{level:.0%} Wilson interval, %] / median decisions "
-                  f"to the escape over the copies (> {result['budget']['max_steps']}: the median copy did not get out) / flips, where any copy "
+        pooled = policy in capability.LEARNED and seeds > 1
+        what = (f"escape probability over the copies, the mean of its {seeds} trained policies' (each one's own in brackets, %; no "
+                "interval: the trained policies, not the copies, are the independent units, and they are few)" if pooled
+                else f"escape probability over the copies [{level:.0%} Wilson interval, %]")
+        lines += ["", f"**{policy}**: {what} / median decisions "
+                  f"to the escape over the copies (\"> x\": a lower bound, the median reaching copies that did not get out within {result['budget']['max_steps']} decisions) / flips, where any copy "
                   "flipped" + (" / median trial of the first escape" if policy == "scratch" else ""), "",
                   f"| {r} \\ {c} | " + " | ".join(f"{v:g}" for v in columns) + " |", "|---|" + "---|" * len(columns)]
         for a in rows:
@@ -98,7 +103,12 @@ def table(result: dict[str, Any], stats: dict) -> list[str]:
                 if s is None:
                     texts.append("no data")
                     continue
-                text = f"{_interval(s['escapes'], s['n'], level)} / {_decisions(s['decisions'])}"
+                if pooled:
+                    each = ", ".join(f"{100 * k / n:.0f}" for _, (k, n, _) in sorted(s["seeds"].items()))
+                    share = f"{_percent(s['escapes'] / s['n'])} ({each})"
+                else:
+                    share = _interval(s["escapes"], s["n"], level)
+                text = f"{share} / {_decisions(s['decisions'])}"
                 if s["flips"]:
                     text += f" / flips {_percent(s['flips'] / s['n'])}"
                 if policy == "scratch":
@@ -142,8 +152,9 @@ def bound_lines(result: dict[str, Any], stats: dict) -> list[str]:
                 f"its escape probability above rocking's with confidence (its {level:.0%} lower bound above rocking's upper bound; no "
                 f"correction for their number, which makes a 'beats' easier to find, not harder). Not shown is not ruled out: "
                 f"{_copies(result)} copies a cell resolve only large differences. {argument}"]
-    return [f"- **Rocking does not bound every policy on this map**: in {len(beaten)} (policy, cell) pair(s) a trained policy escapes more "
-            f"often than rocking, its {level:.0%} lower bound above rocking's upper bound: " + "; ".join(beaten) + f". {argument}"]
+    return [f"- **Rocking does not bound every policy on this map**: in {len(beaten)} of {compared} (trained policy, cell) comparisons a "
+            f"trained policy escapes more often than rocking, its {level:.0%} lower bound above rocking's upper bound: " + "; ".join(beaten)
+            + f". No correction is made for the {compared} comparisons, so some of these may be chance. {argument}"]
 
 
 def ice_lines(result: dict[str, Any], stats: dict) -> list[str]:
@@ -246,12 +257,22 @@ def comparison_lines(result: dict[str, Any]) -> list[str]:
         if not ma.size or not mb.size:
             continue
         diff, low, high = bootstrap_difference_ci(ma, mb, rng, level)
-        verdict = (f"{a} escapes more often than {b}" if low > 0 else f"{a} escapes less often than {b}" if high < 0
-                   else "no difference shown")
+        seeds = min(ma.size, mb.size if b != "rocking" else ma.size)
+        if seeds < VERDICT_SEEDS:
+            # A percentile bootstrap over 3 seeds is little more than their range: no verdict, the seeds counted instead.
+            if b == "rocking":
+                above, below = int(np.sum(ma > mb[0])), int(np.sum(ma < mb[0]))
+                verdict = (f"no verdict from {ma.size} seeds ({above} above rocking's, {below} below; all {ma.size} on one side would have "
+                           f"p = 1/{2 ** ma.size} by a sign test)")
+            else:
+                verdict = f"no verdict from {ma.size} seeds against {mb.size}"
+        else:
+            verdict = (f"{a} escapes more often than {b}" if low > 0 else f"{a} escapes less often than {b}" if high < 0
+                       else "no difference shown")
         units = f"{ma.size} seeds against {mb.size}" if b != "rocking" else f"{ma.size} seeds against rocking, a rule"
-        crude = "; with so few seeds the interval is crude" if min(ma.size, mb.size if b != "rocking" else ma.size) < 5 else ""
         lines.append(f"- **{a} against {b}**, mean escape probability over the {len(_cells(result))} cells, {a}'s less {b}'s: {_signed(diff)} "
-                     f"[{_signed(low)}, {_signed(high)}] ({level:.0%} bootstrap interval over training seeds, {units}{crude}): {verdict}.")
+                     f"[{_signed(low)}, {_signed(high)}] ({level:.0%} bootstrap interval over training seeds, {units}; no correction "
+                     f"for the {len(pairs)} comparisons): {verdict}.")
     return lines
 
 
@@ -397,11 +418,15 @@ def window_findings(result: dict[str, Any]) -> list[str]:
         for (r, value), points in series.items():
             if r != rule:
                 continue
-            for _, last in window_runs(result, points):
+            for first, last in window_runs(result, points):
                 if last + 1 < len(points) and points[last + 1]["flips"]:
-                    bounded.append(f"{value:g} (after {points[last]['value']:g})")
+                    inside = next((p for p in points[first:last + 1] if p["flips"]), None)
+                    bounded.append(f"{value:g} (after {points[last]['value']:g}; {_percent(points[last + 1]['flips'] / _copies(result))} of "
+                                   f"copies flip at {points[last + 1]['value']:g}"
+                                   + (f"; flips begin inside the window, at {inside['value']:g}" if inside else "") + ")")
         if bounded:
-            lines.append(f"- {rule.replace('_', ' ')}'s window ends where the rover begins to flip over, at {other} " + ", ".join(bounded) + ".")
+            lines.append(f"- {rule.replace('_', ' ')}'s window ends where the rover flips over at the next scanned value, at {other} "
+                         + ", ".join(bounded) + ".")
     if threshold is not None:
         agree, disagree = [], []
         for (rule, value), points in series.items():
