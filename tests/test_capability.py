@@ -102,3 +102,17 @@ def test_a_map_folder_held_by_another_run_is_refused_before_anything_runs(tmp_pa
 
         os.close(held)
     assert sorted(p.name for p in (tmp_path / "motor_surface").iterdir()) == [capability.LOCK_FILE]
+
+
+def test_a_scanned_copy_run_twice_gives_the_same_outcome_so_a_scan_and_a_cell_differ_only_by_their_inputs():
+    # CAPABILITY.md reads a scan point and a map cell whose options differ only in their last bits, yet whose outcomes
+    # differ, as a sensitivity of the physics: that holds only if one copy's rollout is repeatable, which this checks on
+    # two of the committed data's copies at one such point (rocking, thrust 0.5, friction 0.35).
+    from conftest import ROOT
+
+    from selfrescue_mj.reports.data import load_data
+
+    copies = load_data(ROOT / "docs")["capability_motor_surface"]["extra"]["copies"][:2]
+    item = ("motor_surface", False, "rocking", 0.35, 0.5, copies)
+    first, second = capability.scan_point(item), capability.scan_point(item)
+    assert {k: v for k, v in first.items() if k != "cpu_seconds"} == {k: v for k, v in second.items() if k != "cpu_seconds"}

@@ -116,7 +116,7 @@ def test_which_way_each_models_fastest_escape_pushes_first_is_read_from_its_curv
         return page({"minimum_paper": fastest(0.001, "breadth-first search"),
                      "minimum_rover": fastest(rover_first_v, "bang-bang: push left first, reverse at decisions [35]")})
 
-    assert "pushes left first, equation (1)'s right: the two models part already at the first decision." in words(-0.001)
+    assert "pushes left first, equation (1)'s right: the fastest escapes found on the two models part already at the first decision" in words(-0.001)
     assert "pushes right first, equation (1)'s right." in words(0.001)
 
 

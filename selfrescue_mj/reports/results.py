@@ -26,7 +26,7 @@ from selfrescue_mj.core.stats import (
     permutation_test,
 )
 from selfrescue_mj.core.terrain import START_RANGE, V_MAX, X_BOTTOM, X_GOAL, X_MIN
-from selfrescue_mj.experiments.near_optimal import GOALS
+from selfrescue_mj.experiments.near_optimal import GOALS, TUNING_SEEDS, seed_span
 from selfrescue_mj.experiments.paper import BREADTH_FIRST
 from selfrescue_mj.experiments.sweeps.tables import SUMMARY_SEED
 from selfrescue_mj.reports.data import DATA_DIR, rows_of
@@ -253,7 +253,8 @@ def _credit(credit: Sequence[dict[str, Any]], reference: Sequence[dict[str, Any]
             same = f"{exact} of {len(zero)} greedy policies take exactly rocking's {rocking} decisions from the bottom"
             if best and alone * 2 > 1 and exact * 2 > len(zero):
                 text += (f" The reward writes the answer in: its one-step best action is the rocking rule in {alone:.0%} of the "
-                         f"states, and {same}, so under this reading the heuristic's speed-up is the reward's content, not learning.")
+                         f"states, and {same}, so under this reading the speed-up in trials at gamma 0 is the reward's content, not "
+                         "learning over time (at the paper's gamma the table shows what the learned policies do).")
             elif best is None and exact * 2 > len(zero):
                 text += (f" And {same}: with no credit assignment the reward alone leads to rocking's escape here too (the "
                          "one-step analysis of the box is equation (1)'s, not made on this model).")
@@ -318,14 +319,16 @@ def _matched(runs: Sequence[dict[str, Any]], minimum: int | None, tests: Tests) 
         p_med = censored_median(*greedy_bottom(preset))
         h_med = censored_median(*greedy_bottom(mine))
         if tests.significant(name):
-            lines.append(f"At the same budget the preset's energy reward still settles faster than equation (4) read "
+            lines.append(f"At the same budget and selection the preset's energy reward settles faster than equation (4) read "
                          f"{READING_WORDS[reward]}: median {format_censored(p_med)} against {format_censored(h_med)} decisions "
-                         f"({tests.text(name)}); the preset's speed is its reward, not only its budget.")
+                         f"({tests.text(name)}). Alpha and epsilon are the preset's, tuned for the energy reward on seeds "
+                         f"{seed_span(0, TUNING_SEEDS['paper'])}, so reward and tuning are not separated: at these settings the energy reward's escapes are "
+                         "shorter.")
         else:
-            lines.append(f"At the same budget the preset's energy reward is not shown to settle faster than equation (4) read "
-                         f"{READING_WORDS[reward]}: median {format_censored(p_med)} against {format_censored(h_med)} decisions "
-                         f"({tests.text(name)}); what the data do show of the preset's advantage over the paper's learner is "
-                         "its budget and selection.")
+            lines.append(f"At the same budget and selection the preset's energy reward is not shown to settle faster than equation (4) "
+                         f"read {READING_WORDS[reward]}: median {format_censored(p_med)} against {format_censored(h_med)} decisions "
+                         f"({tests.text(name)}); at these settings (the preset's, tuned for the energy reward) no effect of the reward "
+                         "itself is shown.")
         lines.append("")
     return lines
 
@@ -360,7 +363,8 @@ def _minimum_words(data: dict[str, dict[str, Any]]) -> list[str]:
         first = {env: first_push(m) for env, m in (("paper", paper), ("rover", rover)) if m}
         if len(first) == 2:
             words.append(f"The rover's fastest escape found pushes {first['rover']} first, equation (1)'s {first['paper']}"
-                         + (": the two models part already at the first decision." if first["rover"] != first["paper"] else "."))
+                         + (": the fastest escapes found on the two models part already at the first decision (each an upper bound "
+                            "from a search, so the true fastest could still agree)." if first["rover"] != first["paper"] else "."))
     else:
         words.append("The rover (PitEscape-v1) has no minimum-time data in docs/data at this commit.")
     return [" ".join(words)]
@@ -537,7 +541,8 @@ def _grid_analysis(study: dict[str, Any]) -> list[str]:
         if mixed.get(fastest):
             lines += ["", f"The standard reward's fastest grid at {_cell_words(cell)}, n = {fastest} (median "
                       f"{format_censored(medians[fastest])} trials), has {mixed[fastest]} cells where rocking pushes both ways: the "
-                      "grid it learns fastest on cannot even hold rocking, so aliasing on a coarse grid cannot be why it is slow."]
+                      "grid it learns fastest on cannot even hold rocking, which argues against aliasing on a coarse grid as the reason it is slow "
+                      "(an inference from this cell, not a test)."]
         else:
             lines += ["", f"The standard reward's fastest grid at {_cell_words(cell)} is n = {fastest} (median "
                       f"{format_censored(medians[fastest])} trials), which holds rocking cell by cell."]
