@@ -131,7 +131,7 @@ def test_the_matched_goal_is_met_only_when_the_whole_interval_is_within_it():
 @pytest.mark.slow
 def test_the_matched_sentence_follows_its_test():
     faster = page({"matched_paper": matched([105, 106, 107]), "minimum_paper": minimum()})
-    assert "the preset's energy reward still settles faster" in faster
+    assert "the preset's energy reward settles faster" in faster and "reward and tuning are not separated" in faster
     slower = page({"matched_paper": matched([150, 151, 149]), "minimum_paper": minimum()})
     assert "is not shown to settle faster" in slower
 
