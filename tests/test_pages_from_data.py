@@ -274,3 +274,12 @@ def test_the_readmes_rover_lines_say_the_intervals_are_apart_only_when_they_are(
     close = "\n".join(readme_block({"claim_paper": claim(), "fig3_rover": rover(1)}))
     assert "Under neither reading does the 95% interval of the heuristic's median first escape lie wholly below" in close
     assert "On the MuJoCo rover" not in "\n".join(readme_block({"claim_paper": claim()}))
+
+
+def test_rows_of_a_reward_tuned_on_the_paper_models_seeds_are_said_to_be_on_tuning_seeds_only_when_they_are():
+    def energy(first_seed: int) -> dict:
+        rows = [run(r, first_seed + s, 1) for s in range(SEEDS) for r in ("heuristic", "standard", "energy_progress")]
+        return study(rows, command="test", description="claim")
+
+    assert "energy_progress reward were chosen on the paper model's seeds 0-19, and 20 of these runs' seeds" in page({"claim_paper": energy(0)})
+    assert "on tuning seeds" not in page({"claim_paper": energy(1000)})

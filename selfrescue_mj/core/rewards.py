@@ -73,6 +73,11 @@ def energy_term(x: float, v: float, u: int, x_next: float, v_next: float) -> flo
     return ENERGY_SCALE * (mechanical_energy(x_next, v_next) - mechanical_energy(x, v)) / ENERGY_GAP
 
 
+TUNED_ON_PAPER_SEEDS = ("energy", "energy_progress")
+"""The rewards whose weights (ENERGY_SCALE, PROGRESS_SCALE) were chosen by sweeps on the paper
+model's tuning seeds (``experiments.near_optimal.TUNING_SEEDS``): a run of one on those seeds is
+not held out from its own tuning."""
+
 PROGRESS_SCALE = 30.0
 """Weight of the progress term of ``energy_progress``, in steps of the standard reward per paper
 unit of x: chosen from a sweep on the tuning seeds 0-19 (docs/NOTES.md)."""

@@ -8,8 +8,11 @@ from typing import Any
 
 import numpy as np
 
+from selfrescue_mj.core.rewards import TUNED_ON_PAPER_SEEDS
 from selfrescue_mj.core.stats import censored_median_ci, format_censored_ci, median_ci
+from selfrescue_mj.envs import PAPER_ENV_ID
 from selfrescue_mj.experiments import comparison
+from selfrescue_mj.experiments.near_optimal import TUNING_SEEDS, seed_span
 from selfrescue_mj.experiments.sweeps.tables import SUMMARY_SEED
 from selfrescue_mj.learners.deep import DEFAULT_TIMESTEPS
 from selfrescue_mj.reports.data import rows_of, study
@@ -100,7 +103,8 @@ def learners_section(data: dict[str, dict[str, Any]]) -> list[str]:
                   f"from bottom (fastest found {minimum}) | success from the starts | CPU s per run |", "|---|---|---|---|---|---|---|---|"]
         for name, runs in comparison.by_method(trained).items():
             lines.append(_row(name, runs))
-        lines += ["", f"![Learning curves of the field's learners on {words}](figures/learners_{env}.png) ([SVG](figures/learners_{env}.svg))", ""]
+        lines += ["", *tuning_note(trained)]
+        lines += [f"![Learning curves of the field's learners on {words}](figures/learners_{env}.png) ([SVG](figures/learners_{env}.svg))", ""]
         if not store["extra"].get("deep", True):
             lines += ["The deep learners (DQN, PPO) have no data here: this run left them out.", ""]
         lines += throttle_lines(env, words, store, rows)
@@ -112,6 +116,18 @@ def learners_section(data: dict[str, dict[str, Any]]) -> list[str]:
             lines.append(f"| {name} | {len(runs)} | {_censored(values, never)} | {sum(never)} |")
         lines.append("")
     return lines
+
+
+def tuning_note(runs: Sequence[dict[str, Any]]) -> list[str]:
+    """A line saying which rows run a reward tuned on the paper model's tuning seeds on some of
+    those seeds (so are not held out), and a blank line after it; nothing where none does."""
+    tuned = [r for r in runs if r["env_id"] == PAPER_ENV_ID and r["reward"] in TUNED_ON_PAPER_SEEDS and r["seed"] < TUNING_SEEDS["paper"]]
+    if not tuned:
+        return []
+    rewards = sorted({r["reward"] for r in tuned})
+    return [f"The weights of the {' and '.join(rewards)} reward{'s' if len(rewards) > 1 else ''} were chosen on the paper model's seeds "
+            f"{seed_span(0, TUNING_SEEDS['paper'])}, and {len({r['seed'] for r in tuned})} of these runs' seeds are among them: "
+            f"{'those rows are' if len(rewards) > 1 else 'its row is'} on tuning seeds, not held out.", ""]
 
 
 def budget_words(trained: Sequence[dict[str, Any]]) -> str:

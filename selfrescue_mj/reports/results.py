@@ -30,7 +30,7 @@ from selfrescue_mj.experiments.near_optimal import GOALS, TUNING_SEEDS, seed_spa
 from selfrescue_mj.experiments.paper import BREADTH_FIRST
 from selfrescue_mj.experiments.sweeps.tables import SUMMARY_SEED
 from selfrescue_mj.reports.data import DATA_DIR, rows_of
-from selfrescue_mj.reports.learners_data import draw_learners, learners_section
+from selfrescue_mj.reports.learners_data import draw_learners, learners_section, tuning_note
 
 READING_WORDS = {"heuristic": 'strict, "> 0"', "heuristic_geq": '">= 0"'}
 """Equation (4)'s two readings of its lost signs, as the page names them."""
@@ -138,8 +138,10 @@ def _reward_table(runs: Sequence[dict[str, Any]], rewards: Sequence[str]) -> lis
         steps, failed = greedy_bottom(mine)
         lines.append(f"| {_reward_name(reward)} | {_ci(trials, never)} | {int((~never).sum())} of {len(mine)} | "
                      f"{int((~failed).sum())} of {len(mine)} | {_ci(steps, failed)} | {np.median([r['success_rate'] for r in mine]):.2f} |")
-    return [*lines, "", f"(\"> {budget}\": the median, or an end of its interval, falls on runs that never escaped within their "
-                        f"{budget} trials; \"> {cap:,}\": on greedy policies that did not get out within the {cap:,}-decision cap.)"]
+    lines += ["", f"(\"> x\": a lower bound, where the median or an end of its interval reaches runs that never escaped within their "
+                  f"{budget} trials, or greedy policies that did not get out within the {cap:,}-decision cap.)"]
+    note = tuning_note(runs)
+    return [*lines, "", note[0]] if note else lines
 
 
 def _claim_findings(runs: Sequence[dict[str, Any]], tests: Tests) -> list[str]:
