@@ -283,3 +283,13 @@ def test_rows_of_a_reward_tuned_on_the_paper_models_seeds_are_said_to_be_on_tuni
 
     assert "energy_progress reward were chosen on the paper model's seeds 0-19, and 20 of these runs' seeds" in page({"claim_paper": energy(0)})
     assert "on tuning seeds" not in page({"claim_paper": energy(1000)})
+
+
+def test_a_method_whose_seeds_repeat_a_training_is_counted_as_fewer_distinct_trainings():
+    from selfrescue_mj.reports.learners_data import repeat_note
+
+    rows = [run("standard", s, 10 + s, learner="sarsa_lambda", epsilon=0.0, first_escape_steps=500 + s, greedy_escape_steps=None)
+            for s in range(SEEDS)]
+    assert repeat_note(rows) == []
+    rows[3] = {**rows[2], "seed": 3, "mean_steps": 130.0}  # the same training, evaluated from other random starts
+    assert repeat_note(rows)[0].startswith("Distinct trainings, where some seeds repeat another seed's training") and "Sarsa(lambda) 19 of 20" in repeat_note(rows)[0]

@@ -325,5 +325,5 @@ def draw(results: dict[str, dict[str, Any]], figures_dir: Path) -> list[Path]:
     per_seed = {env: {name: {key: [r[key] for r in result["records"] if r["method"] == name] for key in ("bottom_ratio", "mean_ratio")}
                       for name in METHODS} for env, result in results.items()}
     goals = {"bottom_ratio": GOALS["bottom_ratio"], "mean_ratio": GOALS["mean_ratio"]}
-    return figures.save(figures.near_optimal(per_seed, goals, "Learned escapes over the fastest found, per held-out seed"), figures_dir,
+    return figures.save(figures.near_optimal(per_seed, goals, "Learned escapes over the fastest found, per development seed"), figures_dir,
                         "near_optimal")

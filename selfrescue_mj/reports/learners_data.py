@@ -103,7 +103,7 @@ def learners_section(data: dict[str, dict[str, Any]]) -> list[str]:
                   f"from bottom (fastest found {minimum}) | success from the starts | CPU s per run |", "|---|---|---|---|---|---|---|---|"]
         for name, runs in comparison.by_method(trained).items():
             lines.append(_row(name, runs))
-        lines += ["", *tuning_note(trained)]
+        lines += ["", *tuning_note(trained), *repeat_note(trained)]
         lines += [f"![Learning curves of the field's learners on {words}](figures/learners_{env}.png) ([SVG](figures/learners_{env}.svg))", ""]
         if not store["extra"].get("deep", True):
             lines += ["The deep learners (DQN, PPO) have no data here: this run left them out.", ""]
@@ -116,6 +116,28 @@ def learners_section(data: dict[str, dict[str, Any]]) -> list[str]:
             lines.append(f"| {name} | {len(runs)} | {_censored(values, never)} | {sum(never)} |")
         lines.append("")
     return lines
+
+
+OUTCOME = ("first_escape", "first_escape_steps", "steps", "greedy_escape_steps", "bottom_escaped", "bottom_steps")
+"""The columns of a run that say how its training went and what it learned from the bottom: two runs
+equal in all of them trained alike (their evaluations from random starts still differ, the starts
+being drawn with the seed)."""
+
+
+def repeat_note(runs: Sequence[dict[str, Any]]) -> list[str]:
+    """A line naming the methods some of whose seeds repeat another seed's run outcome for outcome
+    (so their runs are fewer than their seeds and their intervals a little narrow), and a blank
+    line after it; nothing where every run is distinct."""
+    repeated = []
+    for name, mine in comparison.by_method(runs).items():
+        distinct = len({tuple(r.get(c) for c in OUTCOME) for r in mine})
+        if distinct < len(mine):
+            repeated.append(f"{name} {distinct} of {len(mine)}")
+    if not repeated:
+        return []
+    return ["Distinct trainings, where some seeds repeat another seed's training in every column of it (first escape, decisions, "
+            "greedy escape from the bottom): " + "; ".join(repeated) + ". Those seeds trained alike, so the method's intervals count "
+            "some trainings twice and are a little narrow.", ""]
 
 
 def tuning_note(runs: Sequence[dict[str, Any]]) -> list[str]:

@@ -153,11 +153,12 @@ def page(data: dict[str, dict[str, Any]]) -> str:
                   *near_optimal.table(result), ""]
         for name in near_optimal.GRADED:
             lines += [f"{name} against the goals:", "", *(f"- {v}" for v in near_optimal.verdicts(result, name)), ""]
-        lines += ["Where the time goes, start by start (the bottom and the 20 reference starts):", "",
+        lines += [f"Where the time goes, start by start (the bottom and the {len(REFERENCE_STARTS) - 1} reference starts):", "",
                   *near_optimal.per_start_table(result, result["reference"]), ""]
     if results:
         lines += ["![per-seed ratios](figures/near_optimal.svg)", "",
-                  "Each point is one held-out seed; the bar is the median, the dashed line the goal.", ""]
+                  "Each point is one development seed (held out from the tuning, looked at while the method changed); the bar is the "
+                  "median, the dashed line the goal.", ""]
     return "\n".join(lines)
 
 

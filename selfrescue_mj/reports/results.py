@@ -103,11 +103,12 @@ class Tests:
     def significant(self, name: str) -> bool:
         return name in self.results and self.adjusted()[name] < LEVEL
 
-    def text(self, name: str) -> str:
-        """``p = ...`` (or ``p < ...`` at the permutation floor), raw and Holm-adjusted over the family."""
+    def text(self, name: str, family: str = "the page's") -> str:
+        """``p = ...`` (or ``p < ...`` at the permutation floor), raw and Holm-adjusted over the family
+        (``family`` names whose tests they are, where the text is read away from the page)."""
         r = self.results[name]
         floor = r["hits"] == 0
-        return (f"{format_p(r['p'], floor, r['resamples'])}, Holm-adjusted over the page's {len(self.results)} tests "
+        return (f"{format_p(r['p'], floor, r['resamples'])}, Holm-adjusted over {family} {len(self.results)} tests "
                 f"{format_p(self.adjusted()[name], floor)}")
 
 
@@ -876,11 +877,12 @@ def readme_block(data: dict[str, dict[str, Any]]) -> list[str]:
     lines = [f"The paper's claim on its own model (PaperMountainCar-v0): each reward trained for {claim[0]['episodes']} trials on each of "
              f"{len({r['seed'] for r in claim})} seeds, as [docs/RESULTS.md](docs/RESULTS.md) reports it (equation (4) under both "
              "readings of its lost signs).", "", *_readme_table(claim)]
+    family = "RESULTS.md's"  # the README quotes the page's tests
     for reward in READINGS:
         name = f"claim: {reward} fewer trials than standard"
         if name in tests.results:
             lines.append("")
-            lines.append(f"{READING_WORDS[reward]}: {tests.text(name)} that the heuristic reward needs fewer trials (one-sided "
+            lines.append(f"{READING_WORDS[reward]}: {tests.text(name, family)} that the heuristic reward needs fewer trials (one-sided "
                          "permutation test on the Mann-Whitney U).")
     if "fig3_rover" in data:
         fig3 = rows_of(data["fig3_rover"])
