@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import platform
+import shlex
+import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -26,9 +28,10 @@ PACKAGES = ("numpy", "numba", "gymnasium", "mujoco", "matplotlib")
 
 
 def provenance(command: str, env_ids: Sequence[str]) -> dict[str, Any]:
-    """What made a data file: the command, the code's version and commit, the envs, the packages, the date (UTC)."""
+    """What made a data file: ``command``, one that makes it again; ``invoked``, the command line
+    that did (its flags may have left other studies out, which does not change this one); the
+    code's version and commit, the envs, the packages, the date (UTC)."""
     from importlib.metadata import PackageNotFoundError, version
-
 
     packages = {}
     for name in PACKAGES:
@@ -36,7 +39,8 @@ def provenance(command: str, env_ids: Sequence[str]) -> dict[str, Any]:
             packages[name] = version(name)
         except PackageNotFoundError:
             packages[name] = None
-    return {"command": command, "code": code_version(), "envs": sorted(set(env_ids)), "packages": packages,
+    invoked = shlex.join([Path(sys.argv[0]).name, *sys.argv[1:]]) if sys.argv and sys.argv[0] else ""
+    return {"command": command, "invoked": invoked, "code": code_version(), "envs": sorted(set(env_ids)), "packages": packages,
             "python": platform.python_version(), "machine": machine(), "date": time.strftime("%Y-%m-%d", time.gmtime())}
 
 

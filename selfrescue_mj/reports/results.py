@@ -114,7 +114,8 @@ class Tests:
 
 # --- sections ------------------------------------------------------------------------------------------
 def _provenance(data: dict[str, dict[str, Any]]) -> list[str]:
-    lines = ["| data file | what | command | code of the runs (of the data file) | date | envs |", "|---|---|---|---|---|---|"]
+    lines = ["| data file | what | a command that makes it again | code of the runs (of the data file) | date | envs |",
+             "|---|---|---|---|---|---|"]
     for name, study in data.items():
         if name.startswith(OTHER_PAGES):
             continue
@@ -771,7 +772,8 @@ def page(data: dict[str, dict[str, Any]]) -> str:
     minimum_paper = data.get("minimum_paper", {}).get("extra")
     L = ["# Results", "",
          "Every table, figure and finding on this page is computed from the files in [docs/data](data) by "
-         "`reproduce_from_data` (no training); each file records the command, code version, envs and date that made it. A "
+         "`reproduce_from_data` (no training); each file records a command that makes it again, the code version, envs and date that "
+         "made it, and in newer files the command line that did. A "
          "finding's sentence is chosen by the data: other data, another sentence. The paper is described in [PAPER.md](PAPER.md).", "",
          *_provenance(data), "",
          "Medians come with 95% percentile-bootstrap intervals over seeds. A run that never escaped within its budget is censored: "
