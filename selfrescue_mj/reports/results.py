@@ -31,6 +31,7 @@ from selfrescue_mj.experiments.paper import BREADTH_FIRST
 from selfrescue_mj.experiments.sweeps.tables import SUMMARY_SEED
 from selfrescue_mj.reports.data import DATA_DIR, rows_of
 from selfrescue_mj.reports.learners_data import draw_learners, learners_section, tuning_note
+from selfrescue_mj.training.optimal import REFERENCE_STARTS
 
 READING_WORDS = {"heuristic": 'strict, "> 0"', "heuristic_geq": '">= 0"'}
 """Equation (4)'s two readings of its lost signs, as the page names them."""
@@ -397,8 +398,10 @@ def _min_time_check(data: dict[str, dict[str, Any]]) -> list[str]:
             worst = max(r["reference"] / r["cross_entropy"] - 1 for r in faster)
             lines += ["", f"The second search finds a faster escape than the reference from {len(faster)} of {len(rows)} starts ("
                       + "; ".join(f"x0 = {r['x0']:.4f}: {r['cross_entropy']} against {r['reference']}" for r in faster)
-                      + f"): the reference times are not the minimum there, only upper bounds, and a ratio held against one of them "
-                      f"is up to {worst:.1%} too kind."]
+                      + f"): the reference times are not the minimum there, only upper bounds, and at the {len(rows)} starts checked a "
+                      f"ratio held against one of them is up to {worst:.1%} too kind"
+                      + (f" (the other {len(REFERENCE_STARTS) - len(rows)} reference starts were not checked)." if len(rows) < len(REFERENCE_STARTS)
+                         else ".")]
         else:
             lines += ["", f"It finds nothing faster than the reference from any of the {len(rows)} starts: the reference times stand as "
                       "the fastest known, still upper bounds (neither search is exhaustive)."]
