@@ -64,6 +64,15 @@ EARLIER_LOOKS = (
 )
 """When seeds FIRST_SEED on were looked at while the method changed (git log of docs/NEAR_OPTIMAL.md):
 commit, date, what was run. The final look's page lists them."""
+FINAL_REREADS = {"paper": (
+    ("cc9b96d", "2026-12-17", "the same trained tables evaluated again from the same starts, to record each start's escapes and the "
+     "learner's loop (every earlier column equal value for value)"),
+    ("1fe9bef", "2026-12-17", "the success goal judged on each seed's Wilson interval, not its count (a stricter rule)"),
+    ("c3f8c67", "2026-12-17", "a censored median bounded below by its runs at their budget, not by the budget (a lower bound nearer the "
+     "data)"),
+)}
+"""After the final look, what was done again with its data, by env: commit, date, what. No run was
+trained again and no setting chosen on these seeds; rules of reading changed for every page at once."""
 QUICK = {"seeds": 2, "episodes": 4, "max_steps": 200, "starts": 3, "select_every": 2}
 """What ``quick`` keeps (the tests): a few short runs of each method (each run then held against
 the 21 reference starts, every failure there at the cost of the step cap: on the rover 210

@@ -83,11 +83,16 @@ def final_look(result: dict[str, Any] | None, env: str) -> list[str]:
         return [f"*No final look on {SHORT_NAMES[env]} yet: `selfrescue-mj near-optimal --final --env {env} --docs docs` makes it, "
                 f"once, on seeds {near_optimal.seed_span(near_optimal.FINAL['first_seed'], near_optimal.FINAL['seeds'][env])}.*", ""]
     fresh = "never used before" if near_optimal.final_seeds_are_fresh() else "**seeds used before**"
-    lines = [f"### The final look: seeds {near_optimal.seed_span(result['first_seed'], result['seeds'])}, {fresh}, evaluated once", "",
+    rereads = near_optimal.FINAL_REREADS.get(env, ()) if not result["quick"] else ()
+    once = "evaluated once" + (" (its data read again since: below)" if rereads else "")
+    lines = [f"### The final look: seeds {near_optimal.seed_span(result['first_seed'], result['seeds'])}, {fresh}, {once}", "",
              f"`{result['provenance']['command']}`, code {result['provenance']['code']}, {result['provenance']['date']}"
              + (" (**a --quick run: not the figures**)" if result["quick"] else "") + ".", "", *near_optimal.table(result), ""]
     for name in near_optimal.GRADED:
         lines += [f"{name} against the goals, on the fresh seeds:", "", *(f"- {v}" for v in near_optimal.verdicts(result, name)), ""]
+    if rereads:
+        lines += ["Since the final look its data was read again, with no run trained again and no setting chosen on these seeds:", "",
+                  *(f"- {date}, {commit}: {what};" for commit, date, what in rereads), ""]
     if result["earlier_looks"]:
         lines += [f"The development seeds {near_optimal.FIRST_SEED} on (below) were looked at while the method changed:", "",
                   *(f"- {look['date']}, {look['commit']}: {look['what']};" for look in result["earlier_looks"]), ""]
