@@ -6,7 +6,7 @@ import hashlib
 import re
 
 import pytest
-from conftest import run_script
+from conftest import ROOT, run_script
 
 pytestmark = [pytest.mark.slow, pytest.mark.subprocess]
 
@@ -52,3 +52,17 @@ def test_reproduce_quick_writes_every_figure_and_table_and_resumes(tmp_path):
     assert {p: p.read_bytes() for p in out.rglob("results.csv")} == results  # ... from the same runs, none trained again
     assert {p: p.read_bytes() for p in out.glob("min_time_*.json")} == searches
     assert {p: hashlib.sha256(p.read_bytes()).hexdigest() for p in (docs / "figures").iterdir()} == sums  # the same figures
+
+
+def test_only_runs_the_named_studies_and_leaves_every_other_data_file_as_it_is(tmp_path):
+    docs, out = tmp_path / "docs", tmp_path / "out"
+    (docs / "data").mkdir(parents=True)
+    kept = docs / "data" / "claim_paper.json"
+    kept.write_bytes((ROOT / "docs" / "data" / "claim_paper.json").read_bytes())
+    run_script("reproduce.py", "--quick", "--only", "credit_rover", "--docs", docs, "--out", out, "--quiet", timeout=600)
+    assert {p.stem for p in (docs / "data").glob("*.json")} == {"claim_paper", "credit_rover"}
+    assert kept.read_bytes() == (ROOT / "docs" / "data" / "claim_paper.json").read_bytes()
+    assert [p.name for p in out.iterdir()] == ["credit_rover"]  # no other sweep ran
+    assert "### the MuJoCo rover (PitEscape-v1)" in (docs / "RESULTS.md").read_text().split("## Credit assignment")[1].split("\n## ")[0]
+    bad = run_script("reproduce.py", "--only", "credit_rovr", "--docs", docs, "--out", out, check=False)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "no study 'credit_rovr'; the studies are claim_paper" in bad.stderr

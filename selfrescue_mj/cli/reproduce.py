@@ -26,6 +26,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--skip-deep", action="store_true", help="leave DQN and PPO out of the learners' comparison (and the throttle's learners)")
     p.add_argument("--skip-continuous", action="store_true",
                    help="leave SAC, TD3 and PPO on the throttle out of the learners' comparison (--quick always does)")
+    p.add_argument("--only", nargs="+", metavar="STUDY",
+                   help="run only these studies, by their data file's name (claim_paper, credit_rover, fig4_rover, learners_paper, ...), "
+                        "whatever the skip flags say; every other data file stays as it is")
     p.add_argument("--from-data", action="store_true", help="rewrite every page and figure (and the README's results table) from DOCS/data alone: no training")
 
 
@@ -33,8 +36,12 @@ def run(args: argparse.Namespace) -> int:
     from selfrescue_mj.cli.extras import need
 
     need("figures", "reproduce")  # its figures are its output: known before any run
-    from selfrescue_mj.reports.reproduce import reproduce, reproduce_from_data
+    from selfrescue_mj.reports.reproduce import reproduce, reproduce_from_data, study_names
 
+    if args.only:
+        unknown = [name for name in args.only if name not in study_names()]
+        if unknown:
+            raise ValueError(f"--only: no study {', '.join(map(repr, unknown))}; the studies are " + ", ".join(study_names()))
     if args.from_data:
         for path in reproduce_from_data(args.docs):
             print(f"wrote {path}")
@@ -44,6 +51,6 @@ def run(args: argparse.Namespace) -> int:
     with experiment_backend(args) as backend:
         reproduce(out, args.docs, backend, quick=args.quick, progress=not args.quiet, rover_fig4=not args.skip_rover_fig4,
                   learners=not args.skip_learners, rover=not args.skip_rover, deep=False if args.skip_deep else None,
-                  continuous=not args.skip_continuous,
+                  continuous=not args.skip_continuous, only=frozenset(args.only) if args.only else None,
                   log=lambda line: print(line, flush=True))
     return 0

@@ -90,75 +90,99 @@ def _grid(spec) -> list[dict[str, list]]:
     return [{name: list(values) for name, values in options.items()} for options in spec.grid]
 
 
+PAPER_ONLY = ("claim", "credit", "matched")
+"""The studies of the paper's model alone (the rover's claim is its Fig. 3); credit is on both."""
+PER_ENV = ("minimum", "min_time_check", "fig3", "single_life", "credit", "fig4", "learners")
+"""The studies made on each env, in the order they run."""
+
+
+def study_names(envs: tuple[str, ...] = tuple(SHORT_NAMES)) -> list[str]:
+    """Every study's data file name (``docs/data/<name>.json``) on ``envs``, in the order they run."""
+    names = [f"{stem}_paper" for stem in PAPER_ONLY if "paper" in envs]
+    names += [f"{stem}_{env}" for env in envs for stem in PER_ENV if f"{stem}_{env}" not in names]
+    return names
+
+
 def run_studies(out: Path, backend, *, quick: bool, progress: bool, envs: tuple[str, ...], rover_fig4: bool,
-                learners: bool, log: Callable[[str], None], deep: bool | None = None, continuous: bool = True) -> dict[str, dict[str, Any]]:
+                learners: bool, log: Callable[[str], None], deep: bool | None = None, continuous: bool = True,
+                only: frozenset[str] | None = None) -> dict[str, dict[str, Any]]:
     """Run (or resume) every study into ``out``; each one's data, by the name of its file in docs/data.
     ``continuous`` puts SAC, TD3 and PPO on the throttle in the learners' comparison (never with
-    ``quick``: a hundred of their gradient steps cost more than the rest of a quick run's learners)."""
+    ``quick``: a hundred of their gradient steps cost more than the rest of a quick run's learners).
+    ``only``, a set of ``study_names()``, runs those and no other (the skip flags then do not apply)."""
     command = _command(quick)
     data: dict[str, dict[str, Any]] = {}
+
+    def want(name: str) -> bool:
+        return only is None or name in only
 
     def section(name: str, spec, what: str):
         log(what)
         return run_section(spec, out / name, backend, progress, command).rows
 
-    if "paper" in envs:
+    if "paper" in envs and want("claim_paper"):
         data["claim_paper"] = study(section("claim_paper", claim_spec(quick), "the paper's claim, both readings (paper model)"),
                                     command=command, description="the claim: every reward, 20 seeds, 300 trials")
+    if "paper" in envs and want("credit_paper"):
         data["credit_paper"] = study(section("credit_paper", credit_spec(PAPER_ENV_ID, quick), "credit assignment: gamma 0 and 0.5 (paper)"),
                                      command=command, description=CREDIT_DESCRIPTION)
+    if "paper" in envs and want("matched_paper"):
         # Its folder is named for both readings: "matched_paper" holds the sweep of the strict one alone.
         data["matched_paper"] = study(section("matched_paper_both", matched_spec(quick), "the matched budget"), command=command,
                                       description="equation (4), both readings, with the near_optimal preset's budget and selection, "
                                                   "beside the preset")
     for env in envs:
         env_id = SHORT_NAMES[env]
-        log(f"minimum time from the bottom ({env})")
-        minimum = _minimum(out, env, quick)
-        data[f"minimum_{env}"] = {**study([], command=command, description="the fastest escape found, and rocking's"),
-                                  "extra": minimum}
-        data[f"minimum_{env}"]["provenance"]["envs"] = [env_id]
-        log(f"a second search for the fastest escapes ({env})")
-        found = _min_time_check(out, env, quick)
-        data[f"min_time_check_{env}"] = study(found["rows"], command=command, columns=tuple(found["rows"][0]), envs=[env_id],
-                                              extra={"budget": found["budget"]},
-                                              description="cross-entropy over switching times, against the reference times")
-        rows = section(f"fig3_{env}", fig3_spec(env_id, quick), f"Fig. 3 runs ({env})")
-        data[f"fig3_{env}"] = study(rows, command=command, extra=_fig3_extra(out / f"fig3_{env}", rows, env),
-                                    description="Fig. 3 and the learning curves")
-        data[f"single_life_{env}"] = study(section(f"single_life_{env}", single_life_spec(env_id, quick), f"single lives ({env})"),
-                                           command=command, description="single life: one unbroken attempt")
-        if env == "rover":
+        if want(f"minimum_{env}"):
+            log(f"minimum time from the bottom ({env})")
+            minimum = _minimum(out, env, quick)
+            data[f"minimum_{env}"] = {**study([], command=command, description="the fastest escape found, and rocking's"),
+                                      "extra": minimum}
+            data[f"minimum_{env}"]["provenance"]["envs"] = [env_id]
+        if want(f"min_time_check_{env}"):
+            log(f"a second search for the fastest escapes ({env})")
+            found = _min_time_check(out, env, quick)
+            data[f"min_time_check_{env}"] = study(found["rows"], command=command, columns=tuple(found["rows"][0]), envs=[env_id],
+                                                  extra={"budget": found["budget"]},
+                                                  description="cross-entropy over switching times, against the reference times")
+        if want(f"fig3_{env}"):
+            rows = section(f"fig3_{env}", fig3_spec(env_id, quick), f"Fig. 3 runs ({env})")
+            data[f"fig3_{env}"] = study(rows, command=command, extra=_fig3_extra(out / f"fig3_{env}", rows, env),
+                                        description="Fig. 3 and the learning curves")
+        if want(f"single_life_{env}"):
+            data[f"single_life_{env}"] = study(section(f"single_life_{env}", single_life_spec(env_id, quick), f"single lives ({env})"),
+                                               command=command, description="single life: one unbroken attempt")
+        if env == "rover" and want("credit_rover"):
             data["credit_rover"] = study(section("credit_rover", credit_spec(env_id, quick), "credit assignment: gamma 0 and 0.5 (rover)"),
                                          command=command, description=CREDIT_DESCRIPTION)
-        if env == "rover" and not rover_fig4:
-            continue
-        spec = fig4_spec(env, quick)
-        rows = section(f"fig4_{env}", spec, f"Fig. 4 runs ({env})")
-        grid = _grid(spec)
-        geq = fig4_geq_spec(env, quick)
-        rows += section(f"fig4_{env}_geq", geq, f"Fig. 4's heuristic cells, read as >= 0 ({env})")
-        grid += _grid(geq)
-        data[f"fig4_{env}"] = study(rows, command=command,
-                                    extra={"grid": grid, "budget": spec.base["episodes"]}, description="Fig. 4")
-    if learners:
-
-        data.update(learners_studies(out, backend, quick=quick, progress=progress, envs=envs, command=command, log=log, deep=deep,
+        if (only is None and (env != "rover" or rover_fig4)) or (only is not None and f"fig4_{env}" in only):
+            spec = fig4_spec(env, quick)
+            rows = section(f"fig4_{env}", spec, f"Fig. 4 runs ({env})")
+            grid = _grid(spec)
+            geq = fig4_geq_spec(env, quick)
+            rows += section(f"fig4_{env}_geq", geq, f"Fig. 4's heuristic cells, read as >= 0 ({env})")
+            grid += _grid(geq)
+            data[f"fig4_{env}"] = study(rows, command=command,
+                                        extra={"grid": grid, "budget": spec.base["episodes"]}, description="Fig. 4")
+    compared = tuple(env for env in envs if (only is None and learners) or (only is not None and f"learners_{env}" in only))
+    if compared:
+        data.update(learners_studies(out, backend, quick=quick, progress=progress, envs=compared, command=command, log=log, deep=deep,
                                      continuous=continuous and not quick))
     return data
 
 
 def reproduce(out: Path, docs: Path, backend, *, quick: bool = False, progress: bool = True, rover: bool = True,
               rover_fig4: bool = True, learners: bool = True, deep: bool | None = None, continuous: bool = True,
-              log: Callable[[str], None] = print) -> Path:
+              only: frozenset[str] | None = None, log: Callable[[str], None] = print) -> Path:
     """Run (or resume) every experiment into ``out``, keep their data in ``docs/data`` and write
     ``docs/RESULTS.md`` and its figures from that data (``reproduce_from_data``); the page's path.
     ``rover`` False leaves the rover out (its data files, if any, stay as they were); ``deep``
     False leaves DQN and PPO out of the learners (None: in where their extra is installed), and
-    ``continuous`` False SAC, TD3 and PPO on the throttle."""
-    envs = tuple(env for env in SHORT_NAMES if env == "paper" or rover)
+    ``continuous`` False SAC, TD3 and PPO on the throttle. ``only`` (names of ``study_names()``)
+    runs those studies alone, whatever the other flags say, and leaves every other data file as it is."""
+    envs = tuple(env for env in SHORT_NAMES if env == "paper" or rover or only is not None)
     data = run_studies(out, backend, quick=quick, progress=progress, envs=envs, rover_fig4=rover_fig4, learners=learners, log=log,
-                       deep=deep, continuous=continuous)
+                       deep=deep, continuous=continuous, only=only)
     for name, values in data.items():
         write_study(docs, name, values)
     log(f"wrote {len(data)} data files in {docs / 'data'}")
