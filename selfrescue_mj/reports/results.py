@@ -270,7 +270,7 @@ def _credit(credit: Sequence[dict[str, Any]], reference: Sequence[dict[str, Any]
                 text += f" What the reward leads to is not rocking itself ({same}), but a one-step rule that still gets out."
             lines.append(text)
         elif np.median(trials) <= 2 and (~failed).sum() * 2 > len(zero):
-            lines.append(head + f" It escapes within a median {format_censored(censored_median(trials, never))} trials and "
+            lines.append(head + f" It escapes within a median {format_censored(censored_median(trials, never))} trial(s) and "
                          f"{int((~failed).sum())} of {len(zero)} greedy policies get out (median {format_censored(median)} decisions): "
                          "most of the speed-up needs no credit assignment, though not every seed gets it from the reward alone.")
         else:
