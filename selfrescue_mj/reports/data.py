@@ -39,7 +39,9 @@ def provenance(command: str, env_ids: Sequence[str]) -> dict[str, Any]:
             packages[name] = version(name)
         except PackageNotFoundError:
             packages[name] = None
-    invoked = shlex.join([Path(sys.argv[0]).name, *sys.argv[1:]]) if sys.argv and sys.argv[0] else ""
+    # ``python -m selfrescue_mj.cli`` runs as __main__.py: the same command as the installed one.
+    program = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else ""
+    invoked = shlex.join(["selfrescue-mj" if program == "__main__.py" else program, *sys.argv[1:]]) if program else ""
     return {"command": command, "invoked": invoked, "code": code_version(), "envs": sorted(set(env_ids)), "packages": packages,
             "python": platform.python_version(), "machine": machine(), "date": time.strftime("%Y-%m-%d", time.gmtime())}
 
