@@ -201,6 +201,8 @@ def summarise(name: str, records: Sequence[dict[str, Any]], rng: np.random.Gener
         return None
 
     success = np.array([r["success_rate"] for r in records])
+    # Each seed's success is a sample of its random starts: its Wilson interval.
+    bounds = [wilson_interval(round(rate * starts), starts) for rate in success]
     never = [r["first_escape"] is None for r in records]
     stuck = [not r["bottom_escaped"] for r in records]
     capped = [r["escaped"] < r["reference_starts"] for r in records]
@@ -212,10 +214,7 @@ def summarise(name: str, records: Sequence[dict[str, Any]], rng: np.random.Gener
         "bottom_steps": censored_median_ci([r["bottom_steps"] for r in records], stuck, rng),
         "bottom_escaped": len(records) - sum(stuck),
         "success_min": float(success.min()), "success_at_goal": int((success >= GOALS["success"]).sum()), "starts": starts,
-        # Each seed's success is a sample of random starts: its Wilson interval, the lowest lower end over the seeds, and how
-        # many seeds are below the goal with confidence.
-        "success_low": min(wilson_interval(round(r * starts), starts)[0] for r in success),
-        "success_below": sum(wilson_interval(round(r * starts), starts)[1] < GOALS["success"] for r in success),
+        "success_low": min(low for low, _ in bounds), "success_below": sum(high < GOALS["success"] for _, high in bounds),
         "mean_ratio": censored_median_ci([r["mean_ratio"] for r in records], capped, rng),
         "trials": int(np.median([r["trials"] for r in records])), "steps": float(np.median([r["steps"] for r in records])),
         "cpu_seconds": float(np.median([r["cpu_seconds"] for r in records])),

@@ -145,8 +145,8 @@ def bound_lines(result: dict[str, Any], stats: dict) -> list[str]:
                 "pushing along the motion, u = sign(v), puts the most power into the rover at each instant; the argument is pointwise, "
                 "not a proof for trajectories that differ, so the map checks it: each trained policy against rocking, cell by cell, on "
                 "the same copies.")
-    compared = sum(len((stats.get((policy, *cell)) or {"seeds": {}})["seeds"]) for cell in _cells(result) if ("rocking", *cell) in stats
-                   for policy in capability.LEARNED)
+    compared = sum(len(stats[(policy, *cell)]["seeds"]) for cell in _cells(result) if ("rocking", *cell) in stats
+                   for policy in capability.LEARNED if (policy, *cell) in stats)
     if not beaten:
         return [f"- **No trained policy is shown to beat rocking on this map**: in none of {compared} (trained policy, cell) comparisons is "
                 f"its escape probability above rocking's with confidence (its {level:.0%} lower bound above rocking's upper bound; no "
@@ -179,21 +179,19 @@ def agreement_lines(result: dict[str, Any], stats: dict) -> list[str]:
     """Where a window scan's value and a map cell coincide (the same rule, the same copies): whether
     their escapes and flips agree. The scan's evenly spaced values can miss the cell's by a
     rounding error, so a disagreement measures how sensitive the outcome is there."""
-    grid = result["map"]
-    (r, rows), (_, columns) = grid.rows, grid.columns
+    on_rows = result["map"].rows[0] == result["map"].boundary_axis
     pairs = []
     for (rule, other), points in scan_series(result).items():
-        for point in points:
-            for a in rows:
-                for b in columns:
-                    on_axis, off_axis = (a, b) if r == grid.boundary_axis else (b, a)
-                    s = stats.get((rule, float(a), float(b)))
-                    if s is not None and off_axis == other and abs(on_axis - point["value"]) <= SAME_VALUE * max(1.0, abs(on_axis)):
-                        pairs.append((rule, (float(a), float(b)), point, s))
+        for cell in _cells(result):
+            on_axis, off_axis = cell if on_rows else cell[::-1]
+            s = stats.get((rule, *cell))
+            if s is None or off_axis != other:
+                continue
+            pairs += [(rule, cell, p, s) for p in points if abs(on_axis - p["value"]) <= SAME_VALUE * max(1.0, abs(on_axis))]
     if not pairs:
         return []
     differ = [(rule, cell, p, s) for rule, cell, p, s in pairs if (p["escapes"], p["flips"]) != (s["escapes"], s["flips"])]
-    gap = max(abs((cell[0] if r == grid.boundary_axis else cell[1]) - p["value"]) for _, cell, p, _ in pairs)
+    gap = max(abs(cell[0 if on_rows else 1] - p["value"]) for _, cell, p, _ in pairs)
     miss = (f"the scan's evenly spaced values miss the cells' by at most {gap:.1e}, a rounding error" if gap
             else "the scan's values are the cells' exactly")
     head = f"- Where a scanned value and a map cell coincide ({len(pairs)} points, the same rule and copies; {miss}) their escapes and flips "

@@ -155,7 +155,7 @@ def run_studies(out: Path, backend, *, quick: bool, progress: bool, envs: tuple[
         if env == "rover" and want("credit_rover"):
             data["credit_rover"] = study(section("credit_rover", credit_spec(env_id, quick), "credit assignment: gamma 0 and 0.5 (rover)"),
                                          command=command, description=CREDIT_DESCRIPTION)
-        if (only is None and (env != "rover" or rover_fig4)) or (only is not None and f"fig4_{env}" in only):
+        if want(f"fig4_{env}") and (only is not None or env != "rover" or rover_fig4):
             spec = fig4_spec(env, quick)
             rows = section(f"fig4_{env}", spec, f"Fig. 4 runs ({env})")
             grid = _grid(spec)
@@ -164,7 +164,7 @@ def run_studies(out: Path, backend, *, quick: bool, progress: bool, envs: tuple[
             grid += _grid(geq)
             data[f"fig4_{env}"] = study(rows, command=command,
                                         extra={"grid": grid, "budget": spec.base["episodes"]}, description="Fig. 4")
-    compared = tuple(env for env in envs if (only is None and learners) or (only is not None and f"learners_{env}" in only))
+    compared = tuple(env for env in envs if want(f"learners_{env}") and (only is not None or learners))
     if compared:
         data.update(learners_studies(out, backend, quick=quick, progress=progress, envs=compared, command=command, log=log, deep=deep,
                                      continuous=continuous and not quick))

@@ -624,27 +624,29 @@ def _rover_findings(data: dict[str, dict[str, Any]]) -> list[tuple[str, list[boo
     fig3 = rows_of(data["fig3_rover"]) if "fig3_rover" in data else []
     life = rows_of(data["single_life_rover"]) if "single_life_rover" in data else []
     found: list[tuple[str, list[bool | None]]] = []
-
-    def below(rows, measure) -> list[bool | None]:
-        theirs = _by(rows, reward="standard")
-        return [_interval_below(measure(_by(rows, reward=r)), measure(theirs)) if _by(rows, reward=r) and theirs else None for r in READINGS]
-
     if fig3:
         found.append(("every seed's first escape in trial 1 (Fig. 3 runs)",
                       [bool(np.all(first_escapes(_by(fig3, reward=r))[0] == 1)) if _by(fig3, reward=r) else None for r in READINGS]))
         found.append(("fewer trials to the first escape than the standard reward, the 95% intervals apart (Fig. 3 runs)",
-                      below(fig3, first_escapes)))
+                      _below_standard(fig3, first_escapes)))
         found.append(("every greedy policy gets out from the bottom (Fig. 3 runs)",
                       [(not greedy_bottom(_by(fig3, reward=r))[1].any()) if _by(fig3, reward=r) else None for r in READINGS]))
     if life:
         found.append(("fewer decisions to get out in a single life than the standard reward, the 95% intervals apart",
-                      below(life, life_decisions)))
+                      _below_standard(life, life_decisions)))
     if "credit_rover" in data:
         found += [(f"{what} (gamma ablation)", flags) for what, flags in _gamma_zero_findings(rows_of(data["credit_rover"]))]
     if "fig4_rover" in data:
         found.append(("below the standard reward's median in every Fig. 4 cell",
                       [(lambda w: w[0] == w[1] if w[1] else None)(heuristic_wins(data["fig4_rover"], r)) for r in READINGS]))
     return found
+
+
+def _below_standard(rows: Sequence[dict[str, Any]], measure) -> list[bool | None]:
+    """Per reading of equation (4): whether ``measure``'s median interval lies wholly below the
+    standard reward's in ``rows`` (``_interval_below``), None where either has no runs."""
+    theirs = _by(rows, reward="standard")
+    return [_interval_below(measure(_by(rows, reward=r)), measure(theirs)) if _by(rows, reward=r) and theirs else None for r in READINGS]
 
 
 def _interval_below(ours: tuple[np.ndarray, np.ndarray], theirs: tuple[np.ndarray, np.ndarray]) -> bool:
@@ -891,9 +893,7 @@ def readme_block(data: dict[str, dict[str, Any]]) -> list[str]:
                          "permutation test on the Mann-Whitney U).")
     if "fig3_rover" in data:
         fig3 = rows_of(data["fig3_rover"])
-        theirs = _by(fig3, reward="standard")
-        apart = [READING_WORDS[r] for r in READINGS if _by(fig3, reward=r) and theirs
-                 and _interval_below(first_escapes(_by(fig3, reward=r)), first_escapes(theirs))]
+        apart = [READING_WORDS[r] for r, flag in zip(READINGS, _below_standard(fig3, first_escapes), strict=True) if flag]
         lines += ["", f"On the MuJoCo rover ({fig3[0]['env_id'].split('/')[-1]}), Fig. 3's runs: each reward trained for "
                   f"{fig3[0]['episodes']} trials on each of {len({r['seed'] for r in fig3})} seeds.", "", *_readme_table(fig3), "",
                   ("The 95% interval of the heuristic's median first escape lies wholly below the standard reward's under " + " and ".join(f"the {w}" for w in apart)
