@@ -258,6 +258,12 @@ def test_the_learners_budget_sentence_says_what_the_rows_were_given():
     assert budget_words(tabular + deep) == ("The tabular methods train for 200 trials of at most 1,000 decisions each; the deep learners "
                                             "for a budget of env steps: DQN 120,000, PPO 5,000.")
     assert budget_words([{**r, "max_steps": 500} for r in tabular]) == "The tabular methods train for 200 trials of at most 500 decisions each."
+    from selfrescue_mj.envs import PAPER_CONTINUOUS_ID
+
+    throttle = [run("continuous", 0, None, learner=learner, env_id=PAPER_CONTINUOUS_ID, timesteps=steps)
+                for learner, steps in (("sac", 50_000), ("td3", 50_000), ("td3", 300_000))]
+    assert budget_words(throttle[:2]).endswith("SAC 50,000, TD3 50,000 (17% of the RL Zoo's 300,000).")  # a budget cut below the Zoo's says so
+    assert budget_words(throttle[::2]).endswith("SAC 50,000, TD3 300,000.")
 
 
 def test_the_readmes_rover_lines_say_the_intervals_are_apart_only_when_they_are():
@@ -293,3 +299,7 @@ def test_a_method_whose_seeds_repeat_a_training_is_counted_as_fewer_distinct_tra
     assert repeat_note(rows) == []
     rows[3] = {**rows[2], "seed": 3, "mean_steps": 130.0}  # the same training, evaluated from other random starts
     assert repeat_note(rows)[0].startswith("Distinct trainings, where some seeds repeat another seed's training") and "Sarsa(lambda) 19 of 20" in repeat_note(rows)[0]
+    never = {"first_escape": None, "first_escape_steps": None, "steps": 50_000, "greedy_escape_steps": None, "bottom_escaped": False,
+             "bottom_steps": 1000}
+    rows = [{**run("standard", s, 10, learner="td3"), **never} for s in range(3)]
+    assert repeat_note(rows) == []  # runs that never got out are alike only in their caps, not in how they trained

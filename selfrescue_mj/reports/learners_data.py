@@ -10,11 +10,11 @@ import numpy as np
 
 from selfrescue_mj.core.rewards import TUNED_ON_PAPER_SEEDS
 from selfrescue_mj.core.stats import censored_median_ci, format_censored_ci, median_ci
-from selfrescue_mj.envs import PAPER_ENV_ID
+from selfrescue_mj.envs import CONTINUOUS_ENV_IDS, PAPER_ENV_ID
 from selfrescue_mj.experiments import comparison
 from selfrescue_mj.experiments.near_optimal import TUNING_SEEDS, seed_span
 from selfrescue_mj.experiments.sweeps.tables import SUMMARY_SEED
-from selfrescue_mj.learners.deep import DEFAULT_TIMESTEPS
+from selfrescue_mj.learners.deep import DEFAULT_TIMESTEPS, ZOO_CONTINUOUS_TIMESTEPS
 from selfrescue_mj.reports.data import rows_of, study
 from selfrescue_mj.training.config import LEARNER_CONFIGS, TrainConfig
 
@@ -130,7 +130,9 @@ def repeat_note(runs: Sequence[dict[str, Any]]) -> list[str]:
     line after it; nothing where every run is distinct."""
     repeated = []
     for name, mine in comparison.by_method(runs).items():
-        distinct = len({tuple(r.get(c) for c in OUTCOME) for r in mine})
+        # A run that never escaped has every column at its cap: two such runs share no training, only the cap.
+        escaped = [r for r in mine if r["first_escape"] is not None or r["bottom_escaped"]]
+        distinct = len(mine) - len(escaped) + len({tuple(r.get(c) for c in OUTCOME) for r in escaped})
         if distinct < len(mine):
             repeated.append(f"{name} {distinct} of {len(mine)}")
     if not repeated:
@@ -160,12 +162,18 @@ def budget_words(trained: Sequence[dict[str, Any]]) -> str:
     words = (f"The tabular methods train for {' or '.join(f'{t:,}' for t in trials)} trials of at most "
              f"{' or '.join(f'{c:,}' for c in caps)} decisions each" if tabular else "")
     budgets: dict[str, set[int]] = {}
+    zoo: dict[str, int] = {}  # a throttle learner's RL Zoo budget, where it ran fewer steps than that
     for r in trained:
         if r["learner"] not in LEARNER_CONFIGS:
-            budgets.setdefault(comparison.method_name(r), set()).add(r["timesteps"] or DEFAULT_TIMESTEPS)
+            name, steps = comparison.method_name(r), r["timesteps"] or DEFAULT_TIMESTEPS
+            budgets.setdefault(name, set()).add(steps)
+            if r["env_id"] in CONTINUOUS_ENV_IDS and steps < ZOO_CONTINUOUS_TIMESTEPS[r["learner"]]:
+                zoo[name] = ZOO_CONTINUOUS_TIMESTEPS[r["learner"]]
     if budgets:
         words += (("; " if words else "") + "the deep learners for a budget of env steps: "
-                  + ", ".join(f"{name} {' or '.join(f'{b:,}' for b in sorted(b))}" for name, b in budgets.items()))
+                  + ", ".join(f"{name} {' or '.join(f'{b:,}' for b in sorted(b))}"
+                              + (f" ({max(b) / zoo[name]:.0%} of the RL Zoo's {zoo[name]:,})" if name in zoo else "")
+                              for name, b in budgets.items()))
     return words + "."
 
 
