@@ -303,3 +303,35 @@ def test_a_method_whose_seeds_repeat_a_training_is_counted_as_fewer_distinct_tra
              "bottom_steps": 1000}
     rows = [{**run("standard", s, 10, learner="td3"), **never} for s in range(3)]
     assert repeat_note(rows) == []  # runs that never got out are alike only in their caps, not in how they trained
+
+
+def fig4(slow_cell: tuple[int, float] | None = None, never: tuple[int, str] | None = None) -> dict:
+    """A Fig. 4 study on two grids: alpha swept at epsilon 0.1, epsilon at alpha 0.5; the heuristic out in trial 1, the standard
+    reward in 10 + n / 5 trials. ``slow_cell`` (n, alpha) makes the heuristic slower than the standard reward there; ``never``
+    (n, reward) leaves that grid's runs at alpha 0.5 and epsilon 0.1 without an escape."""
+    grid = [{"alpha": [0.1, 0.5], "bins": [5, 20], "epsilon": [0.1], "reward": ["standard", "heuristic"]},
+            {"alpha": [0.5], "bins": [5, 20], "epsilon": [0.0, 0.1], "reward": ["standard", "heuristic"]}]
+    cells = {(n, a, e) for g in grid for n in g["bins"] for a in g["alpha"] for e in g["epsilon"]}
+    rows = []
+    for n, alpha, epsilon in sorted(cells):
+        for reward in ("standard", "heuristic"):
+            first = 1 if reward == "heuristic" else 10 + n // 5
+            if reward == "heuristic" and slow_cell == (n, alpha):
+                first = 60
+            if never == (n, reward) and (alpha, epsilon) == (0.5, 0.1):
+                first = None
+            rows += [run(reward, s, first, episodes=100, bins_x=n, bins_v=n, alpha=alpha, epsilon=epsilon) for s in range(SEEDS)]
+    return study(rows, command="test", extra={"grid": grid, "budget": 100}, description="Fig. 4")
+
+
+def test_fig4s_findings_and_its_survival_table_follow_the_data():
+    text = page({"fig4_paper": fig4()})
+    assert "its median first escape is below the standard reward's in 6 of the 6 cells (grid, alpha, epsilon), every cell." in text
+    assert "the median trials rise with n: 11 at n = 5, 14 at n = 20." in text
+    assert "| 20 | 1.00 / 1.00 | 0.00 / 0.00 |" in text  # the standard reward still in after trial 10, the heuristic out in trial 1
+    assert "figures/fig4_survival_paper.png" in text
+    slow = page({"fig4_paper": fig4(slow_cell=(20, 0.1))})
+    assert "below the standard reward's in 5 of the 6 cells (grid, alpha, epsilon)." in slow and "every cell" not in slow
+    never = page({"fig4_paper": fig4(never=(20, "heuristic"))})
+    assert "| 20 | 1.00 / 1.00 | 1.00 / 1.00 |" in never  # censored runs keep the curve at 1
+    assert "In 5 of its 6 cells its median first escape is within trial 2." in never

@@ -11,7 +11,7 @@ from conftest import ROOT, run_script
 pytestmark = [pytest.mark.slow, pytest.mark.subprocess]
 
 FIGURES = ("fig3_paper", "fig3_rover", "learning_paper", "learning_rover", "fig4_paper", "fig4_rover", "single_life_paper", "single_life_rover",
-           "learners_paper", "learners_rover", "survival_paper")
+           "learners_paper", "learners_rover", "survival_paper", "fig4_survival_paper", "fig4_survival_rover")
 
 
 def test_reproduce_quick_writes_every_figure_and_table_and_resumes(tmp_path):

@@ -510,6 +510,43 @@ def _fig4_findings(study: dict[str, Any]) -> list[str]:
     return lines
 
 
+def fig4_survival(study: dict[str, Any]) -> dict[str, dict[str, tuple[np.ndarray, np.ndarray]]]:
+    """Fig. 4's key cells as Kaplan-Meier curves: at the alpha and epsilon its sweeps share
+    (``shared_cell``), per reward a panel and per grid n a curve of the fraction of seeds not yet
+    escaped; empty where the sweeps share no cell."""
+    cell = shared_cell(study)
+    if cell is None:
+        return {}
+    runs = _by(rows_of(study), **cell)
+    panels = {}
+    for reward in ("standard", *READINGS):
+        mine = _by(runs, reward=reward)
+        ns = sorted({r["bins"] for r in mine if isinstance(r["bins"], int)})
+        if ns:
+            panels[_reward_name(reward)] = {f"n = {n}": kaplan_meier(t, ~c) for n in ns for t, c in [first_escapes(_by(mine, bins=n))]}
+    return panels
+
+
+def _surviving(curve: tuple[np.ndarray, np.ndarray], trial: int) -> float:
+    t, s = curve
+    return float(s[np.searchsorted(t, trial, side="right") - 1])
+
+
+def _fig4_survival_lines(env: str, study: dict[str, Any]) -> list[str]:
+    """The survival figure of Fig. 4's key cells and a table of its curves after trial 1 and trial 10."""
+    panels = fig4_survival(study)
+    if not panels:
+        return []
+    labels = list(dict.fromkeys(label for curves in panels.values() for label in curves))
+    lines = [_figure(f"fig4_survival_{env}", f"Kaplan-Meier curves of Fig. 4's cells at {_cell_words(shared_cell(study))}"), "",
+             f"Seeds not yet escaped at {_cell_words(shared_cell(study))} (Kaplan-Meier, runs that never escaped censored at the "
+             "budget), after trial 1 / after trial 10:", "", "| n | " + " | ".join(panels) + " |", "|---" * (len(panels) + 1) + "|"]
+    for label in labels:
+        cells = [f"{_surviving(c[label], 1):.2f} / {_surviving(c[label], 10):.2f}" if label in c else "-" for c in panels.values()]
+        lines.append(f"| {label.removeprefix('n = ')} | " + " | ".join(cells) + " |")
+    return lines  # Fig. 4's tables follow, each after a blank line
+
+
 def _grid_analysis(study: dict[str, Any]) -> list[str]:
     """What each grid makes of the rocking escape (computed from equation (1)), and whether the
     fastest grid of the standard reward can hold rocking at all (from the data)."""
@@ -708,6 +745,12 @@ def draw(data: dict[str, dict[str, Any]], figdir: Path) -> dict[str, list[Path]]
         if f"fig4_{env}" in data:
             drawn[f"fig4_{env}"] = figures.save(figures.fig4(_fig4_panels(data[f"fig4_{env}"]), data[f"fig4_{env}"]["extra"]["budget"],
                                                              f"Fig. 4 on the {words}"), figdir, f"fig4_{env}")
+            survival = fig4_survival(data[f"fig4_{env}"])
+            if survival:
+                drawn[f"fig4_survival_{env}"] = figures.save(
+                    figures.survival(survival, data[f"fig4_{env}"]["extra"]["budget"],
+                                     f"Fig. 4 on the {words} at {_cell_words(shared_cell(data[f'fig4_{env}']))}: seeds not yet escaped "
+                                     "(Kaplan-Meier)"), figdir, f"fig4_survival_{env}")
         if f"single_life_{env}" in data:
             runs = rows_of(data[f"single_life_{env}"])
             cap = runs[0]["max_steps"]
@@ -836,8 +879,8 @@ def page(data: dict[str, dict[str, Any]]) -> str:
     def fig4(env: str, study: dict[str, Any]) -> list[str]:
         lines = [_figure(f"fig4_{env}", f"Fig. 4 on {ENV_WORDS[env]}"), "",
                  "*Every seed a dot (a triangle when it never escaped within the budget), the median with its 95% interval a line; one "
-                 "panel per reward and swept parameter.*", "", f"{len(study['rows'])} runs. {_trend(study)}", "", *_fig4_findings(study),
-                 *_fig4_tables(study), ""]
+                 "panel per reward and swept parameter.*", "", f"{len(study['rows'])} runs. {_trend(study)}", "", *_fig4_findings(study), "",
+                 *_fig4_survival_lines(env, study), *_fig4_tables(study), ""]
         if env == "paper":
             lines += ["**Which parameter the paper swept** is an inference from the copy, not a measurement: it states alpha = 0.5 and "
                       "gamma = 0.95 and lost epsilon, so a figure over four values of epsilon fits the text better than one over alpha. "
