@@ -116,3 +116,31 @@ def test_a_seed_that_does_not_get_out_is_censored_in_the_table_and_never_average
     start = lines.index("near_optimal against the goals, on the fresh seeds:")
     bottom = next(line for line in lines[start:] if "median escape from the bottom" in line)
     assert bottom.startswith("- missed: median escape from the bottom 1.068 [1.068, 1.068]") and "do not get out" not in bottom
+
+
+def test_the_ratios_are_held_against_the_faster_of_the_two_searches_and_the_page_says_which():
+    from conftest import ROOT
+
+    data = load_data(ROOT / "docs")
+    check = data["min_time_check_paper"]
+    stored = {r[0]: (r[2], r[4]) for r in check["rows"]}  # x0: (the first search's, the second's)
+    faster = [(x0, a, b) for x0, (a, b) in stored.items() if b is not None and b < a]
+    assert faster  # the committed check finds one faster escape (x0 = -0.5895: 103 against 104)
+    tight = results_from_data(data, final=True)["paper"]
+    loose = results_from_data({k: v for k, v in data.items() if k != "min_time_check_paper"}, final=True)["paper"]
+    assert tight["tightened"] == faster and loose["tightened"] == [] and not loose["checked"]
+    i = tight["reference"]["starts"].index(faster[0][0])
+    assert tight["reference"]["decisions"][i] == faster[0][2] and loose["reference"]["decisions"][i] == faster[0][1]
+    for a, b in zip(tight["records"], loose["records"], strict=True):
+        steps = round(b["ratios"][i] * faster[0][1])
+        assert a["ratios"][i] == steps / faster[0][2] and a["mean_ratio"] >= b["mean_ratio"]  # a tighter bound, never a kinder ratio
+        assert [x for j, x in enumerate(a["ratios"]) if j != i] == [x for j, x in enumerate(b["ratios"]) if j != i]
+    text = page(data)
+    assert f"on PaperMountainCar-v0 the second's at x0 = {faster[0][0]:.4f} ({faster[0][2]} against {faster[0][1]}), the first's elsewhere" in text
+    assert "on PaperMountainCar-v0 the first's, no second search being in docs/data" in page(
+        {k: v for k, v in data.items() if k != "min_time_check_paper"})
+    same = copy.deepcopy(data)  # a second search that finds nothing faster changes nothing
+    for row in same["min_time_check_paper"]["rows"]:
+        row[4] = row[2]
+    assert "the second finding nothing faster where it ran" in page(same)
+    assert results_from_data(same, final=True)["paper"]["records"] == loose["records"]

@@ -57,6 +57,30 @@ def write_from_results(docs: Path, results: dict[str, dict[str, Any]], *, quick:
     return write_near_optimal(docs, load_data(docs))
 
 
+def faster_reference(reference: dict[str, list], check: dict[str, Any] | None) -> tuple[dict[str, list], list[tuple[float, int, int]]]:
+    """``reference`` (the first search's fastest escape per start) with each start's time the
+    second search's (``check``: the min_time_check study) where that one ran there and was faster;
+    and those starts as (x0, first, second)."""
+    faster = {r["x0"]: r["cross_entropy"] for r in rows_of(check) if r["cross_entropy"] is not None} if check else {}
+    decisions, tightened = [], []
+    for x0, first in zip(reference["starts"], reference["decisions"], strict=True):
+        second = faster.get(x0)
+        if second is not None and second < first:
+            tightened.append((x0, first, second))
+        decisions.append(min(first, second) if second is not None else first)
+    return {"starts": list(reference["starts"]), "decisions": decisions}, tightened
+
+
+def held_against(record: dict[str, Any], old: list[int], new: list[int]) -> dict[str, Any]:
+    """A held-out run's ratios against the ``new`` reference times, from those it kept against the
+    ``old``: each start's decisions (a failure's, the step cap) are its ratio times the old time,
+    whole numbers, so the new ratios are what the evaluation gives against ``new``."""
+    if old == new:
+        return record
+    ratios = [round(r * a) / b for r, a, b in zip(record["ratios"], old, new, strict=True)]
+    return {**record, "ratios": ratios, "mean_ratio": float(np.mean(ratios)), "bottom_ratio": ratios[0]}
+
+
 def results_from_data(data: dict[str, dict[str, Any]], *, final: bool = False) -> dict[str, dict[str, Any]]:
     """Each env with data (``final``: with a final look), as ``near_optimal.figure_of_merit`` returns
     it (summaries recomputed from the records)."""
@@ -65,15 +89,35 @@ def results_from_data(data: dict[str, dict[str, Any]], *, final: bool = False) -
         store = data.get(data_name(env, final=final))
         if store is None:
             continue
-        records = rows_of(store)
+        reference, tightened = faster_reference(store["extra"]["reference"], data.get(f"min_time_check_{env}"))
+        records = [held_against(r, store["extra"]["reference"]["decisions"], reference["decisions"]) for r in rows_of(store)]
         rng = np.random.default_rng(SUMMARY_SEED)
         starts = near_optimal.starts_of(store["extra"]["quick"])
         summaries = [near_optimal.summarise(name, [r for r in records if r["method"] == name], rng, starts) for name in near_optimal.METHODS]
         results[env] = {"env": env, "env_id": env_id, "records": records, "summaries": [s for s in summaries if s is not None],
                         "seeds": store["extra"]["seeds"], "first_seed": store["extra"]["first_seed"], "quick": store["extra"]["quick"],
-                        "reference": store["extra"]["reference"], "provenance": store["provenance"], "final": final,
+                        "reference": reference, "tightened": tightened, "checked": f"min_time_check_{env}" in data,
+                        "provenance": store["provenance"], "final": final,
                         "earlier_looks": store["extra"].get("earlier_looks", [])}
     return results
+
+
+def _reference_words(*found: dict[str, dict[str, Any]]) -> str:
+    """Which of RESULTS.md's two searches each env's reference times come from, from the results."""
+    parts = []
+    for env, env_id in SHORT_NAMES.items():
+        result = next((f[env] for f in found if env in f), None)
+        if result is None:
+            continue
+        name = env_id.split("/")[-1]
+        if not result["checked"]:
+            parts.append(f"on {name} the first's, no second search being in docs/data")
+        elif result["tightened"]:
+            parts.append(f"on {name} the second's at " + ", ".join(f"x0 = {x0:.4f} ({b} against {a})" for x0, a, b in result["tightened"])
+                         + ", the first's elsewhere")
+        else:
+            parts.append(f"on {name} the first's, the second finding nothing faster where it ran")
+    return "the faster of RESULTS.md's two searches, " + "; ".join(parts) if parts else "RESULTS.md's first search"
 
 
 def final_look(result: dict[str, Any] | None, env: str) -> list[str]:
@@ -137,9 +181,7 @@ def page(data: dict[str, dict[str, Any]]) -> str:
               "The methods:", "", *_methods(), "",
               f"Each run is evaluated greedily from the bottom at rest, from {starts} random starts in [{START_RANGE[0]:g}, "
               f"{START_RANGE[1]:g}] at rest, and from the bottom and the {len(REFERENCE_STARTS) - 1} reference starts against each "
-              "start's fastest escape found (an upper bound on its minimum time, from the first of RESULTS.md's two searches; the "
-              "second, a check at a few of these starts, is not used here, and where it finds a faster escape a ratio here is that "
-              "much too kind). A policy that does not "
+              f"start's fastest escape found, an upper bound on its minimum time: {_reference_words(results, finals)}. A policy that does not "
               "get out from a start has no time there: its ratio is censored at the step cap, written \"> value\" where a median or "
               "interval end falls on it, and a seed's mean ratio with such a start is censored at its mean with the cap (a lower "
               "bound). A goal is met only when the far end of its 95% interval is within it; \"undecided\" when the interval crosses it. "

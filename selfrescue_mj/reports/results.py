@@ -398,10 +398,10 @@ def _min_time_check(data: dict[str, dict[str, Any]]) -> list[str]:
             worst = max(r["reference"] / r["cross_entropy"] - 1 for r in faster)
             lines += ["", f"The second search finds a faster escape than the reference from {len(faster)} of {len(rows)} starts ("
                       + "; ".join(f"x0 = {r['x0']:.4f}: {r['cross_entropy']} against {r['reference']}" for r in faster)
-                      + f"): the reference times are not the minimum there, only upper bounds, and at the {len(rows)} starts checked a "
-                      f"ratio held against one of them is up to {worst:.1%} too kind"
-                      + (f" (the other {len(REFERENCE_STARTS) - len(rows)} reference starts were not checked)." if len(rows) < len(REFERENCE_STARTS)
-                         else ".")]
+                      + f"): the reference times are not the minimum there, only upper bounds. The first search's were up to {worst:.1%} "
+                      f"slow at the {len(rows)} starts checked"
+                      + (f" (the other {len(REFERENCE_STARTS) - len(rows)} reference starts were not)" if len(rows) < len(REFERENCE_STARTS) else "")
+                      + ", and NEAR_OPTIMAL.md holds its ratios against the faster of the two."]
         else:
             lines += ["", f"It finds nothing faster than the reference from any of the {len(rows)} starts: the reference times stand as "
                       "the fastest known, still upper bounds (neither search is exhaustive)."]
