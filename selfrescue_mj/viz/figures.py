@@ -115,8 +115,10 @@ def learning_by_steps(curves: dict[str, dict[str, np.ndarray]], title: str, cap:
     25-75% band (``learners.learning_curves``), so learners with trials of any length share an axis."""
     with _style():
         fig, ax = plt.subplots(figsize=(7, 3.6))
-        for color, (name, c) in zip(METHOD_COLORS, curves.items(), strict=False):
-            ax.plot(c["env_steps"], c["median"], color=color, label=name)
+        for i, (name, c) in enumerate(curves.items()):
+            # Past the palette the colours come round again, dashed, then dotted: every method is drawn and told apart.
+            color, style = METHOD_COLORS[i % len(METHOD_COLORS)], ("-", "--", ":")[i // len(METHOD_COLORS) % 3]
+            ax.plot(c["env_steps"], c["median"], color=color, linestyle=style, label=name)
             ax.fill_between(c["env_steps"], c["low"], c["high"], color=color, alpha=0.15, linewidth=0)
         ax.axhline(cap, color="0.6", linewidth=0.6)
         ax.set(xlabel="environment steps trained", ylabel="decisions in the trial", xscale="log", yscale="log", title=title)
