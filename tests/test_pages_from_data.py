@@ -256,14 +256,14 @@ def test_the_learners_budget_sentence_says_what_the_rows_were_given():
     tabular = [run("heuristic", s, 1, episodes=200) for s in range(2)]
     deep = [run("standard", s, 1, learner="dqn", timesteps=0) for s in range(2)] + [run("standard", 0, 1, learner="ppo", timesteps=5000)]
     assert budget_words(tabular + deep) == ("The tabular methods train for 200 trials of at most 1,000 decisions each; the deep learners "
-                                            "for a budget of env steps: DQN 120,000, PPO 5,000.")
+                                            "for a budget of env steps: DQN 120,000; PPO 5,000.")
     assert budget_words([{**r, "max_steps": 500} for r in tabular]) == "The tabular methods train for 200 trials of at most 500 decisions each."
     from selfrescue_mj.envs import PAPER_CONTINUOUS_ID
 
     throttle = [run("continuous", 0, None, learner=learner, env_id=PAPER_CONTINUOUS_ID, timesteps=steps)
                 for learner, steps in (("sac", 50_000), ("td3", 50_000), ("td3", 300_000))]
-    assert budget_words(throttle[:2]).endswith("SAC 50,000, TD3 50,000 (17% of the RL Zoo's 300,000).")  # a budget cut below the Zoo's says so
-    assert budget_words(throttle[::2]).endswith("SAC 50,000, TD3 300,000.")
+    assert budget_words(throttle[:2]).endswith("SAC 50,000; TD3 50,000 (17% of the RL Zoo's 300,000).")  # a budget cut below the Zoo's says so
+    assert budget_words(throttle[::2]).endswith("SAC 50,000; TD3 300,000.")
 
 
 def test_the_readmes_rover_lines_say_the_intervals_are_apart_only_when_they_are():

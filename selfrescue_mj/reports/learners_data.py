@@ -170,8 +170,9 @@ def budget_words(trained: Sequence[dict[str, Any]]) -> str:
             if r["env_id"] in CONTINUOUS_ENV_IDS and steps < ZOO_CONTINUOUS_TIMESTEPS[r["learner"]]:
                 zoo[name] = ZOO_CONTINUOUS_TIMESTEPS[r["learner"]]
     if budgets:
+        # Items apart by semicolons: a method's name may hold a comma ("PPO, throttle").
         words += (("; " if words else "") + "the deep learners for a budget of env steps: "
-                  + ", ".join(f"{name} {' or '.join(f'{b:,}' for b in sorted(b))}"
+                  + "; ".join(f"{name} {' or '.join(f'{b:,}' for b in sorted(b))}"
                               + (f" ({max(b) / zoo[name]:.0%} of the RL Zoo's {zoo[name]:,})" if name in zoo else "")
                               for name, b in budgets.items()))
     return words + "."
