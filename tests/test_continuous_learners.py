@@ -172,9 +172,22 @@ def test_the_page_says_whether_the_throttle_is_bang_bang_as_its_data_say(level, 
     text = "\n".join(throttle_lines("paper", "the paper's model", {"extra": extra}, rows))
     assert f"SAC: full throttle in {share} [{share}, {share}] of its greedy decisions, so {verdict}" in text
     assert "| SAC | 5 | " in text and "5 of 5 greedy policies escape" in text
+    assert "stands still" not in text
     assert "the fastest escape found is bang-bang." in text
     extra["bang_bang_u"][40:43] = [0, 0, 0]
     assert "is bang-bang but for 3 decisions of coasting (u = 0)" in "\n".join(throttle_lines("paper", "the paper's model", {"extra": extra}, rows))
+
+
+def test_a_policy_that_holds_the_throttle_near_zero_is_said_to_stand_still():
+    from selfrescue_mj.reports.learners_data import throttle_lines
+
+    rng = np.random.default_rng(0)
+    rows, extra = _throttle_store({seed: 0.01 * rng.normal(size=1000).clip(-3, 3) for seed in range(5)}, escaped=False)
+    text = "\n".join(throttle_lines("paper", "the paper's model", {"extra": extra}, rows))
+    assert "| SAC | 5 | 0% [0%, 0%] | 0 | 100% [100%, 100%] | 0 of 5 |" in text
+    assert "It holds the throttle near zero (|u| <= 0.05) in 100% [100%, 100%] of them: it stands still" in text
+    rows, extra = _throttle_store({seed: 0.2 * np.ones(1000) for seed in range(5)}, escaped=False)  # slow, but not still
+    assert "stands still" not in "\n".join(throttle_lines("paper", "the paper's model", {"extra": extra}, rows))
 
 
 def test_a_share_whose_interval_crosses_the_line_is_undecided_and_a_failure_is_censored():

@@ -54,6 +54,9 @@ FULL_THROTTLE = 0.95
 """A decision whose |u| is at least this counts as bang-bang's full throttle."""
 BANG_BANG_SHARE = 0.9
 """A policy whose greedy decisions are at full throttle this often or more is called bang-bang."""
+IDLE_THROTTLE = 0.05
+"""A decision whose |u| is at most this holds the throttle near zero: standing still, which
+Gymnasium's continuous reward (-0.1 u^2 a step) charges next to nothing for."""
 DEEP_LIFE = DEEP[:1]
 """The deep methods with a single life: DQN. PPO learns from its 16 envs at once (the RL Zoo's
 setting), 16 robots and not one, so a single life is not its measure."""
@@ -222,18 +225,21 @@ def bang_bang(throttles: Sequence[dict[str, Any]], rows: Sequence[dict[str, Any]
     their median with its 95% bootstrap interval (``share``), the runs at BANG_BANG_SHARE or more,
     the runs whose greedy policy escapes from the bottom, and its decisions over ``minimum_time``
     (a failure censored at its step cap), and ``verdict``: "bang-bang" where the whole interval
-    of the share is at BANG_BANG_SHARE or more, "not bang-bang" where it is below, else "undecided"."""
+    of the share is at BANG_BANG_SHARE or more, "not bang-bang" where it is below, else "undecided";
+    and ``idle``, the median share of decisions near zero throttle (|u| <= IDLE_THROTTLE) with its interval."""
     from selfrescue_mj.core.stats import censored_median_ci
 
     by_run = {(t["method"], int(t["seed"])): t["u"] for t in throttles}
     out = []
     for name, runs in by_method([r for r in rows if (method_name(r), int(r["seed"])) in by_run]).items():
-        shares = [float(np.mean(np.abs(np.asarray(by_run[name, int(r["seed"])], dtype=float)) >= FULL_THROTTLE)) for r in runs]
+        magnitudes = [np.abs(np.asarray(by_run[name, int(r["seed"])], dtype=float)) for r in runs]
+        shares = [float(np.mean(u >= FULL_THROTTLE)) for u in magnitudes]
+        idle = median_ci([float(np.mean(u <= IDLE_THROTTLE)) for u in magnitudes], rng)
         failed = [not r["bottom_escaped"] for r in runs]
         share = median_ci(shares, rng)
         verdict = "bang-bang" if share[1] >= BANG_BANG_SHARE else "not bang-bang" if share[2] < BANG_BANG_SHARE else "undecided"
         out.append({"method": name, "runs": len(runs), "share": share, "bang_bang_runs": sum(v >= BANG_BANG_SHARE for v in shares),
-                    "escapes": len(runs) - sum(failed), "verdict": verdict,
+                    "escapes": len(runs) - sum(failed), "verdict": verdict, "idle": idle,
                     "over_minimum": censored_median_ci([r["bottom_steps"] / minimum_time for r in runs], failed, rng)})
     return out
 

@@ -194,11 +194,12 @@ def throttle_lines(env: str, words: str, store: dict[str, Any], rows: Sequence[d
              f"How the throttle learners' greedy control from the bottom compares (full throttle: |u| >= {full}; a policy is called "
              f"bang-bang when the 95% interval of its median share of such decisions is at {share:.0%} or more):", "",
              "| method | runs | decisions at full throttle: median [95% CI] | runs at "
-             f"{share:.0%} or more | greedy escapes from the bottom | greedy decisions over the fastest found ({minimum}) |",
-             "|---|---|---|---|---|---|"]
+             f"{share:.0%} or more | decisions near zero (abs(u) <= {comparison.IDLE_THROTTLE}) | greedy escapes from the bottom | "
+             f"greedy decisions over the fastest found ({minimum}) |",
+             "|---|---|---|---|---|---|---|"]
     for f in found:
-        lines.append(f"| {f['method']} | {f['runs']} | {_percent_ci(f['share'])} | {f['bang_bang_runs']} | {f['escapes']} of {f['runs']} | "
-                     f"{format_censored_ci(f['over_minimum'], 2)} |")
+        lines.append(f"| {f['method']} | {f['runs']} | {_percent_ci(f['share'])} | {f['bang_bang_runs']} | {_percent_ci(f['idle'])} | "
+                     f"{f['escapes']} of {f['runs']} | {format_censored_ci(f['over_minimum'], 2)} |")
     lines += ["", *(f"- {line}" for line in throttle_findings(found))]
     lines += ["", f"![The throttle learners' control against bang-bang on {words}](figures/learners_throttle_{env}.png) "
               f"([SVG](figures/learners_throttle_{env}.svg))", ""]
@@ -209,8 +210,14 @@ def throttle_findings(found: Sequence[dict[str, Any]]) -> list[str]:
     """A sentence per method of ``comparison.bang_bang``'s findings: its share at full throttle and what it makes of it."""
     words_of = {"bang-bang": "its control is bang-bang", "not bang-bang": "its control is not bang-bang",
                 "undecided": "whether its control is bang-bang is undecided (the interval crosses the line)"}
+    def still(f: dict[str, Any]) -> str:  # where nearly every decision holds the throttle near zero, by the same rule
+        if f["idle"][1] < comparison.BANG_BANG_SHARE:
+            return ""
+        return (f" It holds the throttle near zero (|u| <= {comparison.IDLE_THROTTLE}) in {_percent_ci(f['idle'])} of them: it "
+                "stands still, which the continuous reward (-0.1 u^2 a step) charges next to nothing for.")
+
     return [f"{f['method']}: full throttle in {_percent_ci(f['share'])} of its greedy decisions, so {words_of[f['verdict']]}; "
-            f"{f['escapes']} of {f['runs']} greedy policies escape from the bottom." for f in found]
+            f"{f['escapes']} of {f['runs']} greedy policies escape from the bottom." + still(f) for f in found]
 
 
 def _percent_ci(value: tuple[float, float, float]) -> str:
