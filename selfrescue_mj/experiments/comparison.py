@@ -234,9 +234,9 @@ def bang_bang(throttles: Sequence[dict[str, Any]], rows: Sequence[dict[str, Any]
     for name, runs in by_method([r for r in rows if (method_name(r), int(r["seed"])) in by_run]).items():
         magnitudes = [np.abs(np.asarray(by_run[name, int(r["seed"])], dtype=float)) for r in runs]
         shares = [float(np.mean(u >= FULL_THROTTLE)) for u in magnitudes]
-        idle = median_ci([float(np.mean(u <= IDLE_THROTTLE)) for u in magnitudes], rng)
         failed = [not r["bottom_escaped"] for r in runs]
         share = median_ci(shares, rng)
+        idle = median_ci([float(np.mean(u <= IDLE_THROTTLE)) for u in magnitudes], rng)
         verdict = "bang-bang" if share[1] >= BANG_BANG_SHARE else "not bang-bang" if share[2] < BANG_BANG_SHARE else "undecided"
         out.append({"method": name, "runs": len(runs), "share": share, "bang_bang_runs": sum(v >= BANG_BANG_SHARE for v in shares),
                     "escapes": len(runs) - sum(failed), "verdict": verdict, "idle": idle,
