@@ -182,6 +182,12 @@ def _claim_findings(runs: Sequence[dict[str, Any]], tests: Tests) -> list[str]:
     return lines
 
 
+def _surviving(curve: tuple[np.ndarray, np.ndarray], trial: int) -> float:
+    """A Kaplan-Meier curve's (``kaplan_meier``'s times, fractions) fraction not yet escaped after ``trial``."""
+    t, s = curve
+    return float(s[np.searchsorted(t, trial, side="right") - 1])
+
+
 def _survival_lines(runs: Sequence[dict[str, Any]], rewards: Sequence[str]) -> list[str]:
     """The Kaplan-Meier fraction not yet escaped after the first trial and after ten, per reward."""
     parts = []
@@ -190,8 +196,8 @@ def _survival_lines(runs: Sequence[dict[str, Any]], rewards: Sequence[str]) -> l
         if not mine:
             continue
         trials, never = first_escapes(mine)
-        t, s = kaplan_meier(trials, ~never)
-        after = {k: float(s[np.searchsorted(t, k, side="right") - 1]) for k in (1, 10)}
+        curve = kaplan_meier(trials, ~never)
+        after = {k: _surviving(curve, k) for k in (1, 10)}
         parts.append(f"{_reward_name(reward)} {after[1]:.2f} after trial 1 and {after[10]:.2f} after trial 10")
     return ["Fraction of seeds not yet escaped (Kaplan-Meier, runs that never escaped censored at their budget): " + "; ".join(parts) + "."]
 
@@ -523,13 +529,11 @@ def fig4_survival(study: dict[str, Any]) -> dict[str, dict[str, tuple[np.ndarray
         mine = _by(runs, reward=reward)
         ns = sorted({r["bins"] for r in mine if isinstance(r["bins"], int)})
         if ns:
-            panels[_reward_name(reward)] = {f"n = {n}": kaplan_meier(t, ~c) for n in ns for t, c in [first_escapes(_by(mine, bins=n))]}
+            panels[_reward_name(reward)] = {}
+            for n in ns:
+                trials, never = first_escapes(_by(mine, bins=n))
+                panels[_reward_name(reward)][f"n = {n}"] = kaplan_meier(trials, ~never)
     return panels
-
-
-def _surviving(curve: tuple[np.ndarray, np.ndarray], trial: int) -> float:
-    t, s = curve
-    return float(s[np.searchsorted(t, trial, side="right") - 1])
 
 
 def _fig4_survival_lines(env: str, study: dict[str, Any]) -> list[str]:
@@ -538,8 +542,9 @@ def _fig4_survival_lines(env: str, study: dict[str, Any]) -> list[str]:
     if not panels:
         return []
     labels = list(dict.fromkeys(label for curves in panels.values() for label in curves))
-    lines = ["", _figure(f"fig4_survival_{env}", f"Kaplan-Meier curves of Fig. 4's cells at {_cell_words(shared_cell(study))}"), "",
-             f"Seeds not yet escaped at {_cell_words(shared_cell(study))} (Kaplan-Meier, runs that never escaped censored at the "
+    cell = _cell_words(shared_cell(study))
+    lines = ["", _figure(f"fig4_survival_{env}", f"Kaplan-Meier curves of Fig. 4's cells at {cell}"), "",
+             f"Seeds not yet escaped at {cell} (Kaplan-Meier, runs that never escaped censored at the "
              "budget), after trial 1 / after trial 10:", "", "| n | " + " | ".join(panels) + " |", "|---" * (len(panels) + 1) + "|"]
     for label in labels:
         cells = [f"{_surviving(c[label], 1):.2f} / {_surviving(c[label], 10):.2f}" if label in c else "-" for c in panels.values()]
