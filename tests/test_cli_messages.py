@@ -100,7 +100,7 @@ def test_ray_dashboard_without_its_packages_is_one_line(tmp_path):
     assert not (tmp_path / "s").exists()
 
 
-# --- 12: the next: commands and train --out ------------------------------------------------------
+# --- 12: the next: commands (train --out into a folder that is not a run's: test_run_folder_integrity) --
 @pytest.mark.slow
 def test_the_printed_next_commands_quote_their_paths(tmp_path):
     out = tmp_path / "a run; rm -rf x" / "run"
@@ -109,20 +109,6 @@ def test_the_printed_next_commands_quote_their_paths(tmp_path):
     lines = [line for line in proc.stdout.splitlines() if "selfrescue-mj" in line]
     assert len(lines) == 3 and all(quoted in line for line in lines), proc.stdout
     assert shlex.split(lines[0].split("#")[0])[-1] == str(out)  # pasted into a shell, the path is one word
-
-
-@pytest.mark.slow
-def test_train_refuses_a_folder_that_holds_other_files_or_a_sweep(tmp_path):
-    other = tmp_path / "photos"
-    other.mkdir()
-    (other / "holiday.jpg").write_text("x")
-    sweep = tmp_path / "sweep"
-    tiny_sweep(sweep)
-    for folder in (other, sweep):
-        before = snapshot(folder)
-        proc = run_script("train.py", "--env", PAPER, "--episodes", 2, "--out", folder, "--quiet", check=False)
-        assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr, proc.stderr
-        assert snapshot(folder) == before
 
 
 # --- 17: a missing extra is one line naming it -------------------------------------------------------
