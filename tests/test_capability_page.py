@@ -50,17 +50,24 @@ def text(r: dict) -> str:
     return "\n".join(page.map_lines(r, set()))
 
 
-def test_rocking_is_said_unbeaten_only_while_no_trained_policy_beats_it_with_confidence():
+def test_rocking_is_said_unbeaten_only_while_no_trained_policy_beats_it_after_holm():
     unbeaten = text(result())
     # 4 cells x (3 nominal + 3 randomized + 1 scratch seeds) on the quick map, each against rocking in its cell.
     assert "**No trained policy is shown to beat rocking on this map**: in none of 28 (trained policy, cell) comparisons" in unbeaten
+    assert "Holm-adjusted over the 28 comparisons" in unbeaten and "None would pass even uncorrected (p < 0.05)." in unbeaten
     beaten = result(lambda p, s, a, b: 20 if (p, s, a, b) == ("nominal", 1, 0.3, 0.2) else 5 if p == "rocking" else 10)
     written = text(beaten)
     assert "**Rocking does not bound every policy on this map**: in 1 of 28 (trained policy, cell) comparisons" in written
-    assert "No correction is made for the 28 comparisons, so some of these may be chance." in written
-    assert "nominal (seed 1) at thrust_to_weight 0.3 / friction 0.2: 100% [84, 100] against rocking's 25% [11, 47]" in written
+    # 20 of 20 against 5 of 20 on the same copies: 15 pairs it wins, none it loses, p = 2^-15, times 28 comparisons.
+    assert ("nominal (seed 1) at thrust_to_weight 0.3 / friction 0.2: 100% [84, 100] against rocking's 25% [11, 47] "
+            "(adjusted p = 0.00085)") in written
     # Pooled over its seeds the nominal learner would not beat rocking there: the check is per trained policy.
     assert "randomized (seed" not in written
+    # 13 of 20 against 5 of 20 (8 pairs won, none lost) passes alone, p = 2^-8, but not Holm's correction over the 28.
+    chance = text(result(lambda p, s, a, b: 13 if (p, s, a, b) == ("nominal", 1, 0.3, 0.2) else 5))
+    assert "**No trained policy is shown to beat rocking on this map**" in chance
+    assert "Before the correction 1 of them would pass (p < 0.05); the strongest, nominal (seed 1)" in chance
+    assert "has p = 0.0039, adjusted 0.11." in chance
 
 
 def test_ice_is_said_to_stop_everything_only_while_no_copy_gets_out_on_it():
@@ -102,7 +109,7 @@ def test_a_learned_policy_beating_rocking_over_the_training_seeds_is_said_only_w
         return text(r).split(f"**{pair}**")[1].split("\n")[0]
 
     assert "no difference shown" in line(result(seeds=five), "nominal against rocking")
-    better = result(lambda p, s, a, b: 18 + s if p == "nominal" else 10, seeds=five)
+    better = result(lambda p, s, a, b: 16 + s if p == "nominal" else 10, seeds=five)  # 16 to 20 of the 20 copies
     assert "nominal escapes more often than rocking" in line(better, "nominal against rocking")
     worse = result(lambda p, s, a, b: 2 + s if p == "randomized" else 10, seeds=five)
     assert "randomized escapes less often than nominal" in line(worse, "randomized against nominal")

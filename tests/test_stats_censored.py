@@ -1,4 +1,4 @@
-"""Censored medians and intervals, Kaplan-Meier survival, the permutation floor, Holm's correction and goal verdicts."""
+"""Censored medians and intervals, Kaplan-Meier survival, the permutation floor, the sign test, Holm's correction and goal verdicts."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ from selfrescue_mj.core.stats import (
     holm,
     kaplan_meier,
     permutation_test,
+    sign_test_greater,
 )
 
 
@@ -65,6 +66,14 @@ def test_holm_multiplies_the_smallest_by_the_family_size_and_stays_monotone():
     adjusted = holm({"a": 0.01, "b": 0.04, "c": 0.03})
     assert adjusted == pytest.approx({"a": 0.03, "b": 0.06, "c": 0.06})
     assert holm({"a": 0.6, "b": 0.9}) == pytest.approx({"a": 1.0, "b": 1.0})
+
+
+def test_the_sign_test_counts_only_the_pairs_that_disagree():
+    assert sign_test_greater(5, 0) == 1 / 32  # all 5 discordant pairs to the first side
+    assert sign_test_greater(0, 0) == 1.0  # pairs that all agree: nothing to see
+    assert sign_test_greater(3, 2) == pytest.approx(16 / 32)  # 3, 4 or 5 of 5: (10 + 5 + 1) / 32
+    # One-sided: the first side losing is no evidence that it wins.
+    assert sign_test_greater(0, 6) == 1.0 and sign_test_greater(6, 0) < 0.02
 
 
 def test_a_goal_is_met_only_when_the_far_end_of_its_interval_is_within_it():

@@ -154,6 +154,16 @@ def holm(pvalues: dict[str, float]) -> dict[str, float]:
     return {name: adjusted[name] for name in pvalues}
 
 
+def sign_test_greater(wins: int, losses: int) -> float:
+    """One-sided exact McNemar (sign) test on paired outcomes: the chance of ``wins`` or more of
+    the ``wins + losses`` discordant pairs falling to the first side when either side is as likely
+    (pairs that agree say nothing about which side is better)."""
+    from math import comb
+
+    n = wins + losses
+    return sum(comb(n, k) for k in range(wins, n + 1)) / 2 ** n
+
+
 def format_p(p: float, at_floor: bool, resamples: int | None = None) -> str:
     """A p-value as text; at the permutation floor, "p < bound" (the bound is all the test can
     say), written "p < 1/(N+1)" when the test's ``resamples`` N are given."""

@@ -11,7 +11,7 @@ import numpy as np
 
 from selfrescue_mj.core import terrain
 from selfrescue_mj.core.files import write_text_atomic
-from selfrescue_mj.core.stats import bootstrap_difference_ci, censored_median, wilson_interval
+from selfrescue_mj.core.stats import bootstrap_difference_ci, censored_median, holm, sign_test_greater, wilson_interval
 from selfrescue_mj.experiments import capability
 from selfrescue_mj.experiments.sweeps.tables import SUMMARY_SEED
 from selfrescue_mj.reports.data import load_data, rows_of, study, write_study
@@ -41,6 +41,23 @@ def _interval(k: int, n: int, level: float) -> str:
     return f"{_percent(k / n)} [{100 * low:.0f}, {100 * high:.0f}]"
 
 
+def _pooled(policy: str, s: dict[str, Any]) -> bool:
+    """A learned policy trained on several seeds: its copies are not independent units, its seeds are."""
+    return policy in capability.LEARNED and len(s["seeds"]) > 1
+
+
+def _by_seed(s: dict[str, Any]) -> str:
+    return ", ".join(f"{100 * k / n:.0f}" for _, (k, n, _) in sorted(s["seeds"].items()))
+
+
+def _share(policy: str, s: dict[str, Any], level: float) -> str:
+    """A policy's escape share in a cell, for prose: a Wilson interval over the copies of one
+    policy, or the mean of several trained policies with each one's own."""
+    if _pooled(policy, s):
+        return f"{_percent(s['escapes'] / s['n'])} (by training seed {_by_seed(s)}%; no interval over {len(s['seeds'])} seeds)"
+    return _interval(s["escapes"], s["n"], level)
+
+
 def cell_stats(result: dict[str, Any]) -> dict[tuple[str, float, float], dict[str, Any]]:
     """By (policy, row value, column value): escapes, flips and copies pooled over the policy's
     training seeds, each seed's own, the median decisions to the escape over every copy (a copy
@@ -55,6 +72,7 @@ def cell_stats(result: dict[str, Any]) -> dict[tuple[str, float, float], dict[st
         censored = [s is None for s in steps]
         out[key] = {"n": len(steps), "escapes": sum(r["escapes"] for r in rows), "flips": sum(r["flips"] for r in rows),
                     "seeds": {int(r["seed"]): (r["escapes"], len(r["steps"]), r["flips"]) for r in rows},
+                    "out": {int(r["seed"]): [s is not None for s in r["steps"]] for r in rows},
                     "decisions": censored_median([cap if s is None else s for s in steps], censored),
                     "first_escape": [r["first_escape"] for r in rows] if key[0] == "scratch" else None}
     return out
@@ -103,11 +121,7 @@ def table(result: dict[str, Any], stats: dict) -> list[str]:
                 if s is None:
                     texts.append("no data")
                     continue
-                if pooled:
-                    each = ", ".join(f"{100 * k / n:.0f}" for _, (k, n, _) in sorted(s["seeds"].items()))
-                    share = f"{_percent(s['escapes'] / s['n'])} ({each})"
-                else:
-                    share = _interval(s["escapes"], s["n"], level)
+                share = f"{_percent(s['escapes'] / s['n'])} ({_by_seed(s)})" if pooled else _interval(s["escapes"], s["n"], level)
                 text = f"{share} / {_decisions(s['decisions'])}"
                 if s["flips"]:
                     text += f" / flips {_percent(s['flips'] / s['n'])}"
@@ -126,35 +140,48 @@ def _first_escapes(firsts: list[int | None], trials: int) -> str:
 # --- findings, each with its condition -------------------------------------------------------------
 def bound_lines(result: dict[str, Any], stats: dict) -> list[str]:
     """Whether rocking bounds the learned policies: each trained policy against rocking, cell by
-    cell, on their copies (a learned policy's lower bound above rocking's upper bound is a cell
-    it beats rocking in)."""
+    cell, copy by copy (every policy runs the same copies, so the outcomes are paired), by a
+    one-sided exact McNemar test; a cell it beats rocking in is one whose p-value, Holm-adjusted
+    over every (trained policy, cell) comparison on the map, is below 1 - confidence."""
     level = result["confidence"]
-    beaten = []
+    tests = {}
     for cell in _cells(result):
         rock = stats.get(("rocking", *cell))
         if rock is None:
             continue
-        _, rock_high = wilson_interval(rock["escapes"], rock["n"], level)
+        (rocked,) = rock["out"].values()  # a rule: one row a cell
         for policy in capability.LEARNED:
             s = stats.get((policy, *cell))
             for seed, (k, n, _) in sorted((s or {"seeds": {}})["seeds"].items()):
-                if wilson_interval(k, n, level)[0] > rock_high:
-                    beaten.append(f"{policy} (seed {seed}) at {_where(result, cell)}: {_interval(k, n, level)} against rocking's "
-                                  f"{_interval(rock['escapes'], rock['n'], level)}")
+                pairs = list(zip(s["out"][seed], rocked, strict=True))
+                wins, losses = sum(a and not b for a, b in pairs), sum(b and not a for a, b in pairs)
+                tests[(policy, seed, cell)] = (sign_test_greater(wins, losses),
+                                               f"{policy} (seed {seed}) at {_where(result, cell)}: {_interval(k, n, level)} against "
+                                               f"rocking's {_interval(rock['escapes'], rock['n'], level)}")
+    adjusted = holm({key: p for key, (p, _) in tests.items()})
+    alpha = 1 - level
+    beaten = [f"{tests[key][1]} (adjusted p = {adjusted[key]:.2g})" for key in sorted(tests, key=lambda key: adjusted[key])
+              if adjusted[key] < alpha]
+    raw = [key for key, (p, _) in tests.items() if p < alpha]
+    compared = len(tests)
+    method = (f"a one-sided exact McNemar test over the copies both ran, Holm-adjusted over the {compared} comparisons, "
+              f"adjusted p < {alpha:g}")
     argument = ("Why rocking might bound them: for either motor here (a constant torque, or a dc motor's torque rising with its voltage) "
                 "pushing along the motion, u = sign(v), puts the most power into the rover at each instant; the argument is pointwise, "
                 "not a proof for trajectories that differ, so the map checks it: each trained policy against rocking, cell by cell, on "
                 "the same copies.")
-    compared = sum(len(stats[(policy, *cell)]["seeds"]) for cell in _cells(result) if ("rocking", *cell) in stats
-                   for policy in capability.LEARNED if (policy, *cell) in stats)
-    if not beaten:
-        return [f"- **No trained policy is shown to beat rocking on this map**: in none of {compared} (trained policy, cell) comparisons is "
-                f"its escape probability above rocking's with confidence (its {level:.0%} lower bound above rocking's upper bound; no "
-                f"correction for their number, which makes a 'beats' easier to find, not harder). Not shown is not ruled out: "
-                f"{_copies(result)} copies a cell resolve only large differences. {argument}"]
-    return [f"- **Rocking does not bound every policy on this map**: in {len(beaten)} of {compared} (trained policy, cell) comparisons a "
-            f"trained policy escapes more often than rocking, its {level:.0%} lower bound above rocking's upper bound: " + "; ".join(beaten)
-            + f". No correction is made for the {compared} comparisons, so some of these may be chance. {argument}"]
+    if beaten:
+        return [f"- **Rocking does not bound every policy on this map**: in {len(beaten)} of {compared} (trained policy, cell) comparisons a "
+                f"trained policy escapes more often than rocking ({method}): " + "; ".join(beaten) + f". {argument}"]
+    if raw:
+        best = min(raw, key=lambda key: tests[key][0])
+        before = (f" Before the correction {len(raw)} of them would pass (p < {alpha:g}); the strongest, {tests[best][1]}, has "
+                  f"p = {tests[best][0]:.2g}, adjusted {adjusted[best]:.2g}.")
+    else:
+        before = f" None would pass even uncorrected (p < {alpha:g})."
+    return [f"- **No trained policy is shown to beat rocking on this map**: in none of {compared} (trained policy, cell) comparisons is "
+            f"its escape probability above rocking's with confidence ({method}).{before} Not shown is not ruled out: "
+            f"{_copies(result)} copies a cell resolve only large differences. {argument}"]
 
 
 def ice_lines(result: dict[str, Any], stats: dict) -> list[str]:
@@ -171,7 +198,7 @@ def ice_lines(result: dict[str, Any], stats: dict) -> list[str]:
         return [f"- **On ice (friction {ICE_FRICTION:g}) nothing gets out**: no copy of any policy in any of the {len(cells)} cells "
                 f"({copies} copies in all)."]
     return [f"- **On ice (friction {ICE_FRICTION:g}) some copies get out** ({len(out)} of the {len(cells) * len(_policies(stats))} "
-            "(policy, cell) pairs): " + "; ".join(f"{policy} at {_where(result, cell)}: {_interval(s['escapes'], s['n'], level)}"
+            "(policy, cell) pairs): " + "; ".join(f"{policy} at {_where(result, cell)}: {_share(policy, s, level)}"
                                                  for policy, cell, s in out) + "."]
 
 
@@ -285,7 +312,7 @@ def nominal_lines(result: dict[str, Any], stats: dict) -> list[str]:
     if not found:
         return []
     return [f"- In the map's nominal cell ({_where(result, cell)}): " + "; ".join(
-        f"{p} {_interval(s['escapes'], s['n'], level)}, median {_decisions(s['decisions'])} decisions" for p, s in found.items()) + "."]
+        f"{p} {_share(p, s, level)}, median {_decisions(s['decisions'])} decisions" for p, s in found.items()) + "."]
 
 
 def scratch_lines(result: dict[str, Any], stats: dict) -> list[str]:
