@@ -71,11 +71,53 @@ def test_the_final_looks_verdicts_follow_its_data(looked):
     assert met != missed
     # README's line follows the same data.
     lines = [line for line in readme_lines(better) if line]
-    assert lines[0].startswith("Beyond the paper, the `near_optimal` preset on") and lines[0].endswith("against its four goals (a goal is "
-                                                                                                     "met only where the far end of its 95% interval is within it):")
+    assert lines[0].startswith("Beyond the paper, the `near_optimal` preset on 2 seeds of PaperMountainCar-v0 (1000-1001: never used "
+                               "before, evaluated once; ")
+    assert lines[0].endswith("against its 4 goals (a goal is met only where the far end of its 95% interval is within it):")
     assert "- met: median escape from the bottom 1.010 [1.010, 1.010] x the fastest found (goal 1.05)" in lines
     assert len([line for line in lines if line.startswith("- ")]) == 4  # every goal, the missed ones too
     assert any(line.startswith("- missed: median escape from the bottom") for line in readme_lines(data))
+
+
+@pytest.mark.slow
+def test_the_readme_counts_the_paper_learners_seeds_that_do_not_get_out(looked):
+    _, root = looked
+    data = load_data(root / "docs")
+    name = data_name("paper", final=True)
+    columns = data[name]["columns"]
+    paper_rows = [row for row in data[name]["rows"] if row[columns.index("method")] == "heuristic (paper)"]
+    for row in paper_rows:
+        row[columns.index("bottom_escaped")] = True
+    assert "do not get out" not in readme_lines(data)[-1]
+    paper_rows[0][columns.index("bottom_escaped")] = False
+    assert readme_lines(data)[-1].endswith(f"(1 of {len(paper_rows)} seeds do not get out, censored at the step cap).")
+
+
+def test_the_success_goal_needs_enough_starts_and_the_rovers_final_look_has_them():
+    from selfrescue_mj.core.stats import wilson_interval
+
+    n = near_optimal.starts_to_show(near_optimal.GOALS["success"])
+    assert wilson_interval(n, n)[0] >= near_optimal.GOALS["success"] > wilson_interval(n - 1, n - 1)[0]
+    assert near_optimal.spec("rover", final=True).starts == n and near_optimal.FINAL["starts"]["rover"] == n
+    assert near_optimal.spec("rover").starts == near_optimal.STARTS  # the development seeds keep theirs
+
+
+@pytest.mark.slow
+def test_the_success_goal_is_said_out_of_reach_only_from_too_few_starts(looked):
+    _, root = looked
+    data = load_data(root / "docs")
+    name = data_name("paper", final=True)
+    columns = data[name]["columns"]
+    for row in data[name]["rows"]:
+        row[columns.index("success_rate")] = 1.0
+    few = final_look(results_from_data(data, final=True)["paper"], "paper")
+    success = next(line for line in few if line.startswith("- ") and "random starts" in line)
+    assert success.startswith("- undecided:") and "so this goal cannot be met here: that takes" in success
+    data[name]["extra"]["starts"] = near_optimal.starts_to_show(near_optimal.GOALS["success"])
+    enough = final_look(results_from_data(data, final=True)["paper"], "paper")
+    success = next(line for line in enough if line.startswith("- ") and "random starts" in line)
+    assert success.startswith("- met:") and "cannot be met" not in success
+    assert f"success from {data[name]['extra']['starts']} random starts" in "\n".join(enough)
 
 
 def test_the_page_says_how_to_make_a_final_look_where_there_is_none():

@@ -5,7 +5,8 @@ on; every setting of the presets was chosen on ``TUNING_SEEDS``):
 
 * the trial of the first escape (goal: 1, as the paper's heuristic);
 * the greedy escape from the bottom at rest over its minimum time (goal: at most ``GOALS``'s 1.05);
-* the greedy policy's success from 100 starts in [-0.6, -0.4] (goal: at least 99% on every seed);
+* the greedy policy's success from ``STARTS`` random starts in [-0.6, -0.4] (goal: at least 99% on
+  every seed; the rover's final look from ``FINAL``'s more, enough for a seed to show it);
 * the mean, over the bottom and the 20 reference starts of ``optimal.REFERENCE_STARTS``, of each
   start's decisions over its searched minimum (goal: at most 1.10);
 * the training budget: trials and decisions, and CPU seconds.
@@ -50,12 +51,28 @@ about 190 CPU-seconds."""
 GRADED = ("near_optimal", "near_optimal, attempts from the sides")
 """The methods the page holds against each goal, one verdict a goal."""
 STARTS = 100
+"""The random starts a development run's success is measured from."""
 GOALS = {"first_escape": 1, "bottom_ratio": 1.05, "success": 0.99, "mean_ratio": 1.10}
 """Issue 13's goals: first escape in trial 1, from the bottom within 5% of minimum time, at least
 99% from the starts on every seed, within 10% of each start's minimum time on average."""
-FINAL = {"first_seed": 1000, "seeds": {"paper": 40, "rover": 20}, "methods": ("heuristic (paper)", *GRADED)}
+
+
+def starts_to_show(goal: float, level: float = 0.95) -> int:
+    """The fewest starts from which a seed that gets out from all of them has its Wilson lower
+    bound at ``goal`` or above: with fewer, the success goal cannot be met however good the policy."""
+    n = 1
+    while wilson_interval(n, n, level)[0] < goal:
+        n += 1
+    return n
+
+
+FINAL = {"first_seed": 1000, "seeds": {"paper": 40, "rover": 20}, "methods": ("heuristic (paper)", *GRADED),
+         "starts": {"paper": STARTS, "rover": starts_to_show(GOALS["success"])}}
 """The final look (``near-optimal --final``): the frozen methods, the paper's learner beside them as
-the baseline, on seeds no earlier run used, evaluated once (the command refuses a second look)."""
+the baseline, on seeds no earlier run used, evaluated once (the command refuses a second look).
+The paper model's look was made from STARTS random starts, before it was seen that 100 of 100 give
+a Wilson lower bound of only 0.963, below the success goal; the rover's, not yet made then, runs
+from as many as a seed needs to meet it (``starts_to_show``)."""
 EARLIER_LOOKS = (
     ("6c1618a", "2026-12-15", "the first page: the paper's learner, energy_progress and its 3,000-trial candidate"),
     ("43a23a0", "2026-12-15", "the near_optimal preset, tuned on seeds 0-19, then run on these seeds"),
@@ -103,7 +120,7 @@ def spec(env: str, *, quick: bool = False, seeds: int | None = None, methods: Se
     grid = tuple(points[name] for name in (methods or (FINAL["methods"] if final else METHODS)))
     count = seeds if seeds is not None else QUICK["seeds"] if quick else (FINAL["seeds"] if final else SEEDS)[env]
     return SweepSpec(base={"env_id": SHORT_NAMES[env]}, grid=grid, seeds=count, first_seed=FINAL["first_seed"] if final else FIRST_SEED,
-                     starts=QUICK["starts"] if quick else STARTS, save_runs=True,
+                     starts=QUICK["starts"] if quick else FINAL["starts"][env] if final else STARTS, save_runs=True,
                      description=f"issue 13's figure of merit on {SHORT_NAMES[env]}: {len(grid)} methods over held-out seeds")
 
 
@@ -181,14 +198,9 @@ def figure_of_merit(env: str, out: Path, backend, *, quick: bool = False, progre
                         "reference_starts": ratio["starts"], "escapes": ratio["escapes"]})
     records.sort(key=lambda r: (list(METHODS).index(r["method"]), r["seed"]))
     rng = np.random.default_rng(SUMMARY_SEED)
-    summaries = [summarise(name, [r for r in records if r["method"] == name], rng, starts_of(quick)) for name in METHODS]
+    summaries = [summarise(name, [r for r in records if r["method"] == name], rng, sweep.starts) for name in METHODS]
     return {"env": env, "env_id": SHORT_NAMES[env], "records": records, "summaries": [s for s in summaries if s is not None],
-            "seeds": sweep.seeds, "first_seed": sweep.first_seed, "quick": quick, "final": final}
-
-
-def starts_of(quick: bool) -> int:
-    """The random starts each run's success is measured from."""
-    return QUICK["starts"] if quick else STARTS
+            "seeds": sweep.seeds, "first_seed": sweep.first_seed, "starts": sweep.starts, "quick": quick, "final": final}
 
 
 def summarise(name: str, records: Sequence[dict[str, Any]], rng: np.random.Generator, starts: int) -> dict[str, Any] | None:
@@ -255,7 +267,7 @@ def table(result: dict[str, Any]) -> list[str]:
     carries them); censored medians and ends are written "> value"."""
     minimum = result["reference"]["decisions"][0] if "reference" in result else minimum_from_bottom(result["env_id"])
     seeds = f"seeds {seed_span(result['first_seed'], result['seeds'])}"
-    starts = starts_of(result["quick"])
+    starts = result["starts"]
     lines = [f"| method ({seeds}) | trial of 1st escape (in trial 1) | greedy from the bottom (fastest found {minimum}; seeds out) | "
              f"over the fastest found (goal <= {GOALS['bottom_ratio']:.2f}) | success from {starts} random starts: lowest seed (seeds >= "
              f"{GOALS['success']:.0%}) | mean per-start ratio (goal <= {GOALS['mean_ratio']:.2f}; seeds out from every start) | "
@@ -290,10 +302,20 @@ def per_start_table(result: dict[str, Any], reference: dict[str, list] | None = 
     return lines
 
 
+def unreachable(starts: int) -> str:
+    """What the success goal's verdict cannot say from ``starts`` random starts (nothing when it can)."""
+    if starts >= starts_to_show(GOALS["success"]):
+        return ""
+    best = wilson_interval(starts, starts)[0]
+    return (f" (from {starts} starts even {starts} of {starts} give only {best:.3f}, so this goal cannot be met here: that takes "
+            f"{starts_to_show(GOALS['success'])} starts)")
+
+
 def success_verdict(summary: dict[str, Any]) -> str:
     """The success goal (every seed at GOALS["success"] or more from random starts), by the same
     rule as the medians': met when every seed's Wilson interval lies at or above it, missed when
-    some seed's lies wholly below it, else undecided (with 100 starts, 100 of 100 reach only 0.963)."""
+    some seed's lies wholly below it, else undecided (from fewer starts than ``starts_to_show``
+    gives, "met" is out of reach: 100 of 100 reach only 0.963)."""
     if summary["success_low"] >= GOALS["success"]:
         return "met"
     return "missed" if summary["success_below"] else "undecided"
@@ -319,7 +341,8 @@ def verdicts(result: dict[str, Any], method: str = "near_optimal") -> list[str]:
         f"{format_censored_ci(s['bottom_ratio'], 3)} x the fastest found (goal {GOALS['bottom_ratio']:.2f}){stuck}",
         f"{success_verdict(s)}: {s['success_at_goal']} of {s['runs']} seeds at {GOALS['success']:.0%} or more from the "
         f"{s['starts']} random starts (lowest {s['success_min']:.2f}); a seed's 95% Wilson interval over its starts reaches down to "
-        f"{s['success_low']:.3f} at the lowest, and {s['success_below']} seed(s) are below {GOALS['success']:.0%} with confidence",
+        f"{s['success_low']:.3f} at the lowest, and {s['success_below']} seed(s) are below {GOALS['success']:.0%} with confidence"
+        + unreachable(s["starts"]),
         f"{goal_verdict(interval(s['mean_ratio']), GOALS['mean_ratio'])}: median mean per-start ratio "
         f"{format_censored_ci(s['mean_ratio'], 3)} (goal {GOALS['mean_ratio']:.2f}){capped}",
     ]

@@ -36,7 +36,7 @@ def data_of(results: dict[str, dict[str, Any]], *, quick: bool) -> dict[str, dic
     for env, result in results.items():
         final = result.get("final", False)
         reference = reference_times(result["env_id"])
-        extra = {"seeds": result["seeds"], "first_seed": result["first_seed"], "quick": quick,
+        extra = {"seeds": result["seeds"], "first_seed": result["first_seed"], "starts": result["starts"], "quick": quick,
                  "reference": {"starts": list(reference["starts"]), "decisions": list(reference["decisions"])}}
         if final:
             extra["earlier_looks"] = [{"commit": c, "date": d, "what": w} for c, d, w in near_optimal.EARLIER_LOOKS]
@@ -92,10 +92,12 @@ def results_from_data(data: dict[str, dict[str, Any]], *, final: bool = False) -
         reference, tightened = faster_reference(store["extra"]["reference"], data.get(f"min_time_check_{env}"))
         records = [held_against(r, store["extra"]["reference"]["decisions"], reference["decisions"]) for r in rows_of(store)]
         rng = np.random.default_rng(SUMMARY_SEED)
-        starts = near_optimal.starts_of(store["extra"]["quick"])
+        # Data written before the starts were recorded came from STARTS (QUICK's under --quick).
+        starts = store["extra"].get("starts", near_optimal.QUICK["starts"] if store["extra"]["quick"] else near_optimal.STARTS)
         summaries = [near_optimal.summarise(name, [r for r in records if r["method"] == name], rng, starts) for name in near_optimal.METHODS]
         results[env] = {"env": env, "env_id": env_id, "records": records, "summaries": [s for s in summaries if s is not None],
-                        "seeds": store["extra"]["seeds"], "first_seed": store["extra"]["first_seed"], "quick": store["extra"]["quick"],
+                        "seeds": store["extra"]["seeds"], "first_seed": store["extra"]["first_seed"], "starts": starts,
+                        "quick": store["extra"]["quick"],
                         "reference": reference, "tightened": tightened, "checked": f"min_time_check_{env}" in data,
                         "provenance": store["provenance"], "final": final,
                         "earlier_looks": store["extra"].get("earlier_looks", [])}
@@ -120,15 +122,23 @@ def _reference_words(*found: dict[str, dict[str, Any]]) -> str:
     return "the faster of RESULTS.md's two searches, " + "; ".join(parts) if parts else "RESULTS.md's first search"
 
 
+def _look_words(result: dict[str, Any], env: str) -> tuple[str, str, tuple]:
+    """Whether a final look's seeds are fresh, whether it was evaluated once, and what was done
+    again with its data since (``near_optimal.FINAL_REREADS``)."""
+    fresh = "never used before" if near_optimal.final_seeds_are_fresh() else "**seeds used before**"
+    rereads = near_optimal.FINAL_REREADS.get(env, ()) if not result["quick"] else ()
+    times = f"{len(rereads)} time" + ("s" if len(rereads) != 1 else "")
+    once = "evaluated once" + (f" (its data read again {times} since, training nothing)" if rereads else "")
+    return fresh, once, rereads
+
+
 def final_look(result: dict[str, Any] | None, env: str) -> list[str]:
     """The final look's section of ``env``: its table and each graded method's verdicts, and the
     earlier looks at the development seeds; or how to make it, where there is none yet."""
     if result is None:
         return [f"*No final look on {SHORT_NAMES[env]} yet: `selfrescue-mj near-optimal --final --env {env} --docs docs` makes it, "
                 f"once, on seeds {near_optimal.seed_span(near_optimal.FINAL['first_seed'], near_optimal.FINAL['seeds'][env])}.*", ""]
-    fresh = "never used before" if near_optimal.final_seeds_are_fresh() else "**seeds used before**"
-    rereads = near_optimal.FINAL_REREADS.get(env, ()) if not result["quick"] else ()
-    once = "evaluated once" + (" (its data read again since: below)" if rereads else "")
+    fresh, once, rereads = _look_words(result, env)
     lines = [f"### The final look: seeds {near_optimal.seed_span(result['first_seed'], result['seeds'])}, {fresh}, {once}", "",
              f"`{result['provenance']['command']}`, code {result['provenance']['code']}, {result['provenance']['date']}"
              + (" (**a --quick run: not the figures**)" if result["quick"] else "") + ".", "", *near_optimal.table(result), ""]
@@ -170,7 +180,7 @@ def page(data: dict[str, dict[str, Any]]) -> str:
                 lines.append(f"- [{name}.json]({DATA_DIR}/{name}.json): `{p['command']}`, code {p['code']}, "
                              f"{p['date']}, {', '.join(p['envs'])}" + (" (**a --quick run: not the figures**)" if found[env]["quick"] else ""))
     first, tuning = near_optimal.FINAL["first_seed"], near_optimal.TUNING_SEEDS
-    starts = near_optimal.starts_of(any(r["quick"] for r in (*results.values(), *finals.values())))
+    starts = " or ".join(sorted({f"{r['starts']:,}" for r in (*results.values(), *finals.values())}, key=lambda t: int(t.replace(",", ""))))
     fresh = ("that no tuning or development run had used" if near_optimal.final_seeds_are_fresh()
              else "**that overlap the tuning or development seeds**")
     lines += ["", f"Every setting of the `near_optimal` preset ({PRESETS['near_optimal']['reward']}) was chosen on the paper model's seeds "
@@ -220,13 +230,17 @@ def readme_lines(data: dict[str, dict[str, Any]]) -> list[str]:
         preset, paper = by.get("near_optimal"), by.get("heuristic (paper)")
         if preset is None:
             continue
-        lines += ["", f"Beyond the paper, the `near_optimal` preset on {result['seeds']} fresh seeds of {SHORT_NAMES[env].split('/')[-1]} "
-                  f"({near_optimal.seed_span(result['first_seed'], result['seeds'])}, looked at once; [docs/NEAR_OPTIMAL.md](docs/NEAR_OPTIMAL.md)) "
-                  "against its four goals (a goal is met only where the far end of its 95% interval is within it):", "",
+        fresh, once, _ = _look_words(result, env)
+        lines += ["", f"Beyond the paper, the `near_optimal` preset on {result['seeds']} seeds of {SHORT_NAMES[env].split('/')[-1]} "
+                  f"({near_optimal.seed_span(result['first_seed'], result['seeds'])}: {fresh}, {once}; "
+                  f"[docs/NEAR_OPTIMAL.md](docs/NEAR_OPTIMAL.md)) against its {len(near_optimal.GOALS)} goals (a goal is met only where the "
+                  "far end of its 95% interval is within it):", "",
                   *(f"- {phrase}" for phrase in near_optimal.verdicts(result))]
         if paper:
+            stuck = paper["runs"] - paper["bottom_escaped"]
             lines += ["", f"The paper's learner on the same seeds escapes from the bottom in {format_censored_ci(paper['bottom_ratio'], 3)} "
-                      "times the fastest escape found."]
+                      "times the fastest escape found" + (f" ({stuck} of {paper['runs']} seeds do not get out, censored at the step cap)"
+                                                          if stuck else "") + "."]
     return lines
 
 
