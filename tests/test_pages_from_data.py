@@ -43,8 +43,9 @@ def minimum() -> dict:
     return data
 
 
-def matched(energy_steps) -> dict:
-    rows = [run("energy", 100 + s, 1, steps=energy_steps[s % len(energy_steps)], episodes=6000) for s in range(SEEDS)]
+def matched(energy_steps, stuck: int = 0) -> dict:
+    """The matched budget's runs; the first ``stuck`` energy seeds never get out from the bottom."""
+    rows = [run("energy", 100 + s, 1, escaped=s >= stuck, steps=energy_steps[s % len(energy_steps)], episodes=6000) for s in range(SEEDS)]
     rows += [run(r, 100 + s, 1, steps=150, episodes=6000) for s in range(SEEDS) for r in ("heuristic", "heuristic_geq")]
     return study(rows, command="test", description="matched")
 
@@ -126,6 +127,22 @@ def test_the_matched_goal_is_met_only_when_the_whole_interval_is_within_it():
     assert "| energy (the preset) | 106 [" in met and "| met |" in met
     crossing = page({"matched_paper": matched([104, 106, 112]), "minimum_paper": minimum()})  # the interval crosses 1.05
     assert "| undecided |" in crossing.split("energy (the preset)")[1].split("\n")[0]
+
+
+@pytest.mark.slow
+def test_a_matched_policy_that_never_gets_out_is_censored_and_not_met():
+    def energy_line(stuck: int) -> str:
+        text = page({"matched_paper": matched([105, 106, 107], stuck=stuck), "minimum_paper": minimum()})
+        return text.split("| energy (the preset) |")[1].split("\n")[0]
+
+    # 2 of 20 seeds stuck: the median and its interval still observed, so the goal on the median is judged as
+    # NEAR_OPTIMAL.md judges it, the stuck seeds counted beside it.
+    few = energy_line(2)
+    assert "| 1.029 [1.024, 1.039] | met | 18 of 20 |" in few
+    half = energy_line(12)  # 12 of 20: the median only a lower bound, its interval crossing the goal
+    assert "| > 9.709 [1.034, > 9.709] | undecided | 8 of 20 |" in half
+    most = energy_line(16)  # 16 of 20: the whole interval a lower bound past the goal
+    assert "| > 9.709 [> 9.709, > 9.709] | missed | 4 of 20 |" in most
 
 
 @pytest.mark.slow

@@ -121,8 +121,9 @@ def run_studies(out: Path, backend, *, quick: bool, progress: bool, envs: tuple[
         return run_section(spec, out / name, backend, progress, command).rows
 
     if "paper" in envs and want("claim_paper"):
-        data["claim_paper"] = study(section("claim_paper", claim_spec(quick), "the paper's claim, both readings (paper model)"),
-                                    command=command, description="the claim: every reward, 20 seeds, 300 trials")
+        claim = claim_spec(quick)
+        data["claim_paper"] = study(section("claim_paper", claim, "the paper's claim, both readings (paper model)"), command=command,
+                                    description=f"the claim: every reward, {claim.seeds} seeds, {claim.base['episodes']} trials")
     if "paper" in envs and want("credit_paper"):
         data["credit_paper"] = study(section("credit_paper", credit_spec(PAPER_ENV_ID, quick), "credit assignment: gamma 0 and 0.5 (paper)"),
                                      command=command, description=CREDIT_DESCRIPTION)

@@ -26,7 +26,7 @@ from selfrescue_mj.core.stats import (
     permutation_test,
 )
 from selfrescue_mj.core.terrain import START_RANGE, V_MAX, X_BOTTOM, X_GOAL, X_MIN
-from selfrescue_mj.experiments.near_optimal import GOALS, TUNING_SEEDS, seed_span
+from selfrescue_mj.experiments.near_optimal import GOALS, TUNING_SEEDS, interval, seed_span
 from selfrescue_mj.experiments.paper import BREADTH_FIRST
 from selfrescue_mj.experiments.sweeps.tables import SUMMARY_SEED
 from selfrescue_mj.reports.data import DATA_DIR, rows_of
@@ -301,8 +301,8 @@ def _matched(runs: Sequence[dict[str, Any]], minimum: int | None, tests: Tests) 
     first = runs[0]
     lines = [f"Every reward with the `near_optimal` preset's budget and selection ({first['episodes']:,} trials, alpha "
              f"{first['alpha']:g}, epsilon {first['epsilon']:g}, the table of the fastest greedy attempt kept), on the preset's "
-             f"held-out seeds {seeds[0]}-{seeds[-1]}. These seeds were looked at before (NEAR_OPTIMAL.md); no setting is chosen on "
-             "them here, they only hold the readings to the preset at equal cost.", "",
+             f"development seeds {seeds[0]}-{seeds[-1]} (held out from its tuning, looked at while it changed: NEAR_OPTIMAL.md); no "
+             "setting is chosen on them here, they only hold the readings to the preset at equal cost.", "",
              f"| reward | greedy decisions from the bottom: median [95% CI] | over the fastest found, {minimum}: median [95% CI] | goal "
              f"<= {GOALS['bottom_ratio']:.2f} | greedy policies escaping | success from the starts: lowest seed |", "|---|---|---|---|---|---|"]
     rng = np.random.default_rng(SUMMARY_SEED)
@@ -315,8 +315,11 @@ def _matched(runs: Sequence[dict[str, Any]], minimum: int | None, tests: Tests) 
             ratio = median_ci(steps / minimum, rng)
             over = f"{ratio[0]:.3f} [{ratio[1]:.3f}, {ratio[2]:.3f}]"
             verdict = goal_verdict(ratio[1:], GOALS["bottom_ratio"])
+        elif minimum:  # a policy that never got out: its ratio censored at the step cap's
+            censored = censored_median_ci(steps / minimum, failed, rng)
+            over, verdict = format_censored_ci(censored, 3), goal_verdict(interval(censored), GOALS["bottom_ratio"])
         else:
-            over, verdict = "-", "missed" if failed.any() else "-"
+            over, verdict = "-", "-"
         name = "energy (the preset)" if reward == "energy" else _reward_name(reward)
         lines.append(f"| {name} | {_ci(steps, failed)} | {over} | {verdict} | {int((~failed).sum())} of {len(mine)} | "
                      f"{min(r['success_rate'] for r in mine):.2f} |")
