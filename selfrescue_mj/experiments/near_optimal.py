@@ -355,6 +355,9 @@ def draw(results: dict[str, dict[str, Any]], figures_dir: Path) -> list[Path]:
 
     per_seed = {env: {name: {key: [r[key] for r in result["records"] if r["method"] == name] for key in ("bottom_ratio", "mean_ratio")}
                       for name in METHODS} for env, result in results.items()}
+    bounds = {"bottom_ratio": lambda r: not r["bottom_escaped"], "mean_ratio": lambda r: r["escaped"] < r["reference_starts"]}
+    censored = {env: {name: {key: [bound(r) for r in result["records"] if r["method"] == name] for key, bound in bounds.items()}
+                      for name in METHODS} for env, result in results.items()}
     goals = {"bottom_ratio": GOALS["bottom_ratio"], "mean_ratio": GOALS["mean_ratio"]}
-    return figures.save(figures.near_optimal(per_seed, goals, "Learned escapes over the fastest found, per development seed"), figures_dir,
-                        "near_optimal")
+    return figures.save(figures.near_optimal(per_seed, goals, "Learned escapes over the fastest found, per development seed",
+                                             censored=censored), figures_dir, "near_optimal")

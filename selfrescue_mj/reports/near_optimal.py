@@ -215,7 +215,9 @@ def page(data: dict[str, dict[str, Any]]) -> str:
     if results:
         lines += ["![per-seed ratios](figures/near_optimal.svg)", "",
                   "Each point is one development seed (held out from the tuning, looked at while the method changed); the bar is the "
-                  "median, the dashed line the goal.", ""]
+                  "median, dotted where seeds that do not get out enter it (a lower bound), the dashed line the goal. Seeds above 2 "
+                  "are drawn at 2 as triangles and counted, those censored (not out from the bottom, or from some start) in "
+                  "brackets.", ""]
     return "\n".join(lines)
 
 

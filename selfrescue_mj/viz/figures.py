@@ -294,12 +294,16 @@ def transfer(panels: dict[str, dict[str, dict[str, list]]], cap: int, starts: in
 
 
 def near_optimal(per_seed: dict[str, dict[str, dict[str, list[float]]]], goals: dict[str, float], title: str,
-                 cap: float = 2.0) -> plt.Figure:
+                 cap: float = 2.0, censored: dict[str, dict[str, dict[str, list[bool]]]] | None = None) -> plt.Figure:
     """Per env (columns) two strip plots (rows: ``goals``'s keys, e.g. the escape from the bottom
     and the mean per-start ratio, each over minimum time): one point per seed and method, jittered
     across, with the method's median as a bar and the goal as a dashed line. Values above ``cap``
     (a policy that fails from a start counts its step cap, ten times the minimum) are drawn at it
-    as triangles, with their count, so that they do not flatten the rest."""
+    as triangles, with their count, so that they do not flatten the rest. ``censored`` (the same
+    nesting) marks the seeds whose value is only a lower bound (a policy that does not get out, from
+    the bottom or from some start): they are counted apart, and a median they enter (``stats.censored_median``) is drawn dotted, a lower bound, not a value."""
+    from selfrescue_mj.core.stats import censored_median
+
     envs = list(per_seed)
     keys = list(goals)
     words = {"bottom_ratio": "from the bottom / fastest found", "mean_ratio": "mean over starts of\nescape / fastest found"}
@@ -314,14 +318,17 @@ def near_optimal(per_seed: dict[str, dict[str, dict[str, list[float]]]], goals: 
                     values = np.asarray(per_seed[env][method][key], dtype=float)
                     if not values.size:
                         continue
+                    flags = np.asarray((censored or {}).get(env, {}).get(method, {}).get(key, [False] * values.size), dtype=bool)
                     spread = k + jitter.uniform(-0.18, 0.18, values.size)
                     inside = values <= cap
                     ax.scatter(spread[inside], values[inside], s=9, alpha=0.6, color=f"C{k}")
                     if not inside.all():
                         ax.scatter(spread[~inside], np.full((~inside).sum(), cap), s=16, marker="^", color=f"C{k}")
-                        ax.annotate(f"{(~inside).sum()} above", (k, cap), textcoords="offset points", xytext=(0, 6), ha="center",
+                        stuck = f"\n({flags.sum()} censored)" if flags.any() else ""
+                        ax.annotate(f"{(~inside).sum()} above{stuck}", (k, cap), textcoords="offset points", xytext=(0, 6), ha="center",
                                     fontsize=6.5)
-                    ax.hlines(np.median(values), k - 0.3, k + 0.3, color="k", lw=1.5)
+                    median, bound = censored_median(values, flags)
+                    ax.hlines(min(median, cap), k - 0.3, k + 0.3, color="k", lw=1.5, ls=":" if bound else "-")
                 ax.axhline(goals[key], color="0.3", ls="--", lw=1)
                 ax.annotate(f"goal {goals[key]:.2f}", (1.0, goals[key]), xycoords=("axes fraction", "data"), xytext=(2, 0),
                             textcoords="offset points", va="center", fontsize=7, color="0.3")
