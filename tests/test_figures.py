@@ -26,7 +26,7 @@ def test_the_near_optimal_figure_draws_a_median_that_censored_seeds_enter_dotted
 
     values = {"paper": {"a": {"bottom_ratio": [1.0, 1.1, 9.7, 9.7, 9.7]}, "b": {"bottom_ratio": [1.0, 1.1, 1.2, 9.7, 9.7]}}}
     censored = {"paper": {"a": {"bottom_ratio": [False, False, True, True, True]}, "b": {"bottom_ratio": [False] * 3 + [True] * 2}}}
-    fig = figures.near_optimal(values, {"bottom_ratio": 1.05}, "title", censored=censored)
+    fig = figures.near_optimal(values, {"bottom_ratio": 1.05}, "title", cap=2.0, censored=censored)
     bars = [c for c in fig.axes[0].collections if type(c).__name__ == "LineCollection"]
     styles = [c.get_linestyle()[0][1] is not None for c in bars]  # a dash pattern: dotted; None: solid
     assert styles == [True, False]  # a's median falls on a seed that never got out, b's on one that did

@@ -94,6 +94,9 @@ QUICK = {"seeds": 2, "episodes": 4, "max_steps": 200, "starts": 3, "select_every
 """What ``quick`` keeps (the tests): a few short runs of each method (each run then held against
 the 21 reference starts, every failure there at the cost of the step cap: on the rover 210
 greedy attempts)."""
+RATIO_AXIS_TOP = 2.0
+"""The per-seed figure's ratio axis ends at twice the fastest escape found: a policy that fails from
+a start counts its step cap there, about ten times, which would flatten every other seed."""
 RATIOS_FILE = "per_start.json"
 """Each kept run's escapes against the reference starts, by task key, with the minimum times they
 were held against."""
@@ -360,4 +363,4 @@ def draw(results: dict[str, dict[str, Any]], figures_dir: Path) -> list[Path]:
                       for name in METHODS} for env, result in results.items()}
     goals = {"bottom_ratio": GOALS["bottom_ratio"], "mean_ratio": GOALS["mean_ratio"]}
     return figures.save(figures.near_optimal(per_seed, goals, "Learned escapes over the fastest found, per development seed",
-                                             censored=censored), figures_dir, "near_optimal")
+                                             cap=RATIO_AXIS_TOP, censored=censored), figures_dir, "near_optimal")

@@ -180,7 +180,7 @@ def page(data: dict[str, dict[str, Any]]) -> str:
                 lines.append(f"- [{name}.json]({DATA_DIR}/{name}.json): `{p['command']}`, code {p['code']}, "
                              f"{p['date']}, {', '.join(p['envs'])}" + (" (**a --quick run: not the figures**)" if found[env]["quick"] else ""))
     first, tuning = near_optimal.FINAL["first_seed"], near_optimal.TUNING_SEEDS
-    starts = " or ".join(sorted({f"{r['starts']:,}" for r in (*results.values(), *finals.values())}, key=lambda t: int(t.replace(",", ""))))
+    starts = " or ".join(f"{n:,}" for n in sorted({r["starts"] for r in (*results.values(), *finals.values())}))
     fresh = ("that no tuning or development run had used" if near_optimal.final_seeds_are_fresh()
              else "**that overlap the tuning or development seeds**")
     lines += ["", f"Every setting of the `near_optimal` preset ({PRESETS['near_optimal']['reward']}) was chosen on the paper model's seeds "
@@ -215,9 +215,9 @@ def page(data: dict[str, dict[str, Any]]) -> str:
     if results:
         lines += ["![per-seed ratios](figures/near_optimal.svg)", "",
                   "Each point is one development seed (held out from the tuning, looked at while the method changed); the bar is the "
-                  "median, dotted where seeds that do not get out enter it (a lower bound), the dashed line the goal. Seeds above 2 "
-                  "are drawn at 2 as triangles and counted, those censored (not out from the bottom, or from some start) in "
-                  "brackets.", ""]
+                  "median, dotted where seeds that do not get out enter it (a lower bound), the dashed line the goal. Seeds above "
+                  f"{near_optimal.RATIO_AXIS_TOP:g} are drawn at it as triangles and counted, those censored (not out from the bottom, or from some "
+                  "start) in brackets.", ""]
     return "\n".join(lines)
 
 

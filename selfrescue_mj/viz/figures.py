@@ -294,7 +294,7 @@ def transfer(panels: dict[str, dict[str, dict[str, list]]], cap: int, starts: in
 
 
 def near_optimal(per_seed: dict[str, dict[str, dict[str, list[float]]]], goals: dict[str, float], title: str,
-                 cap: float = 2.0, censored: dict[str, dict[str, dict[str, list[bool]]]] | None = None) -> plt.Figure:
+                 cap: float, censored: dict[str, dict[str, dict[str, list[bool]]]] | None = None) -> plt.Figure:
     """Per env (columns) two strip plots (rows: ``goals``'s keys, e.g. the escape from the bottom
     and the mean per-start ratio, each over minimum time): one point per seed and method, jittered
     across, with the method's median as a bar and the goal as a dashed line. Values above ``cap``
