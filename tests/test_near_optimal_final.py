@@ -23,6 +23,13 @@ def looked(tmp_path_factory):
     return proc, root
 
 
+def final_data(looked) -> tuple[dict, str, list[str]]:
+    """The quick look's docs/data (a fresh copy to alter), its final look's study name and columns."""
+    data = load_data(looked[1] / "docs")
+    name = data_name("paper", final=True)
+    return data, name, data[name]["columns"]
+
+
 @pytest.mark.slow
 def test_the_final_look_runs_the_frozen_methods_on_fresh_seeds_and_records_them(looked):
     proc, root = looked
@@ -81,10 +88,7 @@ def test_the_final_looks_verdicts_follow_its_data(looked):
 
 @pytest.mark.slow
 def test_the_readme_counts_the_paper_learners_seeds_that_do_not_get_out(looked):
-    _, root = looked
-    data = load_data(root / "docs")
-    name = data_name("paper", final=True)
-    columns = data[name]["columns"]
+    data, name, columns = final_data(looked)
     paper_rows = [row for row in data[name]["rows"] if row[columns.index("method")] == "heuristic (paper)"]
     for row in paper_rows:
         row[columns.index("bottom_escaped")] = True
@@ -104,10 +108,7 @@ def test_the_success_goal_needs_enough_starts_and_the_rovers_final_look_has_them
 
 @pytest.mark.slow
 def test_the_success_goal_is_said_out_of_reach_only_from_too_few_starts(looked):
-    _, root = looked
-    data = load_data(root / "docs")
-    name = data_name("paper", final=True)
-    columns = data[name]["columns"]
+    data, name, columns = final_data(looked)
     for row in data[name]["rows"]:
         row[columns.index("success_rate")] = 1.0
     few = final_look(results_from_data(data, final=True)["paper"], "paper")
