@@ -15,7 +15,8 @@ import numpy as np
 
 from selfrescue_mj.core import terrain
 from selfrescue_mj.core.files import write_text_atomic
-from selfrescue_mj.core.terrain import START_RANGE, X_BOTTOM
+from selfrescue_mj.core.stats import censored_median, format_censored, wilson_interval
+from selfrescue_mj.core.terrain import START_RANGE, V_MAX, X_BOTTOM, X_GOAL, X_MIN
 from selfrescue_mj.envs import ROVER_ENV_ID
 from selfrescue_mj.envs.sensing import CELLS, DEFAULT, EXACT, Onboard, SensorOptions, estimate_errors
 from selfrescue_mj.learners.rollout import run_episode
@@ -40,15 +41,16 @@ PAGE_FILE = Path("docs/CONTROLLER.md")
 def _episodes(env, grid, policy, xs, max_steps: int) -> dict[str, Any]:
     bottom = run_episode(env, grid, policy, max_steps=max_steps, learn=False, options={"x": X_BOTTOM, "v": 0.0})
     results = [run_episode(env, grid, policy, max_steps=max_steps, learn=False, options={"x": float(x0), "v": 0.0}) for x0 in xs]
-    steps = [r.steps if r.escaped else max_steps for r in results]
     return {"bottom_escaped": bottom.escaped, "bottom_steps": bottom.steps, "success_rate": float(np.mean([r.escaped for r in results])),
-            "mean_steps": float(np.mean(steps)), "failures": sorted({r.failure for r in results if r.failure})}
+            "steps": [r.steps if r.escaped else None for r in results], "max_steps": max_steps,
+            "failures": sorted({r.failure for r in results if r.failure})}
 
 
 def closed_loop(config: TrainConfig, policy, sensing: SensorOptions | None, *, starts: int = STARTS, seed: int = 0) -> dict[str, Any]:
     """``policy`` (greedy; ``None`` for rocking) from the bottom and ``starts`` starts at rest in
     START_RANGE, acting on the true state (``sensing`` None) or on the onboard estimate
-    (``envs.sensing.Onboard``, noise from a generator seeded with ``seed``). A failure counts the step cap."""
+    (``envs.sensing.Onboard``, noise from a generator seeded with ``seed``). Each start's decisions
+    to the escape, None where it did not get out within the step cap."""
     env = config.make_env()
     if sensing is not None:
         env = Onboard(env, sensing, np.random.default_rng([seed, 2]))
@@ -422,8 +424,15 @@ def _soak_rows(data: dict[str, Any]) -> list[str]:
 
 
 def _policy_cell(part: dict[str, Any]) -> str:
+    """One policy's starts: its success with a Wilson interval over them, the censored median of
+    its decisions (a start that did not get out enters it only as "> x"), and the bottom."""
+    steps, cap = part["steps"], part["max_steps"]
+    out = [x is not None for x in steps]
+    low, high = wilson_interval(sum(out), len(steps))
+    median = format_censored(censored_median([cap if x is None else x for x in steps], [not o for o in out]))
+    stuck = f" ({len(steps) - sum(out)} not out within {cap:,})" if not all(out) else ""
     bottom = f"{part['bottom_steps']}" if part["bottom_escaped"] else f"no ({part['bottom_steps']})"
-    return f"{part['success_rate']:.0%}, {part['mean_steps']:.1f} | {bottom}"
+    return f"{sum(out) / len(steps):.0%} [{100 * low:.0f}, {100 * high:.0f}], {median}{stuck} | {bottom}"
 
 
 def _mission_rows(data: dict[str, Any]) -> list[str]:
@@ -440,6 +449,22 @@ def _mission_rows(data: dict[str, Any]) -> list[str]:
     return rows
 
 
+def _detector_lines(data: dict[str, Any], nominal: list, alarms: list, after: list) -> list[str]:
+    """What the missions say of the detector, counted by noise seed: until it fires the rescue
+    policy has not acted, so missions that share a pit and a noise seed repeat one detection."""
+    seeds = sorted({x["sensor_seed"] for x in nominal})
+    distinct = len({(x["stall"], x["detect_after_stall"]) for x in nominal})
+    fired = sum(x["detected"] is not None for x in alarms)
+    runs = len({(tuple(sorted(x["pit"].items())), x["sensor_seed"]) for x in alarms})
+    high = wilson_interval(fired, runs)[1] if runs else None
+    timing = (f"In the nominal pit the detector fired {min(after):.2f} to {max(after):.2f} s after the first stall" if after
+              else "In the nominal pit the detector never fired after a stall")
+    return [f"{timing}, over {len(seeds)} noise seeds ({distinct} distinct stalls and firings among the {len(nominal)} missions: until it "
+            f"fires the rescue has not acted, so the rescues share each seed's); {sum(x['false_alarms'] for x in data['missions'])} false "
+            f"alarms in all; {fired} firings in {runs} missions on the climbable pits (pit and noise seed; rocking is the rescue there)"
+            + (f", a firing rate per mission of at most {high:.0%} (95% Wilson upper bound)." if high is not None else ".")]
+
+
 def controller_page(data: dict[str, Any]) -> str:
     """docs/CONTROLLER.md from ``data`` (``controller_data``): every figure on it is read from there."""
     s, dt = data["scale"], data["dt"]
@@ -447,6 +472,8 @@ def controller_page(data: dict[str, Any]) -> str:
     sensing = ", ".join(f"{k} {v:g}" for k, v in data["sensing"].items())
     d, m = data["detector"], data["mission"]
     policies = data["policies"]
+    preset = PRESETS["paper"]
+    bx, bv = preset["bins"]
     nominal = [x for x in data["missions"] if not x["pit"]]
     alarms = [x for x in data["missions"] if x["pit"]]
     after = [x["detect_after_stall"] for x in nominal if x["detect_after_stall"] is not None]
@@ -463,7 +490,8 @@ def controller_page(data: dict[str, Any]) -> str:
         "`int selfrescue_action(float x, float v)` returning 0 (push left), 1 (coast) or 2 (push right).",
         "Ties between equal Q values go to coast, else the lowest index (cells training never reached coast);",
         "`--format json` writes the same table, rule and run config, which `training.export.load` reads back as a policy.",
-        f"A 20 x 20 table is {policies[0]['table_bytes']} bytes of constant data (400 uint8 actions, 2 x 19 float32 edges).",
+        f"A {bx} x {bv} table is {policies[0]['table_bytes']} bytes of constant data ({bx * bv} uint8 actions, {bx - 1} + {bv - 1} float32 "
+        "edges).",
         "`--onboard` (the rover's runs) adds the estimator below and the stuck detector, in double, the same arithmetic as",
         "the Python (tests hold them to 1e-12 and to the same verdicts): `selfrescue_onboard_action(&estimator, &reading,",
         "previous_action)` turns one decision's IMU and encoder readings into the action, `selfrescue_detector_update`",
@@ -476,7 +504,7 @@ def controller_page(data: dict[str, Any]) -> str:
         f"S = {s:g} m per paper unit, {1 / dt:.1f} Hz). Default errors: {sensing}.",
         "The estimator (`envs/sensing.py`) is a complementary (alpha-beta) filter: a motion model of the throttle and",
         "gravity along the measured pitch, corrected by slip-gated encoder speed; the pitch against the known profile as",
-        "the position fix. Errors against the true state, in cells of the 20 x 20 grid",
+        f"the position fix. Errors against the true state, in cells of the {bx} x {bv} grid",
         f"({cx:.3f} in x, {cv:.4f} in v), over soaks of random throttle and of rocking from the bottom:",
         "",
         "| sensors | policy | runs x decisions | x RMSE | x worst | v RMSE | v worst |",
@@ -485,11 +513,12 @@ def controller_page(data: dict[str, Any]) -> str:
         "",
         "## Learned policies on the estimate",
         "",
-        f"The paper preset (heuristic reward, 20 x 20, alpha 0.5, gamma 0.95, epsilon 0.1) trained {data['trials']} trials on",
-        f"PitEscape-v1 per seed, exported, and run greedily from {data['starts']} starts at rest in "
-        f"[{data['start_range'][0]}, {data['start_range'][1]}) and from the bottom",
-        "(success, mean decisions with a failure counted at the 1000 cap | decisions from the bottom), on the true state,",
-        f"on the onboard estimate, and on it one decision late (latency {data['late']['latency']}):",
+        f"The paper preset ({preset['reward']} reward, {bx} x {bv}, alpha {preset['alpha']:g}, gamma {preset['gamma']:g}, epsilon "
+        f"{preset['epsilon']:g}) trained {data['trials']} trials on PitEscape-v1 per seed, exported, and run greedily from "
+        f"{data['starts']} starts at rest in [{data['start_range'][0]}, {data['start_range'][1]}) and from the bottom (success over "
+        "the starts with its 95% Wilson interval, each policy's own; the median decisions over them, \"> x\" where starts that did",
+        "not get out within the step cap enter it | decisions from the bottom), on the true state, on the onboard estimate,",
+        f"and on it one decision late (latency {data['late']['latency']}):",
         "",
         "| policy | true state: success, mean | bottom | onboard: success, mean | bottom | a decision late: success, mean | bottom |",
         "|---|---|---|---|---|---|---|",
@@ -501,23 +530,24 @@ def controller_page(data: dict[str, Any]) -> str:
         "",
         f"`selfrescue-mj mission [RUN or exported JSON] [--rrd F]`: the rover starts at rest at x = {m['start']:g} and drives toward",
         f"x = {m['goal']:g} under a cruise controller ({m['cruise']:g} m/s: full throttle below it, coast up to {BRAKE_ABOVE:g} times it,",
-        "brake above), so it enters the pit slowly and stalls on the far wall. The detector, on the onboard estimate and the",
+        "brake above), so that it enters the pit slowly" + ("; it stalls on the far wall in every nominal mission below"
+                                                              if nominal and all(x["stall"] is not None for x in nominal) else "")
+        + ". The detector, on the onboard estimate and the",
         f"gyro: *no progress* (Nav2's SimpleProgressChecker: not {d['radius']:g} paper units = {d['radius'] * s:g} m from where it was",
         f"{d['allowance']:g} s ago, under throttle) or *oscillating in place* ({d['reversals']} reversals of a pitch rate beyond",
         f"{d['min_rate']:g} rad/s within {d['swing_window']:g} s while within twice the radius). Then the rescue policy acts on the",
         "estimate until the estimate is past the rim, and the cruise controller drives on. A stall is the true v turning",
-        "back under throttle; a false alarm is a firing before any stall. The shallow pits are climbed at cruise speed.",
+        "back under throttle; a false alarm is a firing before any stall." + (
+            " In the shallow pits no mission stalls and every one reaches the goal." if alarms and all(
+                x["stall"] is None and x["reached"] for x in alarms) else ""),
         "",
         "| pit | rescue | noise seed | first stall | detector fired | after the stall | false alarms | goal reached | mission time |",
         "|---|---|---|---|---|---|---|---|---|",
         *_mission_rows(data),
         "",
-        (f"In the nominal pit the detector fired {min(after):.2f} to {max(after):.2f} s after the first stall; "
-         if after else "In the nominal pit the detector never fired after a stall; ")
-        + f"{sum(x['false_alarms'] for x in data['missions'])} false alarms in all, "
-        f"{sum(x['detected'] is not None for x in alarms)} firings in {len(alarms)} missions on the climbable pits.",
+        *_detector_lines(data, nominal, alarms, after),
         "",
-        WIRING.format(dt_ms=dt * 1000, hz=1 / dt, s=s, vs=s / dt),
+        WIRING.format(dt_ms=dt * 1000, hz=1 / dt, s=s, vs=s / dt, x_min=X_MIN, x_bottom=X_BOTTOM, x_goal=X_GOAL, v_min=-V_MAX, v_max=V_MAX),
     ]
     return "\n".join(lines) + "\n"
 
@@ -528,14 +558,14 @@ WIRING = """## Wiring the exported function to a motor driver
   sqrt(S * 0.0025 / g)`); the policy was learned at that period and its v is per decision, so a different rate means a
   different v for the same motion. Hold the command between calls.
 - **Inputs, paper units**: x = the chassis' horizontal position X (m) / S, X = 0 at the pit's half-depth point
-  (x = -pi/6 is the bottom, 0.5 the goal line); v = its horizontal velocity dX/dt (m/s) * dt / S
+  (x = {x_bottom:.4f} is the bottom, {x_goal:g} the goal line); v = its horizontal velocity dX/dt (m/s) * dt / S
   (1 paper unit per decision = {vs:.0f} m/s). Feed the estimate (`envs/sensing.py`), not raw encoder speed: driven tyres
   slip on the walls.
 - **Output**: 0 -> throttle -1 (full reverse torque), 1 -> 0 (coast: the driver's outputs open, no braking), 2 -> +1
   (full forward torque). The policy assumes the full motor: on a PWM H-bridge, duty 100 % in the commanded direction;
   the learned behaviour is bang-bang, not a speed loop.
-- **The ends of the grid**: x and v outside the box [-1.2, 0.5] x [-0.07, 0.07] are placed in the edge cells, as the learner
-  placed them, so the table still answers; past the goal line (x >= 0.5) the rescue is over: hand control back to the
+- **The ends of the grid**: x and v outside the box [{x_min:g}, {x_goal:g}] x [{v_min:g}, {v_max:g}] are placed in the edge cells, as the learner
+  placed them, so the table still answers; past the goal line (x >= {x_goal:g}) the rescue is over: hand control back to the
   navigation. A NaN (a failed sensor) returns coast. Cells training never reached coast (the tie rule).
 - **Safety**: the function has no state; a watchdog that cuts the motor when calls stop is the caller's.
 """
