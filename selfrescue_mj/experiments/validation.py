@@ -34,6 +34,7 @@ import copy
 import itertools
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -77,6 +78,12 @@ AGREEMENT = {
 }
 """The agreement each quantity is held to (relative for the period, paper units of x or of
 thrust-to-weight for the rest): the fidelity table states them and tests pin them."""
+SET_WITH_THEIR_RESULTS = {"stall": "8113e42", "dc_stall": "e3cb54a"}
+"""Tolerances fixed in the same commit as the result they are held to, so chosen after it was
+seen: the page says so beside them (the agreement found, not a test passed)."""
+DISSIPATION_SECONDS = {"coasting": 1.0, "full_throttle": 1.5, "rocking": 5.0}
+"""How long each energy-accounting run lasts (coasting from x = 0, full throttle and rocking from
+the bottom; rocking stops early at the goal)."""
 
 
 # --- the rover's parameters, read from the compiled model ------------------------------------------
@@ -726,9 +733,9 @@ def validate() -> dict:
         "facet_losses": facet_losses(),
         "candidates": [rover_summary(), rover_summary(**V2_CANDIDATE)],
         "dissipation": {
-            "coasting": contact_dissipation(0.0, 1.0, 0.0),
-            "full_throttle": contact_dissipation(terrain.X_BOTTOM, 1.5, 1.0),
-            "rocking": contact_dissipation(terrain.X_BOTTOM, 5.0, rocking),
+            "coasting": contact_dissipation(0.0, DISSIPATION_SECONDS["coasting"], 0.0),
+            "full_throttle": contact_dissipation(terrain.X_BOTTOM, DISSIPATION_SECONDS["full_throttle"], 1.0),
+            "rocking": contact_dissipation(terrain.X_BOTTOM, DISSIPATION_SECONDS["rocking"], rocking),
         },
     }
 
@@ -759,6 +766,53 @@ def _f(value: float, digits: int = 3) -> str:
     return f"{value:.{digits}f}"
 
 
+def _held(error: float, name: str, agree: dict, resolution: float = 0.0, digits: int = 4, percent: bool = False) -> tuple[bool, str]:
+    """Whether ``error`` (plus the measurement's ``resolution``, a bisection's step) is within the
+    tolerance ``agree[name]``, and the table's words for it (a tolerance set with its result says so)."""
+    tolerance = agree[name]
+    holds = error + resolution <= tolerance
+    shown = f"{error:.2%}" if percent else f"{error:.{digits}f}" + (f" +- {resolution:g}" if resolution else "")
+    words = (f"within {tolerance:.0%}" if percent else f"within {tolerance:g}") if holds else (
+        f"**outside** {tolerance:.0%}" if percent else f"**outside** {tolerance:g}")
+    post_hoc = f"; tolerance set with this result, {SET_WITH_THEIR_RESULTS[name]}" if name in SET_WITH_THEIR_RESULTS else ""
+    return holds, f"{words} (is {shown}{post_hoc})"
+
+
+def _residual(d: dict[str, float]) -> float:
+    """The energy-accounting run's change of mechanical energy that its columns do not account for."""
+    return d["energy_change"] - (d["motor_work"] + d["normal"] + d["tangential"] + d["elsewhere"])
+
+
+def _bands(values: Sequence[float], scan: Sequence[float]) -> int:
+    """How many runs of consecutive scanned values ``values`` make (1: one band)."""
+    index = [list(scan).index(v) for v in values]
+    return sum(1 for i, j in itertools.pairwise([-2, *index]) if j != i + 1)
+
+
+def _candidate_words(data: dict) -> str:
+    """What the candidate v2 changes, each clause from the two rows."""
+    v1, v2 = data["candidates"]
+    st, scan = data["stall"]["independent"], CANDIDATE_FLIP_SCAN
+    clauses = [f"slip {'less' if v2['slip_share'] < v1['slip_share'] else 'more'} ({v2['slip_share']:.0%} of full throttle's work"
+               f" against {v1['slip_share']:.0%})",
+               f"stall {'nearer' if abs(v2['stall'] - st) < abs(v1['stall'] - st) else 'no nearer'} the rigid rover"]
+    if v1["flips"] and v2["flips"]:
+        bands = (_bands(v1["flips"], scan), _bands(v2["flips"], scan))
+        clauses.append(f"flip from {min(v2['flips']):.2f} (v1 from {min(v1['flips']):.2f}) in {bands[1]} band(s) of the scan, v1 in "
+                       f"{bands[0]}")
+    return ", ".join(clauses)
+
+
+def _stall_threshold_words(stall_ok: bool, threshold_ok: bool, agree: dict) -> str:
+    held = [name for name, ok in (("the stall point", stall_ok), ("the escape threshold", threshold_ok)) if ok]
+    missed = [name for name, ok in (("the stall point", stall_ok), ("the escape threshold", threshold_ok)) if not ok]
+    words = (" and ".join(held) + (" agree within their tolerances" if len(held) > 1 else " agrees within its tolerance") if held else "")
+    if missed:
+        words += ("; " if words else "") + " and ".join(missed) + (" fall outside theirs" if len(missed) > 1 else " falls outside its")
+    post_hoc = "; the stall's was set with its result" if "stall" in SET_WITH_THEIR_RESULTS else ""
+    return words[0].upper() + words[1:] + f" ({agree['stall']:g} and {agree['threshold']:g}{post_hoc})."
+
+
 def render(data: dict) -> str:
     """docs/VALIDATION.md from validation.json's ``data``: every number on the page is one of its."""
     p, st, th, lift, agree = data["period"], data["stall"], data["threshold"], data["lift"], data["agreement"]
@@ -766,36 +820,44 @@ def render(data: dict) -> str:
     coasts = data["coasting"]
     flips = [float(t) for t, outcome in data["flip_scan"].items() if outcome == "flipped"]
     kept = [float(t) for t, outcome in data["flip_scan"].items() if outcome == "rescued" and flips and float(t) > min(flips)]
+    first_turn = next(c for c in coasts if c["release"] == 0.0)["mujoco_turning_times"][0]
     period_error = abs(p["mujoco"] - p["independent"]) / p["independent"]
+    period_ok, period_words = _held(period_error, "period", agree, percent=True)
+    turns = [_held(abs(c["mujoco_turning_points"][0] - c["independent_turning_points"][0]), "turning_point", agree) for c in coasts]
+    stall_ok, stall_words = _held(abs(st["mujoco"] - st["independent"]), "stall", agree)
+    _, dc_words = _held(abs(dc["mujoco"] - dc["independent"]), "dc_stall", agree)
+    threshold_ok, threshold_words = _held(abs(th["mujoco"] - th["independent"]), "threshold", agree, THRESHOLD_TOLERANCE)
+    coast_rr = [c["equivalent_rolling_resistance"] for c in coasts]
+    rr_grows = all(a < b for a, b in itertools.pairwise(coast_rr))
     rows = [
         ("small-oscillation period from x = {:.2f}, decisions".format(p["release"]), f"{_f(p['equation_1'], 2)} (linear)",
          f"{_f(p['independent'], 2)} (linear: {_f(p['linear'], 2)})", _f(p["mujoco"], 2),
-         f"within {agree['period']:.0%} (is {period_error:.2%})",
+         period_words,
          "equation (1) moves in x, not along the track (no arc-length factor 1 + h'^2, which lengthens wide swings), and has no"
          " rolling inertia, pitch inertia or wheel offset; the linear period is the small-amplitude limit"),
         *[(f"first turning point from x = {c['release']:.2f}", f"mirror {_f(2 * terrain.X_BOTTOM - c['release'], 4)}",
            f"{_f(c['independent_turning_points'][0], 4)}; given MuJoCo's loss {_f(c['independent_given_loss'], 4)}",
            _f(c["mujoco_turning_points"][0], 4),
-           f"given the loss, within {agree['turning_point']} (is {abs(c['mujoco_turning_points'][0] - c['independent_given_loss']):.4f})",
-           f"MuJoCo lost {c['mujoco_energy_lost_per_swing'][0]:.3f} J/kg on the way, the independent model nothing;"
-           " with that loss its potential puts the stop where MuJoCo's is")
-          for c in coasts],
+           f"{words}; given MuJoCo's loss it is {abs(c['mujoco_turning_points'][0] - c['independent_given_loss']):.4f}, which"
+           " checks only that the two potentials agree (the loss is MuJoCo's own)",
+           f"MuJoCo lost {c['mujoco_energy_lost_per_swing'][0]:.3f} J/kg on the way, the independent model nothing")
+          for c, (_, words) in zip(coasts, turns, strict=True)],
         *[(f"energy lost per half swing from x = {c['release']:.2f}, J/kg", "0",
            f"0 (drift {c['independent_energy_drift']:.1e})",
            ", ".join(_f(e) for e in c["mujoco_energy_lost_per_swing"]),
            f"as C_rr: {c['equivalent_rolling_resistance']:.4f}",
-           "heightfield contacts (below); a constant C_rr would not grow with speed like this")
+           "heightfield contacts (below)")
           for c in coasts],
         ("stall point, full throttle from the bottom, paper x", _f(st["equation_1"]), _f(st["independent"]),
-         _f(st["mujoco"]), f"within {agree['stall']} (is {abs(st['mujoco'] - st['independent']):.4f})",
+         _f(st["mujoco"]), stall_words,
          "equation (1) pulls back with g tan(theta), a body on a slope with g sin(theta); MuJoCo loses energy to slip"),
         (f"stall point, motor=\"dc\" (free speed {terrain.DC_FREE_SPEED:g} rad/s), paper x", "(no motor model)",
-         _f(dc["independent"]), _f(dc["mujoco"]), f"within {agree['dc_stall']} (is {abs(dc['mujoco'] - dc['independent']):.4f})",
+         _f(dc["independent"]), _f(dc["mujoco"]), dc_words,
          "the hopping front axle spins fast, and the dc motor's torque falls with the axles' mean speed: slip costs"
          " traction here (the candidate v2 below agrees within "
          f"{abs(data['candidates'][1]['dc_stall'] - dc['independent']):.3f})"),
         ("full-throttle escape threshold, thrust / weight", f"work-energy {_f(th['work_energy'])}", _f(th["independent"]),
-         _f(th["mujoco"]), f"within {agree['threshold']} (is {abs(th['mujoco'] - th['independent']):.4f})",
+         _f(th["mujoco"]), threshold_words,
          "work-energy moves a point along the profile; the rover's motor also works on its pitch and its wheels ride the offset curve"),
         ("flip: full-throttle thrust / weight", "none (a point mass)",
          f"front pair unloaded from {_f(lift['thrust'])} (at x = {_f(lift['front_x'])})",
@@ -842,17 +904,23 @@ def render(data: dict) -> str:
           f" {_f(d['tangential'], 2)} | {_f(d['elsewhere'], 2)} | {d['two_contact_share']:.0%} of substeps |"
           for name, d in diss.items()],
         "",
-        "(coasting: 1 s from x = 0 at rest, past the first turning point; full throttle: 1.5 s from the"
-        " bottom, to the stall; rocking: push along the motion from the bottom to the goal.) What the"
-        " columns leave is the discrete integration's share: force times end-of-substep velocity is not"
-        " exactly each substep's impulse's work.",
+        f"(coasting: {DISSIPATION_SECONDS['coasting']:g} s from x = 0 at rest, "
+        + (f"past the first turning point (at {first_turn:.2f} s)" if DISSIPATION_SECONDS["coasting"] > first_turn
+           else f"short of the first turning point (at {first_turn:.2f} s)")
+        + f"; full throttle: {DISSIPATION_SECONDS['full_throttle']:g} s from the bottom; rocking: push along the motion from the"
+        f" bottom, for at most {DISSIPATION_SECONDS['rocking']:g} s, to the goal.) The columns leave unattributed "
+        + ", ".join(f"{_residual(d):.2f} J/kg of {name.replace('_', ' ')}'s {d['energy_change']:+.2f}" for name, d in diss.items())
+        + ": force times end-of-substep velocity is not exactly each substep's impulse's work, one candidate for it that"
+        " this page does not measure.",
         "",
         "* **Coasting**: the loss is in the tyres' normal direction, at the heightfield's prism edges"
         f" (a tyre touches two prisms in {diss['coasting']['two_contact_share']:.0%} of substeps and the"
-        " extra contact's tilted normal makes the soft contact bounce and damp), none in slip. It grows"
-        " faster than a rolling resistance would: as a C_rr it is "
+        " extra contact's tilted normal makes the soft contact bounce and damp)"
+        + (", none in slip" if abs(diss["coasting"]["tangential"]) < 0.01 * abs(diss["coasting"]["normal"]) else "")
+        + ". As a C_rr it is "
         + ", ".join(f"{c['equivalent_rolling_resistance']:.4f} from x = {c['release']:.2f}" for c in coasts)
-        + ", so no constant coefficient reproduces it. Finer heightfield columns (env option `column_refine`)"
+        + (": it grows with the swing, so no constant coefficient reproduces it." if rr_grows else ".")
+        + " Finer heightfield columns (env option `column_refine`)"
         f" lose more, not less: from x = {COAST_RELEASES[-1]:.2f} to the first turning point "
         + ", ".join(f"{v:.2f} J/kg at {terrain.PIT_COLUMN_SPACING * terrain.DEFAULT_SCALE * 100 / int(k):g} cm columns"
                     for k, v in data["facet_losses"].items())
@@ -862,11 +930,11 @@ def render(data: dict) -> str:
         f" {-data['tyre_solref'][1] / (2 * math.sqrt(-data['tyre_solref'][0])):.2f}) hop off the prism edges, the unloaded axle spins up under the motor's torque"
         " (the tendon splits the torque equally, whatever each axle's grip), and lands sliding. At full"
         f" throttle {-diss['full_throttle']['tangential'] / diss['full_throttle']['motor_work']:.0%} of the"
-        " motor's work becomes slip heat, though traction, capped by friction times load, still carries"
-        " the rover near the rigid model's stall point.",
+        " motor's work becomes slip heat" + (", though traction, capped by friction times load, still carries the rover to"
+                                              " within the stall's tolerance of the rigid model's stall point." if stall_ok else "."),
         "* **Rocking out**, past the steepest point the front axle leaves the ground and the ideal motor"
-        f" spins it up without bound ({diss['rocking']['fastest_axle']:.0f} rad/s by the goal line): most of its work there goes into the"
-        " wheels' spin. `motor=\"dc\"` bounds the wheel speed at `motor_free_speed`.",
+        f" spins it up without bound ({diss['rocking']['fastest_axle']:.0f} rad/s by the goal line; the wheels' spin energy is"
+        " not measured here). `motor=\"dc\"` bounds the wheel speed at `motor_free_speed`.",
         "",
         "## A candidate v2",
         "",
@@ -886,28 +954,29 @@ def render(data: dict) -> str:
         "",
         f"Beside the independent model (stall {_f(st['independent'], 4)}, dc stall {_f(dc['independent'], 4)},"
         f" threshold {_f(th['independent'])},"
-        f" a wheel pair lifting from {_f(lift['thrust'])}), the better-damped tyres slip little, stall nearer the"
-        " rigid rover and flip in one band from a lower thrust instead of at scattered ones; coasting loses"
-        f" {data['candidates'][1]['coasting_loss'] / data['candidates'][0]['coasting_loss']:.2f} times v1's"
-        " (the facets' loss is not the damping's to remove). Registering it is a maintainer's decision: it"
-        " changes every rover run's physics.",
+        f" a wheel pair lifting from {_f(lift['thrust'])}), the better-damped tyres " + _candidate_words(data)
+        + f"; coasting loses {data['candidates'][1]['coasting_loss'] / data['candidates'][0]['coasting_loss']:.2f} times v1's."
+        " Registering it is a maintainer's decision: it changes every rover run's physics.",
         "",
         "## Reading the table",
         "",
-        f"* The period agrees within {agree['period']:.0%}: masses, inertias and the profile are the same in"
-        " both models, and MuJoCo's small swing loses almost nothing.",
-        "* Turning points agree from the small release and fall short in MuJoCo by the energy it loses"
-        " per half swing; the independent model keeps its energy to the printed drift.",
-        f"* The stall point and the escape threshold agree within {agree['stall']} and {agree['threshold']}: the"
-        " rigid model's motor works on the pitch (the chassis tilts nose up as it climbs, and the reaction"
+        (f"* The period agrees within {agree['period']:.0%}: masses, inertias and the profile are the same in"
+         " both models." if period_ok else f"* The period differs by {period_error:.2%}, beyond its {agree['period']:.0%}."),
+        "* Turning points: " + "; ".join(f"from x = {c['release']:.2f} {'within' if ok else 'outside'} {agree['turning_point']:g}"
+                                         for c, (ok, _) in zip(coasts, turns, strict=True))
+        + ". MuJoCo's fall short of the independent model's by the energy it loses per half swing, the independent model"
+        " keeping its energy to the printed drift.",
+        "* " + _stall_threshold_words(stall_ok, threshold_ok, agree)
+        + " The rigid model's motor works on the pitch (the chassis tilts nose up as it climbs, and the reaction"
         " torque does work on it), so it needs less thrust than work and energy along the profile say.",
         f"* Flip: in the independent model the front pair's load first reaches zero at thrust {_f(lift['thrust'])}"
         f" near the crest (x = {_f(lift['front_x'])}, the convex part, where speed squared times curvature"
-        " approaches g cos(theta) and the motor's reaction lifts the nose). MuJoCo's tyres leave the ground"
-        " at every thrust (hops at the prism edges), and whether a lifted rover turns over before it lands"
-        " is a question of the bounce: MuJoCo flips at some thrusts from "
-        + (f"{min(flips):.2f}" if flips else "none") + " and not at others. The rigid model cannot follow a"
-        " rover with a wheel pair in the air, so the two agree only that no flip is possible below the lift"
-        " thrust.",
+        " approaches g cos(theta) and the motor's reaction lifts the nose). In MuJoCo the tyres hop at the prism edges"
+        " (the energy accounting above), and whether a lifted rover turns over before it lands is a question of the"
+        " bounce: " + (f"MuJoCo flips at {', '.join(f'{t:.2f}' for t in flips)}" + (
+            f" and, above the first flip, escapes at {', '.join(f'{t:.2f}' for t in kept)}" if kept else "")
+            if flips else "MuJoCo flips at none of the scanned thrusts")
+        + ". The rigid model cannot follow a rover with a wheel pair in the air, so the two agree only that no flip is"
+        " possible below the lift thrust.",
         "",
     ])
