@@ -785,7 +785,7 @@ def _residual(d: dict[str, float]) -> float:
 
 def _bands(values: Sequence[float], scan: Sequence[float]) -> int:
     """How many runs of consecutive scanned values ``values`` make (1: one band)."""
-    index = [list(scan).index(v) for v in values]
+    index = [int(np.argmin(np.abs(np.asarray(scan) - v))) for v in values]  # the nearest scanned value: data may outlive a rescan
     return sum(1 for i, j in itertools.pairwise([-2, *index]) if j != i + 1)
 
 
