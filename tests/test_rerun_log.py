@@ -213,7 +213,9 @@ def test_killing_training_and_writer_leaves_every_flushed_episode_readable(tmp_p
 @pytest.mark.subprocess
 def test_ctrl_c_during_training_leaves_a_complete_rrd(tmp_path):
     out = tmp_path / "run"
-    proc = start_script("train.py", "--env", PAPER, "--reward", "standard", "--epsilon", 1, "--episodes", 400, "--seed", 3,
+    # Far more trials than the wait takes: the writer process saves the episodes, and on a loaded
+    # machine it can lag so far behind that a short run is over (exit 0, rightly) before they show.
+    proc = start_script("train.py", "--env", PAPER, "--reward", "standard", "--epsilon", 1, "--episodes", 5000, "--seed", 3,
                         "--out", out, "--quiet", "--rerun", stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     while len(list((out / rn.EPISODES_DIR).glob("*.npz"))) < 2:
