@@ -461,7 +461,8 @@ def _detector_lines(data: dict[str, Any], nominal: list, alarms: list, after: li
               else "In the nominal pit the detector never fired after a stall")
     return [f"{timing}, over {len(seeds)} noise seeds ({distinct} distinct stalls and firings among the {len(nominal)} missions: until it "
             f"fires the rescue has not acted, so the rescues share each seed's); {sum(x['false_alarms'] for x in data['missions'])} false "
-            f"alarms in all; {fired} firings in {runs} missions on the climbable pits (pit and noise seed; rocking is the rescue there)"
+            f"alarms in all; {fired} firings in {runs} missions on the climbable pits (pit and noise seed; rescue "
+            f"{' and '.join(sorted({x['rescue_name'] for x in alarms}))})"
             + (f", a firing rate per mission of at most {high:.0%} (95% Wilson upper bound)." if high is not None else ".")]
 
 
