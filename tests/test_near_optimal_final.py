@@ -126,6 +126,7 @@ def test_the_page_says_how_to_make_a_final_look_where_there_is_none():
     assert lines[0].startswith("*No final look on selfrescue_mj/PitEscape-v1 yet: `selfrescue-mj near-optimal --final --env rover")
     assert "seeds 1000-1019" in lines[0]
     assert "### The final look" not in page({})
+    assert f"from {near_optimal.STARTS} random starts" in page({})  # the plan, where nothing is measured yet
 
 
 def test_a_seed_that_does_not_get_out_is_censored_in_the_table_and_never_averaged(looked):

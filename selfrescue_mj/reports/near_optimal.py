@@ -180,7 +180,8 @@ def page(data: dict[str, dict[str, Any]]) -> str:
                 lines.append(f"- [{name}.json]({DATA_DIR}/{name}.json): `{p['command']}`, code {p['code']}, "
                              f"{p['date']}, {', '.join(p['envs'])}" + (" (**a --quick run: not the figures**)" if found[env]["quick"] else ""))
     first, tuning = near_optimal.FINAL["first_seed"], near_optimal.TUNING_SEEDS
-    starts = " or ".join(f"{n:,}" for n in sorted({r["starts"] for r in (*results.values(), *finals.values())}))
+    measured = sorted({r["starts"] for r in (*results.values(), *finals.values())}) or [near_optimal.STARTS]  # none yet: the plan
+    starts = " or ".join(f"{n:,}" for n in measured)
     fresh = ("that no tuning or development run had used" if near_optimal.final_seeds_are_fresh()
              else "**that overlap the tuning or development seeds**")
     lines += ["", f"Every setting of the `near_optimal` preset ({PRESETS['near_optimal']['reward']}) was chosen on the paper model's seeds "
