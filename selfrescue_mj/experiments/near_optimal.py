@@ -123,8 +123,13 @@ def spec(env: str, *, quick: bool = False, seeds: int | None = None, methods: Se
     grid = tuple(points[name] for name in (methods or (FINAL["methods"] if final else METHODS)))
     count = seeds if seeds is not None else QUICK["seeds"] if quick else (FINAL["seeds"] if final else SEEDS)[env]
     return SweepSpec(base={"env_id": SHORT_NAMES[env]}, grid=grid, seeds=count, first_seed=FINAL["first_seed"] if final else FIRST_SEED,
-                     starts=QUICK["starts"] if quick else FINAL["starts"][env] if final else STARTS, save_runs=True,
+                     starts=starts_of(env, quick=quick, final=final), save_runs=True,
                      description=f"issue 13's figure of merit on {SHORT_NAMES[env]}: {len(grid)} methods over held-out seeds")
+
+
+def starts_of(env: str, *, quick: bool, final: bool) -> int:
+    """The random starts each run's success is measured from: QUICK's, the final look's, or STARTS."""
+    return QUICK["starts"] if quick else FINAL["starts"][env] if final else STARTS
 
 
 def method_of(env: str, *, quick: bool = False, seeds: int | None = None, final: bool = False) -> dict[str, str]:

@@ -92,8 +92,8 @@ def results_from_data(data: dict[str, dict[str, Any]], *, final: bool = False) -
         reference, tightened = faster_reference(store["extra"]["reference"], data.get(f"min_time_check_{env}"))
         records = [held_against(r, store["extra"]["reference"]["decisions"], reference["decisions"]) for r in rows_of(store)]
         rng = np.random.default_rng(SUMMARY_SEED)
-        # Data written before the starts were recorded came from STARTS (QUICK's under --quick).
-        starts = store["extra"].get("starts", near_optimal.QUICK["starts"] if store["extra"]["quick"] else near_optimal.STARTS)
+        # Data written before the starts were recorded came from the starts planned for it.
+        starts = store["extra"].get("starts", near_optimal.starts_of(env, quick=store["extra"]["quick"], final=final))
         summaries = [near_optimal.summarise(name, [r for r in records if r["method"] == name], rng, starts) for name in near_optimal.METHODS]
         results[env] = {"env": env, "env_id": env_id, "records": records, "summaries": [s for s in summaries if s is not None],
                         "seeds": store["extra"]["seeds"], "first_seed": store["extra"]["first_seed"], "starts": starts,
