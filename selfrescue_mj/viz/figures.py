@@ -294,7 +294,7 @@ def transfer(panels: dict[str, dict[str, dict[str, list]]], cap: int, starts: in
 
 
 def near_optimal(per_seed: dict[str, dict[str, dict[str, list[float]]]], goals: dict[str, float], title: str,
-                 cap: float, censored: dict[str, dict[str, dict[str, list[bool]]]] | None = None) -> plt.Figure:
+                 cap: float, censored: dict[str, dict[str, dict[str, list[bool]]]]) -> plt.Figure:
     """Per env (columns) two strip plots (rows: ``goals``'s keys, e.g. the escape from the bottom
     and the mean per-start ratio, each over minimum time): one point per seed and method, jittered
     across, with the method's median as a bar and the goal as a dashed line. Values above ``cap``
@@ -318,7 +318,7 @@ def near_optimal(per_seed: dict[str, dict[str, dict[str, list[float]]]], goals: 
                     values = np.asarray(per_seed[env][method][key], dtype=float)
                     if not values.size:
                         continue
-                    flags = np.asarray((censored or {}).get(env, {}).get(method, {}).get(key, [False] * values.size), dtype=bool)
+                    flags = np.asarray(censored[env][method][key], dtype=bool)
                     spread = k + jitter.uniform(-0.18, 0.18, values.size)
                     inside = values <= cap
                     ax.scatter(spread[inside], values[inside], s=9, alpha=0.6, color=f"C{k}")
