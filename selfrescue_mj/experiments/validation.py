@@ -804,8 +804,8 @@ def _candidate_words(data: dict) -> str:
 
 
 def _stall_threshold_words(stall_ok: bool, threshold_ok: bool, agree: dict) -> str:
-    held = [name for name, ok in (("the stall point", stall_ok), ("the escape threshold", threshold_ok)) if ok]
-    missed = [name for name, ok in (("the stall point", stall_ok), ("the escape threshold", threshold_ok)) if not ok]
+    checks = (("the stall point", stall_ok), ("the escape threshold", threshold_ok))
+    held, missed = [name for name, ok in checks if ok], [name for name, ok in checks if not ok]
     words = (" and ".join(held) + (" agree within their tolerances" if len(held) > 1 else " agrees within its tolerance") if held else "")
     if missed:
         words += ("; " if words else "") + " and ".join(missed) + (" fall outside theirs" if len(missed) > 1 else " falls outside its")
