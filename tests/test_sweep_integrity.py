@@ -319,6 +319,35 @@ def test_a_worker_killed_mid_sweep_is_one_error_and_the_resume_ends_as_an_undist
     assert without_timing(rows) == without_timing(reference)
 
 
+class _PoolBrokenWhileStartingAWorker:
+    """A pool whose manager thread closed its queue's pipe while submit was starting a worker: the
+    start fails as CPython's does then, and the pool is marked broken (or, ``broken=False``, not)."""
+
+    def __init__(self, broken: bool = True):
+        self._broken, self._processes = ("A child process terminated abruptly" if broken else False), {}
+
+    def submit(self, function, item):
+        raise ValueError("bad value(s) in fds_to_keep")
+
+    def shutdown(self, **kwargs):
+        pass
+
+
+def test_a_worker_start_failing_because_another_worker_died_is_the_one_worker_died_line():
+    backend = LocalBackend(2)
+    backend._pool = _PoolBrokenWhileStartingAWorker()
+    with pytest.raises(engine.SweepError, match="a worker process of the sweep died"):
+        list(backend.map(abs, [1, 2]))
+    assert backend._pool is None  # closed, so the next sweep starts a fresh pool
+
+
+def test_a_worker_start_failing_in_a_healthy_pool_is_not_blamed_on_a_dead_worker():
+    backend = LocalBackend(2)
+    backend._pool = _PoolBrokenWhileStartingAWorker(broken=False)
+    with pytest.raises(ValueError, match="fds_to_keep"):
+        list(backend.map(abs, [1, 2]))
+
+
 @pytest.mark.slow
 def test_one_backends_sweeps_share_their_workers_and_an_interrupted_one_stops_them(tmp_path, reference):
     def workers() -> set[int]:

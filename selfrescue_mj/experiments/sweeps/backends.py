@@ -73,7 +73,7 @@ class LocalBackend:
                                              initializer=_die_with_parent, initargs=(os.getpid(),))
         finished_all = False
         try:
-            waiting: set[Future] = {self._pool.submit(function, item) for item in items}
+            waiting: set[Future] = {self._submit(function, item) for item in items}
             while waiting:
                 finished, waiting = wait(waiting, return_when=FIRST_COMPLETED)
                 for future in finished:
@@ -86,6 +86,18 @@ class LocalBackend:
             # appended stands and a re-run resumes from it.
             if not finished_all:
                 self.close()
+
+    def _submit(self, function, item) -> Future:
+        try:
+            return self._pool.submit(function, item)
+        except (OSError, ValueError):
+            # The pool's manager thread tears a broken pool down (closing its queue's pipe) without
+            # the lock submit holds, so a worker that dies while submit starts another can fail
+            # that start on a pipe closed under it ("bad value(s) in fds_to_keep"): the death is
+            # the cause, and the pool says so by then.
+            if getattr(self._pool, "_broken", False):
+                raise SweepError(WORKER_DIED) from None
+            raise
 
     def __enter__(self) -> LocalBackend:
         return self
