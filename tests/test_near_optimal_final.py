@@ -39,11 +39,23 @@ def test_the_final_look_runs_the_frozen_methods_on_fresh_seeds_and_records_them(
     assert seeds == list(range(near_optimal.FINAL["first_seed"], near_optimal.FINAL["first_seed"] + near_optimal.QUICK["seeds"]))
     assert min(seeds) > near_optimal.FIRST_SEED + max(near_optimal.SEEDS.values())  # none of the development seeds
     assert methods == sorted(near_optimal.FINAL["methods"])
-    assert [look["commit"] for look in store["extra"]["earlier_looks"]] == [c for c, _, _ in near_optimal.EARLIER_LOOKS]
+    assert [look["commit"] for look in store["extra"]["earlier_looks"]] == [c for c, _, _ in near_optimal.EARLIER_LOOKS["paper"]]
     text = (root / "docs" / "NEAR_OPTIMAL.md").read_text()
     assert "### The final look: seeds 1000-1001, never used before, evaluated once" in text
     assert "near-optimal --final --env paper" in text
     assert "near_optimal against the goals, on the fresh seeds:" in proc.stdout or "near_optimal:" in proc.stdout
+
+
+@pytest.mark.slow
+def test_each_final_look_lists_its_own_envs_earlier_looks_and_says_where_their_data_are(looked):
+    data, name, _ = final_data(looked)
+    paper = final_look(results_from_data(data, final=True)["paper"], "paper")
+    assert any("4ed3d10" in line for line in paper) and any("(below)" in line for line in paper)
+    data[data_name("rover", final=True)] = data.pop(name)  # the same look, recorded as the rover's
+    text = page(data)
+    rover = text[text.index("## the MuJoCo rover"):]
+    assert "tuned on seeds 0-3" in rover and "tuned on seeds 0-19" not in rover and "4ed3d10" not in rover
+    assert "The development seeds 100 on (their data are not in docs/data) were looked at" in rover
 
 
 @pytest.mark.slow

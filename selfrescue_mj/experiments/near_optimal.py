@@ -73,14 +73,21 @@ the baseline, on seeds no earlier run used, evaluated once (the command refuses 
 The paper model's look was made from STARTS random starts, before it was seen that 100 of 100 give
 a Wilson lower bound of only 0.963, below the success goal; the rover's, not yet made then, runs
 from as many as a seed needs to meet it (``starts_to_show``)."""
-EARLIER_LOOKS = (
-    ("6c1618a", "2026-12-15", "the first page: the paper's learner, energy_progress and its 3,000-trial candidate"),
-    ("43a23a0", "2026-12-15", "the near_optimal preset, tuned on seeds 0-19, then run on these seeds"),
-    ("78c861e", "2026-12-15", "--select-from sides added and run on these seeds"),
-    ("4ed3d10", "2026-12-17", "the same runs at full size kept in docs/data; RESULTS.md's matched budget runs these seeds too"),
-)
-"""When seeds FIRST_SEED on were looked at while the method changed (git log of docs/NEAR_OPTIMAL.md):
-commit, date, what was run. The final look's page lists them."""
+EARLIER_LOOKS = {
+    "paper": (
+        ("6c1618a", "2026-12-15", "the first page: the paper's learner, energy_progress and its 3,000-trial candidate"),
+        ("43a23a0", "2026-12-15", "the near_optimal preset, tuned on seeds 0-19, then run on these seeds"),
+        ("78c861e", "2026-12-15", "--select-from sides added and run on these seeds"),
+        ("4ed3d10", "2026-12-17", "the same runs at full size kept in docs/data; RESULTS.md's matched budget runs these seeds too"),
+    ),
+    "rover": (
+        ("6c1618a", "2026-12-15", "the first page: the paper's learner, energy_progress and its 3,000-trial candidate, on seeds 100-109"),
+        ("43a23a0", "2026-12-15", "the near_optimal preset, tuned on seeds 0-3, then run on seeds 100-109"),
+        ("78c861e", "2026-12-15", "--select-from sides added and run on seeds 100-109"),
+    ),
+}
+"""When each env's seeds from FIRST_SEED on were looked at while the method changed (git log of
+docs/NEAR_OPTIMAL.md): commit, date, what was run. Each final look's page lists its env's."""
 FINAL_REREADS = {"paper": (
     ("cc9b96d", "2026-12-17", "the same trained tables evaluated again from the same starts, to record each start's escapes and the "
      "learner's loop (every earlier column equal value for value)"),

@@ -39,7 +39,7 @@ def data_of(results: dict[str, dict[str, Any]], *, quick: bool) -> dict[str, dic
         extra = {"seeds": result["seeds"], "first_seed": result["first_seed"], "starts": result["starts"], "quick": quick,
                  "reference": {"starts": list(reference["starts"]), "decisions": list(reference["decisions"])}}
         if final:
-            extra["earlier_looks"] = [{"commit": c, "date": d, "what": w} for c, d, w in near_optimal.EARLIER_LOOKS]
+            extra["earlier_looks"] = earlier_looks(env)
         out[data_name(env, final=final)] = study(
             result["records"], command=(f"selfrescue-mj near-optimal --final --env {env} --docs docs" if final else COMMAND) + (" --quick" if quick else ""),
             columns=RECORD_COLUMNS,
@@ -81,6 +81,13 @@ def held_against(record: dict[str, Any], old: list[int], new: list[int]) -> dict
     return {**record, "ratios": ratios, "mean_ratio": float(np.mean(ratios)), "bottom_ratio": ratios[0]}
 
 
+def earlier_looks(env: str) -> list[dict[str, str]]:
+    """``near_optimal.EARLIER_LOOKS`` of ``env`` as the data and the page hold them. The page reads
+    them from the code, the record of that history, not from the data: the rover's final look
+    recorded the paper model's list, the one the code then had for both."""
+    return [{"commit": c, "date": d, "what": w} for c, d, w in near_optimal.EARLIER_LOOKS.get(env, ())]
+
+
 def results_from_data(data: dict[str, dict[str, Any]], *, final: bool = False) -> dict[str, dict[str, Any]]:
     """Each env with data (``final``: with a final look), as ``near_optimal.figure_of_merit`` returns
     it (summaries recomputed from the records)."""
@@ -100,7 +107,7 @@ def results_from_data(data: dict[str, dict[str, Any]], *, final: bool = False) -
                         "quick": store["extra"]["quick"],
                         "reference": reference, "tightened": tightened, "checked": f"min_time_check_{env}" in data,
                         "provenance": store["provenance"], "final": final,
-                        "earlier_looks": store["extra"].get("earlier_looks", [])}
+                        "earlier_looks": earlier_looks(env) if final else []}
     return results
 
 
@@ -132,9 +139,10 @@ def _look_words(result: dict[str, Any], env: str) -> tuple[str, str, tuple]:
     return fresh, once, rereads
 
 
-def final_look(result: dict[str, Any] | None, env: str) -> list[str]:
+def final_look(result: dict[str, Any] | None, env: str, development: bool = True) -> list[str]:
     """The final look's section of ``env``: its table and each graded method's verdicts, and the
-    earlier looks at the development seeds; or how to make it, where there is none yet."""
+    earlier looks at the development seeds (``development``: whose section follows); or how to
+    make it, where there is none yet."""
     if result is None:
         return [f"*No final look on {SHORT_NAMES[env]} yet: `selfrescue-mj near-optimal --final --env {env} --docs docs` makes it, "
                 f"once, on seeds {near_optimal.seed_span(near_optimal.FINAL['first_seed'], near_optimal.FINAL['seeds'][env])}.*", ""]
@@ -148,7 +156,8 @@ def final_look(result: dict[str, Any] | None, env: str) -> list[str]:
         lines += ["Since the final look its data was read again, with no run trained again and no setting chosen on these seeds:", "",
                   *(f"- {date}, {commit}: {what};" for commit, date, what in rereads), ""]
     if result["earlier_looks"]:
-        lines += [f"The development seeds {near_optimal.FIRST_SEED} on (below) were looked at while the method changed:", "",
+        where = "below" if development else "their data are not in docs/data"
+        lines += [f"The development seeds {near_optimal.FIRST_SEED} on ({where}) were looked at while the method changed:", "",
                   *(f"- {look['date']}, {look['commit']}: {look['what']};" for look in result["earlier_looks"]), ""]
     return lines
 
@@ -202,7 +211,7 @@ def page(data: dict[str, dict[str, Any]]) -> str:
               "tables from the same seed (tests/test_compiled_learner.py), at very different cost.", ""]
     for env in SHORT_NAMES:
         words = "equation (1), the paper's model" if env == "paper" else "the MuJoCo rover"
-        lines += [f"## {words} ({SHORT_NAMES[env]})", "", *final_look(finals.get(env), env)]
+        lines += [f"## {words} ({SHORT_NAMES[env]})", "", *final_look(finals.get(env), env, development=env in results)]
         if env not in results:
             lines += [f"*No {SHORT_NAMES[env]} data in docs/data at this commit: `selfrescue-mj near-optimal --env {env}` measures it.*", ""]
             continue
