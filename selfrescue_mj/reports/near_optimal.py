@@ -83,8 +83,9 @@ def held_against(record: dict[str, Any], old: list[int], new: list[int]) -> dict
 
 def earlier_looks(env: str) -> list[dict[str, str]]:
     """``near_optimal.EARLIER_LOOKS`` of ``env`` as the data and the page hold them. The page reads
-    them from the code, the record of that history, not from the data: the rover's final look
-    recorded the paper model's list, the one the code then had for both."""
+    them from the code, the record of that history, not from the data, whose copy is only as right
+    as the code that made it (the rover's look was made while one list, the paper model's, stood
+    for both envs)."""
     return [{"commit": c, "date": d, "what": w} for c, d, w in near_optimal.EARLIER_LOOKS.get(env, ())]
 
 
