@@ -79,8 +79,6 @@ class LocalBackend:
                 for future in finished:
                     yield _result(future)
             finished_all = True
-        except BrokenProcessPool:  # a worker died before every item was submitted: submit itself says so
-            raise SweepError(WORKER_DIED) from None
         finally:
             # On Ctrl-C or an error: no new item starts, and running ones are stopped; what was
             # appended stands and a re-run resumes from it.
@@ -88,8 +86,11 @@ class LocalBackend:
                 self.close()
 
     def _submit(self, function, item) -> Future:
+        """The pool's ``submit``, a worker's death before every item was submitted as the one line."""
         try:
             return self._pool.submit(function, item)
+        except BrokenProcessPool:  # submit itself says so
+            raise SweepError(WORKER_DIED) from None
         except (OSError, ValueError):
             # The pool's manager thread tears a broken pool down (closing its queue's pipe) without
             # the lock submit holds, so a worker that dies while submit starts another can fail
