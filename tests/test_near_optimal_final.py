@@ -49,13 +49,19 @@ def test_the_final_look_runs_the_frozen_methods_on_fresh_seeds_and_records_them(
 @pytest.mark.slow
 def test_each_final_look_lists_its_own_envs_earlier_looks_and_says_where_their_data_are(looked):
     data, name, _ = final_data(looked)
-    paper = final_look(results_from_data(data, final=True)["paper"], "paper")
+    look = results_from_data(data, final=True)["paper"]
+    paper = final_look(look, "paper")
     assert any("4ed3d10" in line for line in paper) and any("(below)" in line for line in paper)
+    assert not any("the code that last wrote this data" in line for line in paper)  # a quick look has no readings since
+    read_again = "\n".join(final_look({**look, "quick": False}, "paper"))
+    assert "(the code that last wrote this data: the readings since the look are below)." in read_again
+    assert "Since the final look its data was read again" in read_again
     data[data_name("rover", final=True)] = data.pop(name)  # the same look, recorded as the rover's
     text = page(data)
     rover = text[text.index("## the MuJoCo rover"):]
     assert "tuned on seeds 0-3" in rover and "tuned on seeds 0-19" not in rover and "4ed3d10" not in rover
     assert "The development seeds 100 on (their data are not in docs/data) were looked at" in rover
+    assert "*No selfrescue_mj/PitEscape-v1 development-seed data in docs/data" in rover  # not "no data": its final look is above
 
 
 @pytest.mark.slow

@@ -150,7 +150,9 @@ def final_look(result: dict[str, Any] | None, env: str, development: bool = True
     fresh, once, rereads = _look_words(result, env)
     lines = [f"### The final look: seeds {near_optimal.seed_span(result['first_seed'], result['seeds'])}, {fresh}, {once}", "",
              f"`{result['provenance']['command']}`, code {result['provenance']['code']}, {result['provenance']['date']}"
-             + (" (**a --quick run: not the figures**)" if result["quick"] else "") + ".", "", *near_optimal.table(result), ""]
+             + (" (**a --quick run: not the figures**)" if result["quick"] else "")
+             + (" (the code that last wrote this data: the readings since the look are below)" if rereads else "") + ".", "",
+             *near_optimal.table(result), ""]
     for name in near_optimal.GRADED:
         lines += [f"{name} against the goals, on the fresh seeds:", "", *(f"- {v}" for v in near_optimal.verdicts(result, name)), ""]
     if rereads:
@@ -214,7 +216,8 @@ def page(data: dict[str, dict[str, Any]]) -> str:
         words = "equation (1), the paper's model" if env == "paper" else "the MuJoCo rover"
         lines += [f"## {words} ({SHORT_NAMES[env]})", "", *final_look(finals.get(env), env, development=env in results)]
         if env not in results:
-            lines += [f"*No {SHORT_NAMES[env]} data in docs/data at this commit: `selfrescue-mj near-optimal --env {env}` measures it.*", ""]
+            lines += [f"*No {SHORT_NAMES[env]} development-seed data in docs/data at this commit: `selfrescue-mj near-optimal --env {env}` "
+                      "measures it.*", ""]
             continue
         result = results[env]
         lines += [f"### The development seeds {near_optimal.seed_span(result['first_seed'], result['seeds'])}", "",
