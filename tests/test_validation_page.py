@@ -68,10 +68,27 @@ def test_the_rolling_resistance_is_said_to_grow_only_where_it_does(data):
     assert "grows with the swing" not in validation.render(flat)
 
 
+def test_the_threshold_and_flip_explanations_are_printed_only_where_the_data_bear_them_out(data):
+    text = validation.render(data)
+    assert "so it needs less thrust than work and energy along the profile say (0.569 against 0.575)" in text
+    assert "so the two agree only that no flip is possible below the lift thrust." in text
+    other = copy.deepcopy(data)
+    other["threshold"]["work_energy"] = 0.56
+    other["flip_scan"]["0.62"] = "flipped"
+    text = validation.render(other)
+    assert "needs no less thrust than work and energy along the profile say (0.569 against 0.560)" in text
+    assert "needs less thrust" not in text and "agree only that no flip" not in text
+    assert "they disagree even below the lift thrust: MuJoCo flips at 0.62" in text
+
+
 def test_the_candidates_words_follow_its_row(data):
     text = validation.render(data)
     assert "slip less (2% of full throttle's work against 56%), stall nearer the rigid rover" in text
     assert "in 1 band(s) of the scan, v1 in 2" in text
+    assert "(v1 from 0.88 on this scan; the finer scan below first flips it at 0.83)" in text  # 0.83 is between its steps
+    coarse = copy.deepcopy(data)
+    coarse["flip_scan"] = {t: o for t, o in coarse["flip_scan"].items() if float(t) >= 0.88}
+    assert "(v1 from 0.88 on this scan) in" in validation.render(coarse)
     worse = copy.deepcopy(data)
     worse["candidates"][1]["slip_share"], worse["candidates"][1]["stall"] = 0.7, -0.3
     text = validation.render(worse)

@@ -798,8 +798,11 @@ def _candidate_words(data: dict) -> str:
                f"stall {'nearer' if abs(v2['stall'] - st) < abs(v1['stall'] - st) else 'no nearer'} the rigid rover"]
     if v1["flips"] and v2["flips"]:
         bands = (_bands(v1["flips"], scan), _bands(v2["flips"], scan))
-        clauses.append(f"flip from {min(v2['flips']):.2f} (v1 from {min(v1['flips']):.2f}) in {bands[1]} band(s) of the scan, v1 in "
-                       f"{bands[0]}")
+        # The finer scan of v1 below has values this one steps over, so its first flip can come earlier.
+        fine = [float(t) for t, outcome in data["flip_scan"].items() if outcome == "flipped"]
+        finer = (f"; the finer scan below first flips it at {min(fine):.2f}" if fine and min(fine) < min(v1["flips"]) else "")
+        clauses.append(f"flip from {min(v2['flips']):.2f} (v1 from {min(v1['flips']):.2f} on this scan{finer}) in {bands[1]} band(s) "
+                       f"of the scan, v1 in {bands[0]}")
     return ", ".join(clauses)
 
 
@@ -945,7 +948,7 @@ def render(data: dict) -> str:
         "",
         "| rover | rocking escape, decisions | stall x | dc stall x | escape threshold | slip share of full throttle's work |"
         " loss from x = 0 to the first turning point, J/kg | flips at full throttle (scanned "
-        f"{CANDIDATE_FLIP_SCAN[0]:.2f} to {CANDIDATE_FLIP_SCAN[-1]:.2f}) |",
+        f"{CANDIDATE_FLIP_SCAN[0]:.2f} to {CANDIDATE_FLIP_SCAN[-1]:.2f} in steps of {CANDIDATE_FLIP_SCAN[1] - CANDIDATE_FLIP_SCAN[0]:.2f}) |",
         "|---|---|---|---|---|---|---|---|",
         *[f"| {'v1' if not c['physics'] else ', '.join(f'{k}={v:g}' for k, v in c['physics'].items())} |"
           f" {c['rocking_escape']} | {_f(c['stall'], 4)} | {_f(c['dc_stall'], 4)} | {_f(c['threshold'])} | {c['slip_share']:.0%} |"
@@ -967,8 +970,11 @@ def render(data: dict) -> str:
         + ". MuJoCo's fall short of the independent model's by the energy it loses per half swing, the independent model"
         " keeping its energy to the printed drift.",
         "* " + _stall_threshold_words(stall_ok, threshold_ok, agree)
-        + " The rigid model's motor works on the pitch (the chassis tilts nose up as it climbs, and the reaction"
-        " torque does work on it), so it needs less thrust than work and energy along the profile say.",
+        + (" The rigid model's motor works on the pitch (the chassis tilts nose up as it climbs, and the reaction"
+           f" torque does work on it), so it needs less thrust than work and energy along the profile say ({_f(th['independent'])}"
+           f" against {_f(th['work_energy'])})." if th["independent"] < th["work_energy"] else
+           f" The rigid model needs no less thrust than work and energy along the profile say ({_f(th['independent'])} against"
+           f" {_f(th['work_energy'])}): the motor's work on the pitch does not lower its threshold."),
         f"* Flip: in the independent model the front pair's load first reaches zero at thrust {_f(lift['thrust'])}"
         f" near the crest (x = {_f(lift['front_x'])}, the convex part, where speed squared times curvature"
         " approaches g cos(theta) and the motor's reaction lifts the nose). In MuJoCo the tyres hop at the prism edges"
@@ -976,7 +982,8 @@ def render(data: dict) -> str:
         " bounce: " + (f"MuJoCo flips at {', '.join(f'{t:.2f}' for t in flips)}" + (
             f" and, above the first flip, escapes at {', '.join(f'{t:.2f}' for t in kept)}" if kept else "")
             if flips else "MuJoCo flips at none of the scanned thrusts")
-        + ". The rigid model cannot follow a rover with a wheel pair in the air, so the two agree only that no flip is"
-        " possible below the lift thrust.",
+        + ". The rigid model cannot follow a rover with a wheel pair in the air, so "
+        + ("the two agree only that no flip is possible below the lift thrust." if not flips or min(flips) >= lift["thrust"] else
+           f"they disagree even below the lift thrust: MuJoCo flips at {min(flips):.2f}, where the rigid model keeps every wheel down."),
         "",
     ])
