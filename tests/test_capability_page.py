@@ -131,6 +131,9 @@ def test_a_scan_point_on_a_map_cell_is_said_to_agree_or_to_differ_with_it():
     differ = text(r)
     assert "agree at 0 and differ at 1: rocking at thrust_to_weight 0.3 / friction 0.2" in differ
     assert "a window's edge is known only to a scan step and to that sensitivity" in differ
+    point.update(value=0.3)  # the cell's own value: no rounding to blame
+    same = text(r)
+    assert "the scan's values are the cells' exactly" in same and "did not run the same thing" in same and "sensitivity" not in same
 
 
 def test_cells_where_the_rover_flipped_are_listed_and_the_median_of_mostly_stuck_copies_is_censored():

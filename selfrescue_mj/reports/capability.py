@@ -227,9 +227,11 @@ def agreement_lines(result: dict[str, Any], stats: dict) -> list[str]:
     return [head + f"agree at {len(pairs) - len(differ)} and differ at {len(differ)}: "
             + "; ".join(f"{rule.replace('_', ' ')} at {_where(result, cell)}: {p['escapes']} escapes and {p['flips']} flips in the scan, "
                         f"{s['escapes']} and {s['flips']} in the map" for rule, cell, p, s in differ)
-            + ". The two runs of such a point differ, as far as this page knows, only in that rounding of the option (MuJoCo is "
-            "deterministic for the same inputs on one machine), so the outcome there turns on a change far below any tolerance a rover "
-            "is built to, and a window's edge is known only to a scan step and to that sensitivity."]
+            + (". The two runs of such a point differ, as far as this page knows, only in that rounding of the option (MuJoCo is "
+               "deterministic for the same inputs on one machine), so the outcome there turns on a change far below any tolerance a rover "
+               "is built to, and a window's edge is known only to a scan step and to that sensitivity." if gap else
+               ". The two runs of such a point have the same inputs, and MuJoCo is deterministic for the same inputs on one machine: "
+               "their difference says the scan and the map did not run the same thing.")]
 
 
 def flip_lines(result: dict[str, Any], stats: dict) -> list[str]:
