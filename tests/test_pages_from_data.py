@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import re
 import shutil
@@ -306,6 +307,27 @@ def test_rows_of_a_reward_tuned_on_the_paper_models_seeds_are_said_to_be_on_tuni
 
     assert "energy_progress reward were chosen on the paper model's seeds 0-19, and 20 of these runs' seeds" in page({"claim_paper": energy(0)})
     assert "on tuning seeds" not in page({"claim_paper": energy(1000)})
+
+
+def test_the_single_lives_table_names_each_methods_budget_so_its_never_count_reads_against_it():
+    from conftest import ROOT
+
+    from selfrescue_mj.reports.learners_data import learners_section
+
+    store = load_data(ROOT / "docs")["learners_rover"]
+    rows = [r for r in rows_of(store) if r["episodes"] == 1 and r["learner"] == "q_learning" and r["reward"] == "standard"]
+    assert rows and {r["max_steps"] for r in rows} == {30_000}
+
+    def lives(data: dict) -> str:
+        text = "\n".join(learners_section({"learners_rover": data}))
+        return text.split("Single life, each method")[1]
+
+    assert "| Q-learning, standard | 20 | 30,000 | " in lives(store)
+    longer = copy.deepcopy(store)
+    cap, episodes = longer["columns"].index("max_steps"), longer["columns"].index("episodes")
+    changed = [row for row in longer["rows"] if row[episodes] == 1][:1]
+    changed[0][cap] = 200_000
+    assert " 30,000 to 200,000 | " in lives(longer)
 
 
 def test_a_method_whose_seeds_repeat_a_training_is_counted_as_fewer_distinct_trainings():

@@ -109,11 +109,14 @@ def learners_section(data: dict[str, dict[str, Any]]) -> list[str]:
             lines += ["The deep learners (DQN, PPO) have no data here: this run left them out.", ""]
         lines += throttle_lines(env, words, store, rows)
         lines += ["Single life, each method learning from scratch in one unbroken attempt:", "",
-                  "| method | lives | decisions to get out: median [95% CI] | never got out |", "|---|---|---|---|"]
+                  "| method | lives | budget, decisions | decisions to get out: median [95% CI] | never got out within it |",
+                  "|---|---|---|---|---|"]
         for name, runs in comparison.by_method(lives).items():
             values = [_budget(r) if r["first_escape"] is None else r["first_escape_steps"] for r in runs]
             never = [r["first_escape"] is None for r in runs]
-            lines.append(f"| {name} | {len(runs)} | {_censored(values, never)} | {sum(never)} |")
+            budgets = sorted({_budget(r) for r in runs})  # one per method; a range if its lives had several
+            budget = f"{budgets[0]:,}" if len(budgets) == 1 else f"{budgets[0]:,} to {budgets[-1]:,}"
+            lines.append(f"| {name} | {len(runs)} | {budget} | {_censored(values, never)} | {sum(never)} |")
         lines.append("")
     return lines
 
