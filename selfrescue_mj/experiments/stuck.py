@@ -521,7 +521,7 @@ def controller_page(data: dict[str, Any]) -> str:
         "not get out within the step cap enter it | decisions from the bottom), on the true state, on the onboard estimate,",
         f"and on it one decision late (latency {data['late']['latency']}):",
         "",
-        "| policy | true state: success, mean | bottom | onboard: success, mean | bottom | a decision late: success, mean | bottom |",
+        "| policy | true state: success, median | bottom | onboard: success, median | bottom | a decision late: success, median | bottom |",
         "|---|---|---|---|---|---|---|",
         *[f"| seed {p['seed']} | {_policy_cell(p['true'])} | {_policy_cell(p['onboard'])} | {_policy_cell(p['late'])} |" for p in policies],
         f"| rocking u = sign(v) | {_policy_cell(data['rocking']['true'])} | {_policy_cell(data['rocking']['onboard'])} | "
