@@ -789,6 +789,11 @@ def _bands(values: Sequence[float], scan: Sequence[float]) -> int:
     return sum(1 for i, j in itertools.pairwise([-2, *index]) if j != i + 1)
 
 
+def _scan_flips(data: dict) -> list[float]:
+    """The thrusts of v1's fine full-throttle scan (FLIP_SCAN) at which the rover turned over."""
+    return [float(t) for t, outcome in data["flip_scan"].items() if outcome == "flipped"]
+
+
 def _candidate_words(data: dict) -> str:
     """What the candidate v2 changes, each clause from the two rows."""
     v1, v2 = data["candidates"]
@@ -799,7 +804,7 @@ def _candidate_words(data: dict) -> str:
     if v1["flips"] and v2["flips"]:
         bands = (_bands(v1["flips"], scan), _bands(v2["flips"], scan))
         # The finer scan of v1 below has values this one steps over, so its first flip can come earlier.
-        fine = [float(t) for t, outcome in data["flip_scan"].items() if outcome == "flipped"]
+        fine = _scan_flips(data)
         finer = (f"; the finer scan below first flips it at {min(fine):.2f}" if fine and min(fine) < min(v1["flips"]) else "")
         clauses.append(f"flip from {min(v2['flips']):.2f} (v1 from {min(v1['flips']):.2f} on this scan{finer}) in {bands[1]} band(s) "
                        f"of the scan, v1 in {bands[0]}")
@@ -821,7 +826,7 @@ def render(data: dict) -> str:
     p, st, th, lift, agree = data["period"], data["stall"], data["threshold"], data["lift"], data["agreement"]
     dc = data["dc_stall"]
     coasts = data["coasting"]
-    flips = [float(t) for t, outcome in data["flip_scan"].items() if outcome == "flipped"]
+    flips = _scan_flips(data)
     kept = [float(t) for t, outcome in data["flip_scan"].items() if outcome == "rescued" and flips and float(t) > min(flips)]
     first_turn = next(c for c in coasts if c["release"] == 0.0)["mujoco_turning_times"][0]
     period_error = abs(p["mujoco"] - p["independent"]) / p["independent"]
