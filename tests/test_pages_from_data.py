@@ -55,7 +55,7 @@ def matched(energy_steps, stuck: int = 0) -> dict:
 def test_the_claim_is_stated_as_agreeing_only_when_its_test_holds():
     text = page({"claim_paper": claim()})
     assert "**Agrees with the paper under the strict" in text
-    assert "p < 1/20,001" in text  # at the permutation floor: a bound
+    assert "p <= 1/20,001" in text  # at the permutation floor: a bound
     flipped = page({"claim_paper": claim(heuristic_first=80, standard_first=1)})  # the standard reward wins
     assert "**Agrees with the paper" not in flipped and "**Not shown under the strict" in flipped
 

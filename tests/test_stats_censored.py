@@ -57,8 +57,8 @@ def test_kaplan_meier_steps_down_at_each_escape_and_keeps_the_censored_at_risk()
 def test_the_permutation_floor_is_reported_as_a_bound():
     result = permutation_test([1] * 10, [50] * 10, np.random.default_rng(0), resamples=500)
     assert result["hits"] == 0 and result["p"] == 1 / 501
-    assert format_p(result["p"], result["hits"] == 0, result["resamples"]) == "p < 1/501"
-    assert format_p(result["p"], result["hits"] == 0) == "p < 0.002"  # a bound with no count: a Holm-adjusted one
+    assert format_p(result["p"], result["hits"] == 0, result["resamples"]) == "p <= 1/501"
+    assert format_p(result["p"], result["hits"] == 0) == "p <= 0.002"  # a bound with no count: a Holm-adjusted one
     assert format_p(0.0123, False) == "p = 0.012"
 
 

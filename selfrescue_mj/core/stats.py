@@ -165,11 +165,12 @@ def sign_test_greater(wins: int, losses: int) -> float:
 
 
 def format_p(p: float, at_floor: bool, resamples: int | None = None) -> str:
-    """A p-value as text; at the permutation floor, "p < bound" (the bound is all the test can
-    say), written "p < 1/(N+1)" when the test's ``resamples`` N are given."""
+    """A p-value as text; at the permutation floor, "p <= bound" (the bound is all the test can
+    say, and the Monte Carlo p-value is the bound itself), written "p <= 1/(N+1)" when the test's
+    ``resamples`` N are given."""
     if not at_floor:
         return f"p = {p:.2g}"
-    return f"p < 1/{resamples + 1:,}" if resamples else f"p < {p:.2g}"
+    return f"p <= 1/{resamples + 1:,}" if resamples else f"p <= {p:.2g}"
 
 
 # --- goals ---------------------------------------------------------------------------------------------

@@ -838,7 +838,7 @@ def page(data: dict[str, dict[str, Any]]) -> str:
          "a value. "
          "p-values are one-sided permutation tests of the Mann-Whitney U "
          f"({RESAMPLES:,} permutations; when none is as extreme as the data the p-value is the floor, written "
-         f"\"p < 1/{RESAMPLES + 1:,}\"), Holm-corrected over the page's family of {len(tests.results)} tests at level {LEVEL}.", "",
+         f"\"p <= 1/{RESAMPLES + 1:,}\"), Holm-corrected over the page's family of {len(tests.results)} tests at level {LEVEL}.", "",
          "Equation (4) lost its comparison signs; the page reports both readings: **strict** (`heuristic`, `(x'-x)u > 0`) and "
          "**\">= 0\"** (`heuristic_geq`, coasting and a push that does not move count as along the motion).", ""]
     L += ["## The paper's claim on its own model, both readings", ""]
