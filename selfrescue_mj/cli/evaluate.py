@@ -17,6 +17,7 @@ import json
 from pathlib import Path
 
 from selfrescue_mj.cli.options import add_json_argument
+from selfrescue_mj.core.stats import censored_median, format_censored
 from selfrescue_mj.core.terrain import START_RANGE
 
 SUMMARY = "the greedy policy of a run from the bottom and from spread starts, beside rocking"
@@ -47,11 +48,22 @@ def summary(report: dict) -> list[str]:
         f"{'the onboard estimate' if report.get('sensing') == 'onboard' else 'the true state'}",
         f"greedy policy from the bottom at rest: {bottom(report)}",
         f"from {starts} starts x in [{low}, {high}) at rest (seed {report['seed']}): {report['success_rate']:.0%} escaped, "
-        f"mean {report['mean_steps']:.1f} steps, median {report['median_steps']:g} (a start that fails counts its step cap)",
+        f"{_steps_words(report, report['episodes'])}",
         f"rocking u = sign(v), for reference: from the bottom {bottom(rocking)}; from the same starts {rocking['success_rate']:.0%} "
-        f"escaped, mean {rocking['mean_steps']:.1f} steps",
+        f"escaped, {_steps_words(rocking)}",
         *minimum_time_lines(report.get("minimum_time")),
     ]
+
+
+def _steps_words(part: dict, episodes: list[dict] | None = None) -> str:
+    """The steps over the starts; where a start did not get out its steps are only its cap (the
+    report's mean and median count it so), and a mean or median it enters is written "> x"."""
+    stuck = part["success_rate"] < 1.0
+    words = f"mean {'> ' if stuck else ''}{part['mean_steps']:.1f} steps"
+    if episodes is not None:
+        median = censored_median([e["steps"] for e in episodes], [not e["escaped"] for e in episodes])
+        words += f", median {format_censored(median)}"
+    return words + (" (a start that did not get out enters at its step cap: a lower bound)" if stuck else "")
 
 
 def minimum_time_lines(part: dict | None) -> list[str]:
