@@ -110,3 +110,13 @@ def test_evaluates_summary_writes_a_mean_or_median_a_stuck_start_enters_as_a_low
     assert stuck[2].endswith("33% escaped, mean > 700.0 steps, median > 1,000 (a start that did not get out enters at its step cap: "
                              "a lower bound)")
     assert "escaped, mean > 700.0 steps (a start" in stuck[3]  # rocking's line: the same rule, without its starts' median
+
+
+def test_the_sweeps_seed_table_writes_a_mean_a_stuck_start_entered_as_a_lower_bound():
+    from selfrescue_mj.experiments.sweeps.tables import seed_table
+
+    runs = [{"seed": s, "first_escape": 1, "bottom_escaped": True, "bottom_steps": 120, "success_rate": rate, "mean_steps": 130.0,
+             "wall_seconds": 1.0} for s, rate in ((0, 1.0), (1, 0.99))]
+    whole, stuck = seed_table(runs)[1:]
+    assert "130.0" in whole and ">" not in whole
+    assert "> 130.0" in stuck

@@ -182,12 +182,14 @@ def compare_rewards(rows: Sequence[dict[str, Any]], minimum_time: int | None = N
 
 
 def seed_table(runs: Sequence[dict[str, Any]], rocking_bottom_steps: int | None = None) -> list[str]:
-    """One line per run of a reward: first escape, greedy escape from the bottom, success and mean steps from the starts."""
+    """One line per run of a reward: first escape, greedy escape from the bottom, success and mean steps from the starts
+    (written "> x" where a start did not get out and entered the mean at its step cap)."""
     lines = [f"{'seed':>6} {'first escape':>12} {'bottom steps':>12} {'success':>8} {'mean steps':>10}"
              + (f" {'rocking bottom':>14}" if rocking_bottom_steps is not None else "") + f" {'wall s':>7}"]
     for r in sorted(runs, key=lambda r: r["seed"]):
         bottom = r["bottom_steps"] if r["bottom_escaped"] else "fail"
-        line = f"{r['seed']:>6} {r['first_escape']!s:>12} {bottom!s:>12} {r['success_rate']:>8.2f} {r['mean_steps']:>10.1f}"
+        mean = ("> " if r["success_rate"] < 1.0 else "") + f"{r['mean_steps']:.1f}"
+        line = f"{r['seed']:>6} {r['first_escape']!s:>12} {bottom!s:>12} {r['success_rate']:>8.2f} {mean:>10}"
         if rocking_bottom_steps is not None:
             line += f" {rocking_bottom_steps:>14}"
         lines.append(line + f" {r['wall_seconds']:>7.1f}")
