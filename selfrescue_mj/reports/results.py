@@ -887,7 +887,7 @@ def page(data: dict[str, dict[str, Any]]) -> str:
     def fig4(env: str, study: dict[str, Any]) -> list[str]:
         lines = [_figure(f"fig4_{env}", f"Fig. 4 on {ENV_WORDS[env]}"), "",
                  "*Every seed a dot (a triangle when it never escaped within the budget), the median with its 95% interval a line; one "
-                 "panel per reward and swept parameter.*", "", f"{len(study['rows'])} runs. {_trend(study)}", "", *_fig4_findings(study),
+                 "panel per reward and swept parameter.*", "", f"{len(study['rows']):,} runs. {_trend(study)}", "", *_fig4_findings(study),
                  *_fig4_survival_lines(env, study), *_fig4_tables(study), ""]
         if env == "paper":
             lines += ["**Which parameter the paper swept** is an inference from the copy, not a measurement: it states alpha = 0.5 and "
