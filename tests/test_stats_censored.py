@@ -98,15 +98,16 @@ def test_evaluates_summary_writes_a_mean_or_median_a_stuck_start_enters_as_a_low
     from selfrescue_mj.cli.evaluate import summary
 
     def report(steps: list[int], escaped: list[bool]) -> dict:
+        counted = [s if e else 1000 for s, e in zip(steps, escaped, strict=True)]  # as evaluation counts them: a stuck start at the cap
         part = {"bottom_escaped": True, "bottom_steps": 120, "success_rate": float(np.mean(escaped)),
-                "mean_steps": float(np.mean(steps)), "median_steps": float(np.median(steps))}
+                "mean_steps": float(np.mean(counted)), "median_steps": float(np.median(counted)), "max_steps": 1000}
         episodes = [{"x0": -0.5, "escaped": e, "steps": s, "failure": None} for s, e in zip(steps, escaped, strict=True)]
         return {"run_dir": "run", "env_id": "env", "episodes_trained": 10, "start_range": [-0.6, -0.4], "seed": 0, **part,
                 "episodes": episodes, "rocking": dict(part)}
 
     out = summary(report([100, 120, 140], [True, True, True]))[2]
     assert out.endswith("100% escaped, mean 120.0 steps, median 120") and ">" not in out
-    stuck = summary(report([100, 1000, 1000], [True, False, False]))
+    stuck = summary(report([100, 1000, 40], [True, False, False]))  # the last ended by the env (a flip) after 40 decisions
     assert stuck[2].endswith("33% escaped, mean > 700.0 steps, median > 1,000 (a start that did not get out enters at its step cap: "
                              "a lower bound)")
     assert "escaped, mean > 700.0 steps (a start" in stuck[3]  # rocking's line: the same rule, without its starts' median

@@ -3,7 +3,7 @@
 Prints a summary; --json PATH writes the whole report (every start included), --json - prints it.
 The report's keys: env_id, episodes_trained; bottom_escaped and bottom_steps (the greedy policy
 from the bottom at rest); success_rate, mean_steps and median_steps over the starts (a start that
-did not escape counts its full step cap); start_range and seed (where the starts were drawn);
+did not escape counts its full step cap, max_steps, even where the env ended it sooner); start_range and seed (where the starts were drawn);
 rocking (the same for the hand-made policy u = sign(v), the reference every learned policy is
 held against); episodes (each start: x0, escaped, steps, failure); minimum_time (on the nominal
 envs: the policy from the bottom and 20 starts evenly in the start range against each start's
@@ -61,7 +61,8 @@ def _steps_words(part: dict, episodes: list[dict] | None = None) -> str:
     stuck = part["success_rate"] < 1.0
     words = f"mean {'> ' if stuck else ''}{part['mean_steps']:.1f} steps"
     if episodes is not None:
-        median = censored_median([e["steps"] for e in episodes], [not e["escaped"] for e in episodes])
+        steps = [e["steps"] if e["escaped"] else part["max_steps"] for e in episodes]
+        median = censored_median(steps, [not e["escaped"] for e in episodes])
         words += f", median {format_censored(median)}"
     return words + (" (a start that did not get out enters at its step cap: a lower bound)" if stuck else "")
 

@@ -34,13 +34,16 @@ def _rollouts(env, grid, policy, xs, max_steps: int) -> tuple[dict[str, Any], li
     for x0 in xs:
         result = run_episode(env, grid, policy, max_steps=max_steps, learn=False, options={"x": float(x0), "v": 0.0})
         episodes.append({"x0": float(x0), "escaped": result.escaped, "steps": result.steps, "failure": result.failure})
-    steps = np.array([e["steps"] for e in episodes])
+    # A start that did not get out counts the whole cap, also where the env ended it sooner (a flip):
+    # its time to get out is unknown, never shorter than the cap.
+    steps = np.array([e["steps"] if e["escaped"] else max_steps for e in episodes])
     summary = {
         "bottom_escaped": bottom.escaped,
         "bottom_steps": bottom.steps,
         "success_rate": float(np.mean([e["escaped"] for e in episodes])),
         "mean_steps": float(steps.mean()),
         "median_steps": float(np.median(steps)),
+        "max_steps": max_steps,
     }
     return summary, episodes
 
