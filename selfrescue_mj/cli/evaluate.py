@@ -59,7 +59,7 @@ def _steps_words(part: dict, episodes: list[dict] | None = None) -> str:
     """The steps over the starts; where a start did not get out its steps are only its cap (the
     report's mean and median count it so), and a mean or median it enters is written "> x"."""
     stuck = part["success_rate"] < 1.0
-    words = f"mean {'> ' if stuck else ''}{part['mean_steps']:.1f} steps"
+    words = f"mean {format_censored((part['mean_steps'], stuck), 1)} steps"
     if episodes is not None:
         steps = [e["steps"] if e["escaped"] else part["max_steps"] for e in episodes]
         median = censored_median(steps, [not e["escaped"] for e in episodes])

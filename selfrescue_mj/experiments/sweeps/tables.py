@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from selfrescue_mj.core.stats import bootstrap_median_ci, permutation_p_value
+from selfrescue_mj.core.stats import bootstrap_median_ci, format_censored, permutation_p_value
 from selfrescue_mj.experiments.sweeps.spec import SweepSpec
 
 INTEGER_COLUMNS = ("bins_x", "bins_v", "episodes", "max_steps", "seed", "stop_at_first_escape", "starts", "escapes", "trials", "steps",
@@ -188,7 +188,7 @@ def seed_table(runs: Sequence[dict[str, Any]], rocking_bottom_steps: int | None 
              + (f" {'rocking bottom':>14}" if rocking_bottom_steps is not None else "") + f" {'wall s':>7}"]
     for r in sorted(runs, key=lambda r: r["seed"]):
         bottom = r["bottom_steps"] if r["bottom_escaped"] else "fail"
-        mean = ("> " if r["success_rate"] < 1.0 else "") + f"{r['mean_steps']:.1f}"
+        mean = format_censored((r["mean_steps"], r["success_rate"] < 1.0), 1)
         line = f"{r['seed']:>6} {r['first_escape']!s:>12} {bottom!s:>12} {r['success_rate']:>8.2f} {mean:>10}"
         if rocking_bottom_steps is not None:
             line += f" {rocking_bottom_steps:>14}"
